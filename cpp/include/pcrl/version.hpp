@@ -1,0 +1,12 @@
+#pragma once
+/// \file version.hpp
+/// The version of the pcrl core and what it was built with.
+
+#include <string>
+
+namespace pcrl {
+
+/// Returns a one-line description of the build: compiler, OpenMP and MuJoCo support.
+std::string build_info();
+
+}  // namespace pcrl

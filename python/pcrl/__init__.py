@@ -1,0 +1,14 @@
+"""pcrl: preference-controllable multi-objective reinforcement learning.
+
+Train one agent pi(a | s, p) and steer it at run time with a preference p on the simplex.
+The numerics and the environments live in the C++ core, exposed as the compiled module
+``pcrl_core``; this package re-exports every public name of it and adds the PyTorch layer
+(``pcrl.algos``), the Gymnasium environments (``pcrl.envs``), evaluation and the CLI.
+"""
+
+import pcrl_core as _core
+from pcrl_core import *  # noqa: F401,F403  (the core's public API, listed in pcrl_core.pyi)
+
+__version__ = _core.__version__
+
+__all__ = sorted(name for name in dir(_core) if not name.startswith("_"))
