@@ -11,4 +11,6 @@ void bind_hypervolume(pybind11::module_& m);
 void bind_envs(pybind11::module_& m);
 /// Registers the MuJoCo environments (a no-op when built without MuJoCo).
 void bind_mujoco(pybind11::module_& m);
+/// Registers the two-objective MOO toy problem of the paper's App. G.
+void bind_toy(pybind11::module_& m);
 }  // namespace pcrl

@@ -10,4 +10,5 @@ PYBIND11_MODULE(pcrl_core, m) {
   pcrl::bind_hypervolume(m);
   pcrl::bind_envs(m);
   pcrl::bind_mujoco(m);
+  pcrl::bind_toy(m);
 }

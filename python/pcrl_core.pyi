@@ -20,3 +20,5 @@ Array = npt.NDArray[np.float64]
 # ---- environments and the vector env (bind_envs.cpp) ----
 
 # ---- MuJoCo environments (bind_mujoco.cpp) ----
+
+# ---- the App. G toy problem (bind_toy.cpp) ----
