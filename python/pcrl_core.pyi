@@ -15,6 +15,110 @@ Array = npt.NDArray[np.float64]
 
 # ---- simplex, similarity, gram, min-norm, directions (bind_moo.cpp) ----
 
+# Preferences p are float64 vectors on the simplex (entries >= 0, |sum - 1| <= 1e-6, m >= 2).
+# Array arguments accept numpy arrays, CPU torch tensors and anything with __array__;
+# J is used without a copy when it is a C-contiguous float32/float64 array.
+# Bad input raises ValueError naming the argument.
+
+def project_simplex(x: npt.ArrayLike) -> Array:
+    """Euclidean projection of x (m >= 2 finite entries) onto the simplex."""
+
+def sample_preferences(n: int, m: int, seed: int) -> Array:
+    """(n, m) preferences drawn uniformly on the simplex (Dirichlet(1)); deterministic in seed >= 0."""
+
+def preference_grid(m: int, resolution: float = 0.1) -> Array:
+    """(K, m) grid of preferences with entries in multiples of resolution = 1/k, zeros included,
+    ascending lexicographic order: K = 66, 286, 1001, 3003 for m = 3..6 at 0.1 (App. D)."""
+
+def psi(p: npt.ArrayLike, v: npt.ArrayLike) -> float:
+    """Psi(p, v) = -1/2 ||max_i(v_i/p_i) p - v||^2 (eq. 8); the max runs over p_i > 0."""
+
+def psi_grad(p: npt.ArrayLike, v: npt.ArrayLike) -> Array:
+    """Eq. 44: max_i(v_i/p_i) p - v (>= 0 on the open simplex; -v_i where p_i = 0). Not the exact derivative."""
+
+def psi_exact_grad(p: npt.ArrayLike, v: npt.ArrayLike) -> Array:
+    """Exact derivative of eq. 8 in v: psi_grad minus (r.p/p_k) at the argmax component k."""
+
+def psi_prime_grad(p: npt.ArrayLike, v: npt.ArrayLike, eta: float) -> Array:
+    """App. F.2 (eq. 38 with the weight exp(-(1 - CS)/eta) on p): always on the simplex; eta > 0."""
+
+def cosine_similarity(p: npt.ArrayLike, v: npt.ArrayLike) -> float:
+    """p.v / (||p|| ||v||); 0 when v = 0."""
+
+def cosine_similarity_grad(p: npt.ArrayLike, v: npt.ArrayLike) -> Array:
+    """d/dv of cosine_similarity(p, v); zeros when v = 0."""
+
+def gram(J: npt.ArrayLike) -> Array:
+    """G = J J^T (m, m) float64 of J (m, B), float32 or float64, accumulated in float64."""
+
+class MinNormResult:
+    """Result of min_norm."""
+    @property
+    def w(self) -> Array: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def objective(self) -> float: ...
+    @property
+    def gap(self) -> float: ...
+
+def min_norm(
+    G: npt.ArrayLike,
+    u: npt.ArrayLike | None = None,
+    lam: float = 0.0,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 1000,
+) -> MinNormResult:
+    """argmin over the simplex of w^T G w + 2 lam w^T G u (u=None means lam is unused: MGDA)."""
+
+def preco_direction(
+    J: npt.ArrayLike, p: npt.ArrayLike, lam: float, v: npt.ArrayLike, *, return_coeffs: bool = False
+) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
+    """PreCo (eq. 6-7): d = J^T (w* + lam u), u = psi_grad(p, v). d has J's dtype; c float64."""
+
+def ls_direction(
+    J: npt.ArrayLike, p: npt.ArrayLike, *, return_coeffs: bool = False
+) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
+    """Linear scalarisation: d = J^T p (c = p)."""
+
+def mgda_direction(
+    J: npt.ArrayLike, *, return_coeffs: bool = False
+) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
+    """MGDA: the min-norm point of the convex hull of the rows of J."""
+
+def sdmgrad_direction(
+    J: npt.ArrayLike, p: npt.ArrayLike, lam: float, *, return_coeffs: bool = False
+) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
+    """SDMGrad (eq. 14-15): d = J^T (w* + lam p), w* = argmin ||J^T w + lam J^T p||."""
+
+def epo_direction(
+    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, eps: float, *, return_coeffs: bool = False
+) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
+    """EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else MGDA."""
+
+def cagrad_direction(
+    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, c: float, *, return_coeffs: bool = False
+) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
+    """CAGrad-style (eq. 19): max_d min_i g_i.d with ||d - g_s|| <= c ||g_s||, via its dual."""
+
+def group_directions(
+    method: str,
+    J: npt.ArrayLike,
+    groups: npt.ArrayLike,
+    P: npt.ArrayLike,
+    V: npt.ArrayLike | None,
+    *,
+    lam: float = 1.0,
+    eps: float = 1e-4,
+    c: float = 0.5,
+) -> tuple[npt.NDArray[np.floating], Array]:
+    """All directions of a batch mixing G preferences in two passes over J: (d (B,), C (G, m)).
+    groups (B,) int in [0, G); P, V (G, m); V may be None for ls/mgda/sdmgrad."""
+
+
 # ---- hypervolume and Pareto utilities (bind_hypervolume.cpp) ----
 
 # ---- environments and the vector env (bind_envs.cpp) ----

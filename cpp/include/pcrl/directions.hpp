@@ -1,0 +1,157 @@
+#pragma once
+/// \file directions.hpp
+/// Update directions of PCRL (paper Sec. 3.2 and App. B), all from the Gram matrix.
+///
+/// J is the m x B policy-level Jacobian (row i: gradient of objective i, B >= 1, m >= 2);
+/// every method finds m coefficients c and returns the direction d = J^T c, so a direction
+/// costs one pass over J for G = J J^T (gram.hpp), an m x m problem, and one pass for d.
+/// Objectives are maximised: d is an ascent direction. u = psi_grad(p, v) (eq. 44) gives the
+/// similarity gradient g_s = J^T u. The coefficients of each method:
+/// - preco   (eq. 6-7):   w* = argmin_w ||J^T w + lam g_s||, c = w* + lam u.
+/// - ls      (App. B.1):  c = p.
+/// - mgda    (eq. 17):    c = argmin_w ||J^T w|| over the simplex.
+/// - sdmgrad (eq. 14-15): w* = argmin_w ||J^T w + lam J^T p||, c = w* + lam p.
+/// - epo     (eq. 16-17): c = u (similarity gradient) while 1 - CS(p, v) > eps, else the MGDA
+///                        weights. The switch tests the cosine similarity CS, one of the two
+///                        choices eq. 16-17 allow; the direction in the first mode uses Psi (eq. 44).
+/// - cagrad  (eq. 19):    d = argmax_d min_i g_i^T d s.t. ||d - g_s|| <= c_ball ||g_s||, solved
+///                        through its dual on the simplex, min_w w^T G u + rho ||J^T w|| with
+///                        rho = c_ball ||g_s||; then c = u + (rho / ||J^T w*||) w*. (eq. 19 has no
+///                        1/(1 + c^2) rescaling, so pcrl applies none.) When g_s = 0 (v aligned
+///                        with p, or v = 0) the ball is the point 0 and d = 0.
+/// Inputs are validated (shapes, finiteness, p on the simplex, lam >= 0, eps >= 0, c_ball >= 0)
+/// with std::invalid_argument naming the argument. Nothing mutates its inputs.
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <string>
+
+#include "pcrl/min_norm.hpp"
+#include "pcrl/simplex.hpp"
+
+namespace pcrl {
+
+/// The update methods of the PCRL scheme.
+enum class Method { preco, ls, mgda, sdmgrad, epo, cagrad };
+
+/// Returns the Method named "preco", "ls", "mgda", "sdmgrad", "epo" or "cagrad"; throws otherwise.
+Method method_from_name(const std::string& name);
+
+/// Returns the lower-case name of a Method (the inverse of method_from_name).
+const char* method_name(Method method);
+
+/// Whether a method reads the value estimate v (preco, epo, cagrad do; ls, mgda, sdmgrad do not).
+bool method_uses_values(Method method);
+
+/// The scalar parameters of the methods; each method reads only its own.
+struct DirectionParams {
+  /// Weight lam >= 0 of the similarity (preco) or LS (sdmgrad) gradient.
+  double lam = 1.0;
+  /// EPO's alignment threshold eps >= 0 on 1 - CS(p, v).
+  double eps = 1e-4;
+  /// CAGrad's ball radius factor c >= 0 (the paper uses 0 < c < 1).
+  double c = 0.5;
+  /// Options of the inner min-norm solver.
+  MinNormOptions solver = MinNormOptions();
+};
+
+/// A direction d = J^T c together with its coefficients c.
+struct Direction {
+  /// The direction, one entry per column of J.
+  Eigen::VectorXd d;
+  /// The m coefficients with d = J^T c.
+  Eigen::VectorXd c;
+};
+
+/// A float32 direction d = J^T c together with its float64 coefficients c.
+struct DirectionF {
+  /// The direction, one entry per column of J, in float32.
+  Eigen::VectorXf d;
+  /// The m coefficients with d = J^T c.
+  Eigen::VectorXd c;
+};
+
+/// The directions of a batch mixing several preferences, with one coefficient row per group.
+struct GroupDirections {
+  /// The direction, one entry per column of J.
+  Eigen::VectorXd d;
+  /// G x m coefficients: row g holds c_g, and d[b] = J[:, b]^T c_{groups[b]}.
+  RowMatrixXd C;
+};
+
+// ---- coefficients from the Gram matrix (the m x m step, allocation-free for m <= 16) ----
+
+/// Writes the coefficients c (m entries) of `method` for the Gram matrix G = J J^T (m x m),
+/// preference p and value estimate v (m entries each; v is read only when
+/// method_uses_values(method), but must still have m entries). Returns the inner min-norm
+/// statistics (zeros for ls, and for epo in similarity mode).
+MinNormStats direction_coeffs(Method method, const Eigen::Ref<const RowMatrixXd>& G,
+                              const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                              const DirectionParams& params, Eigen::Ref<Eigen::VectorXd> c);
+
+// ---- full directions: gram pass, coefficients, combine pass ----
+
+/// Writes the direction d (B entries) and coefficients c (m entries) of `method` for a float64
+/// Jacobian J (m x B). See direction_coeffs for p, v and params.
+MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXd>& J,
+                       const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                       const DirectionParams& params, Eigen::Ref<Eigen::VectorXd> d, Eigen::Ref<Eigen::VectorXd> c);
+
+/// Writes the float32 direction d and float64 coefficients c of `method` for a float32 Jacobian.
+MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXf>& J,
+                       const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                       const DirectionParams& params, Eigen::Ref<Eigen::VectorXf> d, Eigen::Ref<Eigen::VectorXd> c);
+
+/// Returns the direction and coefficients of `method` for a float64 Jacobian J (m x B).
+Direction direction(Method method, const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& p,
+                    const Eigen::Ref<const Eigen::VectorXd>& v, const DirectionParams& params = DirectionParams());
+
+/// Returns the PreCo direction (eq. 6-7) for preference p, similarity weight lam >= 0 and value estimate v.
+Direction preco_direction(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& p,
+                          double lam, const Eigen::Ref<const Eigen::VectorXd>& v);
+
+/// Returns the linear-scalarisation direction J^T p (App. B.1).
+Direction ls_direction(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& p);
+
+/// Returns the MGDA direction: the min-norm point of the convex hull of the rows of J (eq. 17).
+Direction mgda_direction(const Eigen::Ref<const RowMatrixXd>& J);
+
+/// Returns the SDMGrad direction (eq. 14-15) for preference p and weight lam >= 0.
+Direction sdmgrad_direction(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& p,
+                            double lam);
+
+/// Returns the EPO-style direction (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else MGDA.
+Direction epo_direction(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& p,
+                        const Eigen::Ref<const Eigen::VectorXd>& v, double eps);
+
+/// Returns the CAGrad-style direction (eq. 19) with ball radius factor c >= 0 around g_s.
+Direction cagrad_direction(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& p,
+                           const Eigen::Ref<const Eigen::VectorXd>& v, double c);
+
+// ---- a batch mixing several preferences: two passes over J in total ----
+
+/// Writes the directions of a batch whose column b belongs to group groups[b] in [0, G):
+/// for each group g, c_g = coefficients of `method` from the columns of that group with
+/// preference P.row(g) and value estimate V.row(g), stored in C.row(g); then
+/// d[b] = J[:, b]^T c_{groups[b]}. P and V are G x m (V is read only by methods that use
+/// values). A group with no column gets the coefficients of a zero Jacobian. One pass over
+/// J builds all G Gram matrices, one pass writes d; both use OpenMP for large batches.
+void group_directions(Method method, const Eigen::Ref<const RowMatrixXd>& J,
+                      const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
+                      const Eigen::Ref<const RowMatrixXd>& P, const Eigen::Ref<const RowMatrixXd>& V,
+                      const DirectionParams& params, Eigen::Ref<Eigen::VectorXd> d, Eigen::Ref<RowMatrixXd> C);
+
+/// Writes the float32 directions of a batch mixing several preferences (see the double overload).
+void group_directions(Method method, const Eigen::Ref<const RowMatrixXf>& J,
+                      const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
+                      const Eigen::Ref<const RowMatrixXd>& P, const Eigen::Ref<const RowMatrixXd>& V,
+                      const DirectionParams& params, Eigen::Ref<Eigen::VectorXf> d, Eigen::Ref<RowMatrixXd> C);
+
+/// Returns the directions and per-group coefficients of a float64 batch mixing several preferences.
+GroupDirections group_directions(Method method, const Eigen::Ref<const RowMatrixXd>& J,
+                                 const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
+                                 const Eigen::Ref<const RowMatrixXd>& P, const Eigen::Ref<const RowMatrixXd>& V,
+                                 const DirectionParams& params = DirectionParams());
+
+}  // namespace pcrl

@@ -1,0 +1,45 @@
+#pragma once
+/// \file gram.hpp
+/// The Gram matrix G = J J^T of a Jacobian J (m x B, one row per objective).
+///
+/// Every direction pcrl computes needs only inner products of the objective gradients,
+/// so one fused pass over J (all m(m+1)/2 products of a column block at once, the block
+/// kept in cache) gives everything the tiny m x m problem needs. float32 Jacobians are
+/// accumulated in float64 (each product is formed in double), so G is float64 for both.
+/// OpenMP splits the columns across threads only when m * B is large enough to pay for
+/// the fork (kGramParallelMinElements); partial sums are combined in a fixed order, so
+/// the result is deterministic for a given thread count.
+
+#include <Eigen/Core>
+
+#include "pcrl/simplex.hpp"
+
+namespace pcrl {
+
+/// m * B from which gram, the direction passes and group_directions use OpenMP threads.
+constexpr Eigen::Index kGramParallelMinElements = Eigen::Index(1) << 18;
+
+/// Writes G = J J^T (m x m) into `G`; J must have m >= 2 rows and B >= 1 columns.
+/// Throws std::invalid_argument when J holds NaN or inf (detected from G, at no extra pass)
+/// or when the products overflow double.
+void gram(const Eigen::Ref<const RowMatrixXd>& J, Eigen::Ref<RowMatrixXd> G);
+
+/// Writes G = J J^T for a float32 J, accumulating in float64 (see the double overload).
+void gram(const Eigen::Ref<const RowMatrixXf>& J, Eigen::Ref<RowMatrixXd> G);
+
+/// Returns G = J J^T (m x m, float64) of a float64 Jacobian.
+RowMatrixXd gram(const Eigen::Ref<const RowMatrixXd>& J);
+
+/// Returns G = J J^T (m x m, float64) of a float32 Jacobian.
+RowMatrixXd gram(const Eigen::Ref<const RowMatrixXf>& J);
+
+/// Writes d = J^T c (B entries) into `d`: the second pass of every direction.
+/// c has m finite entries; the sum is formed in double and rounded to J's type once.
+void combine_rows(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& c,
+                  Eigen::Ref<Eigen::VectorXd> d);
+
+/// Writes d = J^T c for a float32 J (see the double overload).
+void combine_rows(const Eigen::Ref<const RowMatrixXf>& J, const Eigen::Ref<const Eigen::VectorXd>& c,
+                  Eigen::Ref<Eigen::VectorXf> d);
+
+}  // namespace pcrl
