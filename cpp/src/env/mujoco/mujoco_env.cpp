@@ -1,0 +1,299 @@
+// The MuJoCo env base: error handlers and trap, model loading, reset / step loop.
+#include "pcrl/env/mujoco_env.hpp"
+
+#include <csetjmp>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <mutex>
+#include <sstream>
+
+#include "pcrl/check.hpp"
+
+namespace pcrl::env {
+namespace detail {
+namespace {
+
+// Room for one MuJoCo message (MuJoCo's own messages are far shorter).
+constexpr std::size_t kMessageSize = 1024;
+
+// One armed error trap: where to jump back to and the message MuJoCo sent.
+struct ErrorTrap {
+  std::jmp_buf jump;
+  char message[kMessageSize];
+};
+
+// The innermost armed trap of this thread (null when no MuJoCo call is guarded).
+thread_local ErrorTrap* tl_trap = nullptr;
+// The last untrapped error and the last warning of this thread.
+thread_local char tl_last_error[kMessageSize] = "";
+thread_local char tl_last_warning[kMessageSize] = "";
+
+// Copies a C message into a fixed buffer, truncating it.
+void copy_message(char* dst, const char* src) {
+  std::snprintf(dst, kMessageSize, "%s", src != nullptr ? src : "(no message)");
+}
+
+// pcrl's mju_user_error: jump back to the armed trap, or record the message and return.
+void pcrl_mujoco_error(const char* msg) {
+  ErrorTrap* trap = tl_trap;
+  if (trap != nullptr) {
+    copy_message(trap->message, msg);
+    std::longjmp(trap->jump, 1);
+  }
+  copy_message(tl_last_error, msg);
+}
+
+// pcrl's mju_user_warning: remember the message; MuJoCo counts warnings in mjData.
+void pcrl_mujoco_warning(const char* msg) { copy_message(tl_last_warning, msg); }
+
+std::once_flag g_handlers_once;
+// Serializes mj_loadXML, which swaps the global handlers while it compiles.
+std::mutex g_load_mutex;
+std::mutex g_model_dir_mutex;
+std::string g_model_dir;
+
+}  // namespace
+
+void install_mujoco_handlers() {
+  std::call_once(g_handlers_once, [] {
+    mju_user_error = pcrl_mujoco_error;
+    mju_user_warning = pcrl_mujoco_warning;
+  });
+}
+
+bool call_trapped(void (*fn)(void*), void* ctx, std::string* message) {
+  // Arm a trap; the handler's longjmp lands at setjmp with a non-zero value.
+  ErrorTrap trap;
+  trap.message[0] = '\0';
+  ErrorTrap* volatile previous = tl_trap;
+  tl_trap = &trap;
+  if (setjmp(trap.jump) == 0) {
+    fn(ctx);
+    tl_trap = previous;
+    return true;
+  }
+  // MuJoCo raised an error inside fn: disarm and report it.
+  tl_trap = previous;
+  if (message != nullptr) *message = trap.message;
+  return false;
+}
+
+double ResetRng::normal() {
+  // Box-Muller: two uniforms give two independent normals; hand them out in turn.
+  if (has_spare_) {
+    has_spare_ = false;
+    return spare_;
+  }
+  double u1 = uniform(0.0, 1.0);
+  while (u1 <= 0.0) u1 = uniform(0.0, 1.0);
+  const double u2 = uniform(0.0, 1.0);
+  const double r = std::sqrt(-2.0 * std::log(u1));
+  const double angle = 2.0 * M_PI * u2;
+  spare_ = r * std::sin(angle);
+  has_spare_ = true;
+  return r * std::cos(angle);
+}
+
+}  // namespace detail
+
+std::shared_ptr<const mjModel> load_model(const std::string& path) {
+  detail::install_mujoco_handlers();
+  // A clear error for a missing or unreadable file, before MuJoCo sees it.
+  std::FILE* probe = std::fopen(path.c_str(), "rb");
+  PCRL_CHECK(probe != nullptr, "model_path: expected a readable MJCF file, got '", path, "'");
+  std::fclose(probe);
+  // Compile; MuJoCo writes parse and compile errors into the buffer.
+  char error[1024] = "";
+  mjModel* raw = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(detail::g_load_mutex);
+    raw = mj_loadXML(path.c_str(), nullptr, error, sizeof(error));
+  }
+  if (raw == nullptr) {
+    throw MujocoError("MuJoCo could not load '" + path + "': " +
+                      (error[0] != '\0' ? std::string(error) : std::string("unknown error")));
+  }
+  return std::shared_ptr<const mjModel>(raw, detail::ModelDeleter{});
+}
+
+void set_model_dir(const std::string& dir) {
+  std::lock_guard<std::mutex> lock(detail::g_model_dir_mutex);
+  detail::g_model_dir = dir;
+}
+
+std::string model_file(const std::string& name) {
+  // The directory set at run time wins, then the environment, then the source tree.
+  std::string dir;
+  {
+    std::lock_guard<std::mutex> lock(detail::g_model_dir_mutex);
+    dir = detail::g_model_dir;
+  }
+  if (dir.empty()) {
+    const char* from_env = std::getenv("PCRL_MODEL_DIR");
+    dir = (from_env != nullptr && from_env[0] != '\0') ? from_env : PCRL_SOURCE_MODEL_DIR;
+  }
+  return dir + "/" + name;
+}
+
+std::string last_mujoco_error() { return detail::tl_last_error; }
+
+std::string last_mujoco_warning() { return detail::tl_last_warning; }
+
+MujocoOptions parse_mujoco_options(const std::string& id, const EnvOptions& options,
+                                   int default_max_steps) {
+  MujocoOptions parsed;
+  parsed.max_episode_steps = default_max_steps;
+  // Numbers: only max_episode_steps, a non-negative integer.
+  for (const auto& [name, value] : options.numbers) {
+    PCRL_CHECK(name == "max_episode_steps", id, ": unknown option '", name,
+               "' (expected max_episode_steps or model_path)");
+    PCRL_CHECK(std::isfinite(value) && value >= 0 && value == std::floor(value) && value < 2e9,
+               "max_episode_steps: expected a non-negative integer, got ", value);
+    parsed.max_episode_steps = static_cast<int>(value);
+  }
+  // Strings: only model_path.
+  for (const auto& [name, value] : options.strings) {
+    PCRL_CHECK(name == "model_path", id, ": unknown option '", name,
+               "' (expected max_episode_steps or model_path)");
+    parsed.model_path = value;
+  }
+  return parsed;
+}
+
+MujocoEnv::MujocoEnv(EnvSpec spec, std::shared_ptr<const mjModel> model, int frame_skip)
+    : spec_(std::move(spec)), model_(std::move(model)), frame_skip_(frame_skip) {
+  PCRL_CHECK(model_ != nullptr, "model: expected a compiled mjModel, got null");
+  PCRL_CHECK(frame_skip_ >= 1, "frame_skip: expected >= 1, got ", frame_skip_);
+  // mj_makeData may raise an allocation error: trap it.
+  struct Ctx {
+    const mjModel* m;
+    mjData* d;
+  } ctx{model_.get(), nullptr};
+  std::string message;
+  const bool ok = detail::call_trapped(
+      [](void* p) {
+        auto* c = static_cast<Ctx*>(p);
+        c->d = mj_makeData(c->m);
+      },
+      &ctx, &message);
+  if (!ok || ctx.d == nullptr) {
+    if (ctx.d != nullptr) mj_deleteData(ctx.d);
+    throw MujocoError("MuJoCo could not allocate mjData: " + message);
+  }
+  data_.reset(ctx.d);
+}
+
+MujocoEnv::MujocoEnv(const MujocoEnv& other)
+    : MujocoEnv(other.spec_, other.model_, other.frame_skip_) {}
+
+void MujocoEnv::forward() {
+  struct Ctx {
+    const mjModel* m;
+    mjData* d;
+  } ctx{model_.get(), data_.get()};
+  std::string message;
+  if (!detail::call_trapped(
+          [](void* p) {
+            auto* c = static_cast<Ctx*>(p);
+            mj_forward(c->m, c->d);
+          },
+          &ctx, &message)) {
+    running_ = false;
+    throw MujocoError("MuJoCo error in mj_forward: " + message);
+  }
+}
+
+void MujocoEnv::reset(double* obs) {
+  // Back to the model defaults, then this env's noise around them.
+  mj_resetData(model_.get(), data_.get());
+  sample_initial_state(data_->qpos, data_->qvel);
+  forward();
+  elapsed_ = 0;
+  running_ = true;
+  write_observation(obs);
+}
+
+void MujocoEnv::set_state(const double* qpos, const double* qvel) {
+  // Validate everything before touching the simulation.
+  for (int i = 0; i < model_->nq; ++i) {
+    PCRL_CHECK(std::isfinite(qpos[i]), "qpos: expected finite entries, got ", qpos[i], " at ", i);
+  }
+  for (int i = 0; i < model_->nv; ++i) {
+    PCRL_CHECK(std::isfinite(qvel[i]), "qvel: expected finite entries, got ", qvel[i], " at ", i);
+  }
+  // A state that depends on (qpos, qvel) only: reset the data first.
+  mj_resetData(model_.get(), data_.get());
+  std::memcpy(data_->qpos, qpos, sizeof(double) * model_->nq);
+  std::memcpy(data_->qvel, qvel, sizeof(double) * model_->nv);
+  forward();
+  if (!running_) elapsed_ = 0;
+  running_ = true;
+}
+
+void MujocoEnv::state_vector(double* out) const {
+  std::memcpy(out, data_->qpos, sizeof(double) * model_->nq);
+  std::memcpy(out + model_->nq, data_->qvel, sizeof(double) * model_->nv);
+}
+
+std::array<int, mjNWARNING> MujocoEnv::warning_counts() const {
+  std::array<int, mjNWARNING> counts{};
+  for (int i = 0; i < mjNWARNING; ++i) counts[i] = data_->warning[i].number;
+  return counts;
+}
+
+void MujocoEnv::simulate(const double* ctrl) {
+  // Controls as given (MuJoCo clamps them to ctrlrange), then the physics steps.
+  std::memcpy(data_->ctrl, ctrl, sizeof(double) * model_->nu);
+  struct Ctx {
+    const mjModel* m;
+    mjData* d;
+    int n;
+  } ctx{model_.get(), data_.get(), frame_skip_};
+  std::string message;
+  if (!detail::call_trapped(
+          [](void* p) {
+            auto* c = static_cast<Ctx*>(p);
+            for (int k = 0; k < c->n; ++k) mj_step(c->m, c->d);
+            mj_rnePostConstraint(c->m, c->d);
+          },
+          &ctx, &message)) {
+    running_ = false;
+    throw MujocoError("MuJoCo error while stepping " + spec_.id + ": " + message +
+                      " (call reset() before stepping again)");
+  }
+}
+
+StepResult MujocoEnv::step(const double* action, double* obs, float* reward) {
+  // The episode must be running, and the action valid for the spec.
+  if (!running_) {
+    throw std::logic_error(spec_.id + ": step() called " +
+                           (elapsed_ == 0 ? std::string("before reset()")
+                                          : std::string("after the episode ended; call reset()")));
+  }
+  check_action(spec_, action, "action");
+  // Env-specific action, physics and reward.
+  StepResult result;
+  result.terminated = act(action, reward);
+  write_observation(obs);
+  // Time limit, as Gymnasium's TimeLimit counts it.
+  ++elapsed_;
+  result.truncated = spec_.max_episode_steps > 0 && elapsed_ >= spec_.max_episode_steps;
+  if (result.terminated || result.truncated) running_ = false;
+  return result;
+}
+
+void MujocoEnv::check_model_dims(const std::string& id, const mjModel& m, int nq, int nv, int nu) {
+  PCRL_CHECK(m.nq == nq && m.nv == nv && m.nu == nu, "model_path: ", id,
+             " expects a model with nq=", nq, ", nv=", nv, ", nu=", nu, ", got nq=", m.nq,
+             ", nv=", m.nv, ", nu=", m.nu);
+}
+
+int MujocoEnv::require_body(const std::string& id, const mjModel& m, const char* name) {
+  const int body = mj_name2id(&m, mjOBJ_BODY, name);
+  PCRL_CHECK(body >= 0, "model_path: ", id, " expects a body named '", name, "', got none");
+  return body;
+}
+
+}  // namespace pcrl::env
