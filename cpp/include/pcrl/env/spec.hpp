@@ -45,6 +45,10 @@ struct EnvSpec {
   std::vector<double> reward_low, reward_high;
   /// Steps after which an episode is truncated; 0 means no limit.
   int max_episode_steps = 0;
+  /// How many envs one OpenMP thread should step at least for threading to pay off: a
+  /// hint for VectorEnv's automatic thread count (1 for costly envs such as MuJoCo ones,
+  /// thousands for envs whose step takes nanoseconds).
+  int min_envs_per_thread = 1;
 };
 
 /// What one step reports besides the observation and reward.
@@ -73,7 +77,20 @@ class Env {
   /// Returns a fresh env of the same kind and options (sharing immutable data such as a
   /// compiled mjModel), not yet reset.
   virtual std::unique_ptr<Env> clone() const = 0;
+  /// Whether snapshot() and restore() are implemented (pickling mid-episode needs them).
+  virtual bool supports_snapshot() const { return false; }
+  /// Returns the env's full dynamic state (episode position, RNG state, ...) as numbers;
+  /// the default throws std::logic_error.
+  virtual std::vector<double> snapshot() const;
+  /// Restores a state returned by snapshot() of an env with the same spec; the default
+  /// throws std::logic_error.
+  virtual void restore(const std::vector<double>& state);
 };
+
+/// Throws std::invalid_argument unless `action` (spec.action_dim doubles) is valid for
+/// `spec`: an integral index in [0, num_actions) for a discrete env, finite entries for a
+/// continuous one. `where` prefixes the message (e.g. "actions[3]").
+void check_action(const EnvSpec& spec, const double* action, const char* where = "action");
 
 /// Constructor options of an env, by name: numbers (depth, reward_dim, max_episode_steps)
 /// and strings (a model path). Unknown names are an error for the env that receives them.

@@ -1,0 +1,179 @@
+// The batched vector env: N envs, preallocated buffers, SAME_STEP autoreset, OpenMP.
+#include "pcrl/env/vector_env.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <exception>
+#include <string>
+
+#include "pcrl/check.hpp"
+
+namespace pcrl::env {
+namespace detail {
+
+// Picks the thread count: the request if positive, else enough threads that each gets at
+// least min_envs_per_thread envs, capped by OpenMP's maximum.
+int choose_threads(int requested, int num_envs, const EnvSpec& spec) {
+  const int max_threads = std::max(1, omp_get_max_threads());
+  if (requested > 0) return std::min(requested, std::max(1, num_envs));
+  const int per_thread = std::max(1, spec.min_envs_per_thread);
+  const int useful = std::max(1, num_envs / per_thread);
+  return std::min(max_threads, useful);
+}
+
+}  // namespace detail
+
+// ---- construction ----
+
+VectorEnv::VectorEnv(const std::string& id, int num_envs, std::uint64_t seed,
+                     const EnvOptions& options, int threads)
+    : id_(id), options_(options), seed_(seed) {
+  PCRL_CHECK(num_envs >= 1, "num_envs: expected an integer >= 1, got ", num_envs);
+  // Build one env from the registry and clone it N - 1 times (clones share immutable data).
+  envs_.reserve(static_cast<std::size_t>(num_envs));
+  envs_.push_back(make_env(id, options));
+  for (int i = 1; i < num_envs; ++i) envs_.push_back(envs_.front()->clone());
+  const EnvSpec& s = spec();
+  // Preallocate every buffer once.
+  obs_.setZero(num_envs, s.obs_dim);
+  final_obs_.setZero(num_envs, s.obs_dim);
+  rewards_.setZero(num_envs, s.reward_dim);
+  terminated_.setConstant(num_envs, false);
+  truncated_.setConstant(num_envs, false);
+  done_.setConstant(num_envs, false);
+  episode_returns_.setZero(num_envs, s.reward_dim);
+  final_returns_.setZero(num_envs, s.reward_dim);
+  episode_lengths_.setZero(num_envs);
+  final_lengths_.setZero(num_envs);
+  set_threads(threads);
+  this->seed(seed);
+  reset();
+}
+
+void VectorEnv::set_threads(int threads) {
+  threads_ = detail::choose_threads(threads, num_envs(), spec());
+}
+
+Env& VectorEnv::env(int i) {
+  PCRL_CHECK(i >= 0 && i < num_envs(), "i: expected an env index in [0, ", num_envs(), "), got ", i);
+  return *envs_[static_cast<std::size_t>(i)];
+}
+
+const Env& VectorEnv::env(int i) const {
+  PCRL_CHECK(i >= 0 && i < num_envs(), "i: expected an env index in [0, ", num_envs(), "), got ", i);
+  return *envs_[static_cast<std::size_t>(i)];
+}
+
+// ---- seeding and reset ----
+
+void VectorEnv::seed(std::uint64_t seed) {
+  seed_ = seed;
+  for (std::size_t i = 0; i < envs_.size(); ++i) envs_[i]->seed(seed + i);
+}
+
+void VectorEnv::seed(const std::vector<std::uint64_t>& seeds) {
+  PCRL_CHECK(seeds.size() == envs_.size(), "seeds: expected ", envs_.size(), " seeds, got ",
+             seeds.size());
+  if (!seeds.empty()) seed_ = seeds.front();
+  for (std::size_t i = 0; i < envs_.size(); ++i) envs_[i]->seed(seeds[i]);
+}
+
+void VectorEnv::reset() {
+  const int n = num_envs();
+  // Resets are independent per env; the same thread split as step().
+  std::exception_ptr error;
+#pragma omp parallel for num_threads(threads_) schedule(static) if (threads_ > 1)
+  for (int i = 0; i < n; ++i) {
+    try {
+      envs_[static_cast<std::size_t>(i)]->reset(obs_.row(i).data());
+    } catch (...) {
+#pragma omp critical(pcrl_vector_env_error)
+      if (!error) error = std::current_exception();
+    }
+  }
+  if (error) std::rethrow_exception(error);
+  rewards_.setZero();
+  terminated_.setConstant(false);
+  truncated_.setConstant(false);
+  done_.setConstant(false);
+  episode_returns_.setZero();
+  episode_lengths_.setZero();
+}
+
+void VectorEnv::restore_row(int i, const double* obs, const double* episode_return,
+                            std::int64_t episode_length) {
+  PCRL_CHECK(i >= 0 && i < num_envs(), "i: expected an env index in [0, ", num_envs(), "), got ", i);
+  const EnvSpec& s = spec();
+  for (int j = 0; j < s.obs_dim; ++j) obs_(i, j) = obs[j];
+  for (int j = 0; j < s.reward_dim; ++j) episode_returns_(i, j) = episode_return[j];
+  PCRL_CHECK(episode_length >= 0, "episode_length: expected >= 0, got ", episode_length);
+  episode_lengths_(i) = episode_length;
+}
+
+// ---- stepping ----
+
+void VectorEnv::step(Eigen::Ref<const BatchMatrixXd> actions) {
+  const EnvSpec& s = spec();
+  PCRL_CHECK(actions.rows() == num_envs() && actions.cols() == s.action_dim,
+             "actions: expected shape (", num_envs(), ", ", s.action_dim, "), got (",
+             actions.rows(), ", ", actions.cols(), ")");
+  step(actions.data());
+}
+
+void VectorEnv::step(const double* actions) {
+  const EnvSpec& s = spec();
+  const int n = num_envs();
+  const int a_dim = s.action_dim;
+  // Check every action first, so a bad one leaves the whole batch untouched.
+  for (int i = 0; i < n; ++i) {
+    const double* a = actions + static_cast<std::ptrdiff_t>(i) * a_dim;
+    if (s.action_kind == ActionKind::Discrete) {
+      const double v = a[0];
+      if (!(v >= 0.0 && v < s.num_actions && v == static_cast<double>(static_cast<long long>(v)))) {
+        const std::string where = "actions[" + std::to_string(i) + "]";
+        check_action(s, a, where.c_str());
+      }
+    } else {
+      const std::string where = "actions[" + std::to_string(i) + "]";
+      check_action(s, a, where.c_str());
+    }
+  }
+  // Step the envs; each touches only its own rows, so any split gives the same bits.
+  std::exception_ptr error;
+#pragma omp parallel for num_threads(threads_) schedule(static) if (threads_ > 1)
+  for (int i = 0; i < n; ++i) {
+    try {
+      step_one(i, actions + static_cast<std::ptrdiff_t>(i) * a_dim);
+    } catch (...) {
+#pragma omp critical(pcrl_vector_env_error)
+      if (!error) error = std::current_exception();
+    }
+  }
+  if (error) std::rethrow_exception(error);
+}
+
+void VectorEnv::step_one(int i, const double* action) {
+  Env& e = *envs_[static_cast<std::size_t>(i)];
+  const EnvSpec& s = e.spec();
+  double* obs = obs_.row(i).data();
+  float* reward = rewards_.row(i).data();
+  const StepResult r = e.step(action, obs, reward);
+  terminated_(i) = r.terminated;
+  truncated_(i) = r.truncated;
+  const bool ended = r.terminated || r.truncated;
+  done_(i) = ended;
+  // Episode statistics in float64 (the reward itself stays float32).
+  for (int j = 0; j < s.reward_dim; ++j) episode_returns_(i, j) += static_cast<double>(reward[j]);
+  episode_lengths_(i) += 1;
+  if (!ended) return;
+  // SAME_STEP autoreset: keep the final observation and statistics, then reset in place.
+  for (int j = 0; j < s.obs_dim; ++j) final_obs_(i, j) = obs[j];
+  final_returns_.row(i) = episode_returns_.row(i);
+  final_lengths_(i) = episode_lengths_(i);
+  episode_returns_.row(i).setZero();
+  episode_lengths_(i) = 0;
+  e.reset(obs);
+}
+
+}  // namespace pcrl::env
