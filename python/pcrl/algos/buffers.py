@@ -1,0 +1,127 @@
+"""Rollout storage of PCRL-PPO and the multi-objective returns / advantages (eq. 27).
+
+The buffer holds up to ``steps`` steps of ``num_envs`` parallel envs. Every transition keeps
+the observation it was chosen in, the observation that followed (the real final one when the
+episode ended there), the env's preference, the action with its probability under the
+policy that chose it, the reward vector, and the flags that say how the step ended. A
+``valid`` mask drops steps of envs that have already run their E episodes in this round.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+
+def compute_gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
+                terminated: torch.Tensor, ended: torch.Tensor, gamma: float, lam: float
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Vector-valued generalized advantage estimation over a (T, N, m) rollout.
+
+    ``values[t]`` is v(s_t, p) and ``next_values[t]`` is v(s_{t+1}, p) for the state that
+    followed step t (the true final state when the episode ended at t). ``terminated[t]``
+    zeroes the bootstrap at an MDP end; ``ended[t]`` (terminated or truncated) stops the
+    recursion at an episode boundary. With ``lam = 1`` the advantage is R - v(s, p) with R the
+    discounted return bootstrapped only at truncations and at the end of the rollout (eq. 27).
+    Returns ``(advantages, returns)``, both (T, N, m), with returns = advantages + values.
+    """
+    if not (rewards.shape == values.shape == next_values.shape and rewards.dim() == 3):
+        raise ValueError(f"rewards/values/next_values: expected equal (T, N, m) shapes, got "
+                         f"{tuple(rewards.shape)}, {tuple(values.shape)}, {tuple(next_values.shape)}")
+    if terminated.shape != rewards.shape[:2] or ended.shape != rewards.shape[:2]:
+        raise ValueError(f"terminated/ended: expected shape {tuple(rewards.shape[:2])}, got "
+                         f"{tuple(terminated.shape)}, {tuple(ended.shape)}")
+    keep = (1.0 - terminated.to(rewards.dtype)).unsqueeze(-1)
+    carry = (1.0 - ended.to(rewards.dtype)).unsqueeze(-1)
+    deltas = rewards + gamma * keep * next_values - values
+    advantages = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    # Backwards through time; the running sum restarts at every episode boundary.
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        running = deltas[t] + gamma * lam * carry[t] * running
+        advantages[t] = running
+    return advantages, advantages + values
+
+
+@dataclass
+class Batch:
+    """The valid transitions of one rollout, flattened to B rows (time-major order)."""
+
+    obs: torch.Tensor
+    """(B, obs_dim) observations the actions were chosen in."""
+    prefs: torch.Tensor
+    """(B, m) preference of each transition."""
+    actions: torch.Tensor
+    """(B,) int64 actions."""
+    probs_old: torch.Tensor
+    """(B,) probability of each action under the policy that chose it."""
+    advantages: torch.Tensor
+    """(B, m) multi-objective advantages."""
+    returns: torch.Tensor
+    """(B, m) critic targets."""
+    env_index: torch.Tensor
+    """(B,) int64 index of the env (and so of the preference) each transition came from."""
+
+
+class RolloutBuffer:
+    """Preallocated (steps, num_envs) storage for one update's rollout."""
+
+    def __init__(self, steps: int, num_envs: int, obs_dim: int, reward_dim: int):
+        self.steps, self.num_envs = steps, num_envs
+        shape = (steps, num_envs)
+        self.obs = torch.zeros(shape + (obs_dim,))
+        self.next_obs = torch.zeros(shape + (obs_dim,))
+        self.prefs = torch.zeros(shape + (reward_dim,))
+        self.actions = torch.zeros(shape, dtype=torch.int64)
+        self.probs = torch.zeros(shape)
+        self.rewards = torch.zeros(shape + (reward_dim,))
+        self.terminated = torch.zeros(shape, dtype=torch.bool)
+        self.ended = torch.zeros(shape, dtype=torch.bool)
+        self.valid = torch.zeros(shape, dtype=torch.bool)
+        self.size = 0
+
+    def clear(self) -> None:
+        """Empties the buffer (keeps the storage)."""
+        self.size = 0
+
+    def add(self, obs: torch.Tensor, prefs: torch.Tensor, actions: torch.Tensor, probs: torch.Tensor,
+            rewards: torch.Tensor, next_obs: torch.Tensor, terminated: torch.Tensor, ended: torch.Tensor,
+            valid: torch.Tensor) -> None:
+        """Stores one step of every env."""
+        if self.size >= self.steps:
+            raise RuntimeError(f"RolloutBuffer.add: the buffer holds {self.steps} steps and is full")
+        t = self.size
+        self.obs[t] = obs
+        self.prefs[t] = prefs
+        self.actions[t] = actions
+        self.probs[t] = probs
+        self.rewards[t] = rewards
+        self.next_obs[t] = next_obs
+        self.terminated[t] = terminated
+        self.ended[t] = ended
+        self.valid[t] = valid
+        self.size += 1
+
+    def batch(self, critic: torch.nn.Module, gamma: float, lam: float) -> Batch:
+        """Computes advantages and returns with ``critic`` and flattens the valid steps.
+
+        The last stored step is treated as a cut: its bootstrap is v(next_obs) unless it
+        terminated, so a rollout that stops mid-episode still gets honest targets.
+        """
+        n = self.size
+        obs, prefs = self.obs[:n], self.prefs[:n]
+        with torch.no_grad():
+            values = critic(obs, prefs)
+            next_values = critic(self.next_obs[:n], prefs)
+        ended = self.ended[:n].clone()
+        advantages, returns = compute_gae(self.rewards[:n], values, next_values, self.terminated[:n],
+                                          ended, gamma, lam)
+        mask = self.valid[:n]
+        env_index = torch.arange(self.num_envs).expand(n, self.num_envs)
+        return Batch(obs=obs[mask], prefs=prefs[mask], actions=self.actions[:n][mask],
+                     probs_old=self.probs[:n][mask], advantages=advantages[mask],
+                     returns=returns[mask], env_index=env_index[mask])
+
+
+__all__ = ["compute_gae", "Batch", "RolloutBuffer"]

@@ -1,0 +1,211 @@
+"""Evaluation of a preference-conditioned agent on the test-preference grid (App. D).
+
+For every test preference p of ``pcrl_core.preference_grid(m, 0.1)`` (66 / 286 / 1001 / 3003
+points for 3-6 objectives) the agent runs ``episodes`` episodes and the mean return vector
+v(p) is recorded. By default the agent acts with the mode of its policy (argmax action):
+on deterministic Fruit-Tree one episode per preference then gives the exact value, and
+MO-Reacher (random initial joint velocities) uses 10. ``stochastic=True`` samples actions.
+
+Metrics (logged as ``eval/...``):
+
+- ``eval/hypervolume``: HV of the set {v(p)} against the reference point (maximization).
+  Fruit-Tree: the origin. MO-Reacher: every objective's lowest possible return, the
+  per-step minimum 1 - 4 * 0.35 = -0.4 (tip 0.21 m from the centre on the far side of a
+  target 0.14 m out) summed over the episode with the evaluation discount: a lower bound
+  every return attains or exceeds.
+- ``eval/cosine_similarity``: the mean over test preferences of cos(p, v(p)).
+- ``eval/distinct_values``: the number of distinct value vectors (rounded to 1e-6).
+- ``eval/hv_fraction``: HV divided by the best HV possible, where known: for Fruit-Tree the
+  HV of the non-dominated leaves for the first k nutrients (envs.md §1.1), computed here
+  from the env itself.
+- ``eval/onr`` (several runs only): eq. 22, ``pcrl_core.onr`` over the runs' value sets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+import pcrl_core
+from pcrl.config import TrainConfig
+
+#: A policy for evaluation: (obs (n, obs_dim) float64, p (n, m) float64) -> actions (n,) int.
+PolicyFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+#: MO-Reacher's lowest possible per-step reward: 1 - 4 * (0.21 m reach + 0.14 m target offset).
+REACHER_MIN_STEP_REWARD = 1.0 - 4.0 * (0.21 + 0.14)
+
+
+@dataclass
+class EvalResult:
+    """The values of an agent on the test grid and the metrics computed from them."""
+
+    prefs: np.ndarray
+    """(K, m) test preferences."""
+    values: np.ndarray
+    """(K, m) mean return vector per test preference."""
+    metrics: dict[str, Any] = field(default_factory=dict)
+    """eval/... metrics."""
+
+
+def rollout_values(policy: PolicyFn, make_envs: Callable[[int], Any], prefs: np.ndarray, episodes: int,
+                   gamma: float, num_envs: int, max_steps: int = 1_000_000) -> np.ndarray:
+    """Mean (discounted with ``gamma``) return vector of ``episodes`` episodes per preference.
+
+    The work items (preference, episode) are spread over a vector env of up to ``num_envs``
+    envs; an env takes the next item when its episode ends (SAME_STEP autoreset). Runs with
+    a policy that chooses all envs' actions in one call per step.
+    """
+    prefs = np.ascontiguousarray(prefs, dtype=np.float64)
+    k, m = prefs.shape
+    items = np.repeat(np.arange(k), episodes)
+    n = int(min(num_envs, items.size))
+    envs = make_envs(n)
+    try:
+        obs, _ = envs.reset()
+        obs = np.asarray(obs, dtype=np.float64)
+        assigned = items[:n].copy()
+        next_item = n
+        active = np.ones(n, dtype=bool)
+        totals = np.zeros((k, m))
+        running = np.zeros((n, m))
+        discount = np.ones(n)
+        for _ in range(max_steps):
+            if not active.any():
+                break
+            actions = np.asarray(policy(obs, prefs[assigned]))
+            obs, rewards, term, trunc, _ = envs.step(actions)
+            obs = np.asarray(obs, dtype=np.float64)
+            running += discount[:, None] * np.asarray(rewards, dtype=np.float64)
+            discount *= gamma
+            ended = (np.asarray(term, dtype=bool) | np.asarray(trunc, dtype=bool)) & active
+            for i in np.flatnonzero(ended):
+                totals[assigned[i]] += running[i]
+                if next_item < items.size:
+                    assigned[i] = items[next_item]
+                    next_item += 1
+                else:
+                    active[i] = False
+            running[ended] = 0.0
+            discount[ended] = 1.0
+        else:
+            raise RuntimeError(f"rollout_values: episodes did not end within {max_steps} steps")
+    finally:
+        envs.close()
+    return totals / episodes
+
+
+def reference_point(config: TrainConfig) -> np.ndarray:
+    """The HV reference point of a run's env (see the module docstring)."""
+    m = config.reward_dim
+    if config.env == "fruit-tree":
+        return np.zeros(m)
+    steps = config.max_episode_steps or 50
+    horizon = sum(config.eval_gamma ** t for t in range(steps))
+    return np.full(m, REACHER_MIN_STEP_REWARD * horizon)
+
+
+def fruit_tree_leaves(config: TrainConfig) -> np.ndarray:
+    """Every leaf's return vector (first k nutrients, evaluation discount), read from the env."""
+    from pcrl.algos.ppo import make_envs
+
+    depth = config.depth
+    n = 2 ** depth
+    envs = make_envs(config, n, 0)
+    try:
+        envs.reset()
+        leaves = np.zeros((n, config.reward_dim))
+        bits = np.arange(n)
+        # Leaf i is reached by the binary digits of i, most significant first (0 = left).
+        for t in range(depth):
+            actions = (bits >> (depth - 1 - t)) & 1
+            _, rewards, _, _, _ = envs.step(actions.astype(np.int64))
+            leaves += config.eval_gamma ** t * np.asarray(rewards, dtype=np.float64)
+    finally:
+        envs.close()
+    return leaves
+
+
+def best_hypervolume(config: TrainConfig) -> float | None:
+    """The largest HV any deterministic policy set can reach, where known (Fruit-Tree)."""
+    if config.env != "fruit-tree":
+        return None
+    leaves = fruit_tree_leaves(config)
+    front = leaves[np.asarray(pcrl_core.non_dominated(leaves))]
+    return float(pcrl_core.hypervolume(np.ascontiguousarray(front), reference_point(config)))
+
+
+def compute_metrics(prefs: np.ndarray, values: np.ndarray, ref: np.ndarray, best_hv: float | None = None
+                    ) -> dict[str, Any]:
+    """HV, CS, the number of distinct values and the HV fraction of a value set."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    hv = float(pcrl_core.hypervolume(values, np.ascontiguousarray(ref, dtype=np.float64)))
+    cs = float(np.mean([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)]))
+    distinct = int(np.unique(np.round(values, 6), axis=0).shape[0])
+    metrics: dict[str, Any] = {
+        "eval/hypervolume": hv,
+        "eval/cosine_similarity": cs,
+        "eval/distinct_values": distinct,
+        "eval/num_preferences": int(prefs.shape[0]),
+    }
+    if best_hv is not None and best_hv > 0:
+        metrics["eval/best_hypervolume"] = best_hv
+        metrics["eval/hv_fraction"] = hv / best_hv
+    return metrics
+
+
+def evaluate(policy: PolicyFn, config: TrainConfig, *, episodes: int | None = None,
+             resolution: float | None = None) -> EvalResult:
+    """Runs ``policy`` on the test grid of a run's env and computes the metrics."""
+    from pcrl.algos.ppo import derive_seed, make_envs
+
+    prefs = np.asarray(pcrl_core.preference_grid(config.reward_dim, resolution or config.eval_resolution))
+    episodes = episodes or config.eval_episodes
+    seed = derive_seed(config.seed, 1 << 20, 5)
+    values = rollout_values(policy, lambda n: make_envs(config, n, seed), prefs, episodes,
+                            config.eval_gamma, config.eval_envs)
+    metrics = compute_metrics(prefs, values, reference_point(config), best_hypervolume(config))
+    metrics["eval/episodes_per_preference"] = episodes
+    return EvalResult(prefs=prefs, values=values, metrics=metrics)
+
+
+def onr_across(value_sets: Sequence[np.ndarray]) -> list[float]:
+    """ONR (eq. 22) of each value set against the union of all of them."""
+    fronts = [np.ascontiguousarray(v, dtype=np.float64) for v in value_sets]
+    return [float(x) for x in pcrl_core.onr(fronts)]
+
+
+def write_eval(run_dir: Any, result: EvalResult) -> None:
+    """Writes eval.json (metrics + values) and eval.csv (one row per test preference) atomically."""
+    from pathlib import Path
+
+    from pcrl import io as pio
+
+    run_dir = Path(run_dir)
+    m = result.prefs.shape[1]
+    payload = dict(result.metrics)
+    payload["prefs"] = result.prefs.tolist()
+    payload["values"] = result.values.tolist()
+    pio.atomic_write_json(run_dir / pio.EVAL_JSON, payload)
+    header = [f"p{i}" for i in range(m)] + [f"v{i}" for i in range(m)] + ["cosine_similarity"]
+    rows = []
+    for p, v in zip(result.prefs, result.values):
+        rows.append([f"{x:.6g}" for x in p] + [f"{x:.9g}" for x in v]
+                    + [f"{pcrl_core.cosine_similarity(p, v):.9g}"])
+    pio.atomic_write_csv(run_dir / pio.EVAL_CSV, header, rows)
+
+
+__all__ = [
+    "EvalResult",
+    "REACHER_MIN_STEP_REWARD",
+    "rollout_values",
+    "reference_point",
+    "fruit_tree_leaves",
+    "best_hypervolume",
+    "compute_metrics",
+    "evaluate",
+    "onr_across",
+    "write_eval",
+]

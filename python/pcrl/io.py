@@ -1,0 +1,150 @@
+"""Files of a run: atomic writes, the JSONL metrics log, checkpoints, optional TensorBoard.
+
+Every results file and checkpoint is written to a temporary file in the same directory
+and moved into place with ``os.replace``, so a killed run leaves either the old file or
+the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+#: File names inside a run directory.
+CONFIG_FILE = "config.json"
+METRICS_FILE = "metrics.jsonl"
+CHECKPOINT_FILE = "checkpoint.pt"
+MODEL_FILE = "model.pt"
+EVAL_JSON = "eval.json"
+EVAL_CSV = "eval.csv"
+FIGURES_DIR = "figures"
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Writes ``data`` to ``path`` through a temporary file and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Writes UTF-8 text atomically."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
+    """Writes ``obj`` as indented JSON atomically."""
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def atomic_write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
+    """Writes a CSV file (header row, then rows) atomically."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    atomic_write_text(path, buffer.getvalue())
+
+
+def atomic_torch_save(path: str | os.PathLike, obj: Any) -> None:
+    """``torch.save`` into a temporary file, then ``os.replace`` it onto ``path``."""
+    import torch
+
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    """Reads a JSON file."""
+    with open(path, encoding="utf-8") as handle:
+        return json.load(handle)
+
+
+class MetricsLog:
+    """Appends one JSON object per line to ``metrics.jsonl`` (and to TensorBoard if asked).
+
+    ``offset`` is the file size after the last complete line; a checkpoint stores it and
+    a resumed run truncates the file back to it, so no line is written twice.
+    """
+
+    def __init__(self, run_dir: str | os.PathLike, *, offset: int | None = None, tensorboard: bool = False):
+        self.path = Path(run_dir) / METRICS_FILE
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        mode = "r+b" if self.path.exists() else "w+b"
+        self._handle = open(self.path, mode)
+        self._handle.truncate(0 if offset is None else offset)
+        self._handle.seek(0, os.SEEK_END)
+        self._writer = _tensorboard_writer(Path(run_dir) / "tensorboard") if tensorboard else None
+
+    @property
+    def offset(self) -> int:
+        """Bytes written so far (the end of the last complete line)."""
+        return self._handle.tell()
+
+    def write(self, record: dict[str, Any], step: int | None = None) -> None:
+        """Appends ``record`` as one line; numbers also go to TensorBoard under their key."""
+        self._handle.write((json.dumps(record, sort_keys=True) + "\n").encode("utf-8"))
+        self._handle.flush()
+        if self._writer is not None and step is not None:
+            for key, value in record.items():
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    self._writer.add_scalar(key, value, step)
+
+    def close(self) -> None:
+        """Closes the log file (and the TensorBoard writer)."""
+        self._handle.close()
+        if self._writer is not None:
+            self._writer.close()
+
+
+def read_metrics(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
+    """Every record of a run's ``metrics.jsonl``."""
+    path = Path(run_dir) / METRICS_FILE
+    if not path.exists():
+        return []
+    with open(path, encoding="utf-8") as handle:
+        return [json.loads(line) for line in handle if line.strip()]
+
+
+def _tensorboard_writer(log_dir: Path) -> Any:
+    """A TensorBoard SummaryWriter, or None when tensorboard is not installed."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(log_dir=str(log_dir))
+
+
+__all__ = [
+    "CONFIG_FILE",
+    "METRICS_FILE",
+    "CHECKPOINT_FILE",
+    "MODEL_FILE",
+    "EVAL_JSON",
+    "EVAL_CSV",
+    "FIGURES_DIR",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_write_json",
+    "atomic_write_csv",
+    "atomic_torch_save",
+    "read_json",
+    "MetricsLog",
+    "read_metrics",
+]

@@ -1,0 +1,171 @@
+"""Figures of a run: the value set in objective space (Fig. 4) and tip heatmaps (Fig. 6).
+
+``plot_run(run_dir)`` reads ``eval.json`` (written by ``pcrl eval`` / ``pcrl train``) and
+draws, with matplotlib's non-interactive Agg backend:
+
+- ``values_3d.png``: the values v(p) of the first three objectives in 3-D, coloured by
+  the preference, with the rays of a few test preferences (Fig. 4a);
+- ``values_pairs.png``: every pair of objectives in 2-D (Fig. 4b-d for three objectives);
+- MO-Reacher only, ``tip_heatmaps.png``: the density of the fingertip position over 10
+  episodes for four preferences (Fig. 6b). The tip is derived from the observation:
+  with [cos q0, cos q1, sin q0, sin q1, ...] the tip is
+  0.1 (cos q0, sin q0) + 0.11 (cos(q0 + q1), sin(q0 + q1)) (a 0.1 m link, then 0.1 m to
+  the elbow-side end of the second link plus the 0.01 m fingertip offset).
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pcrl import io as pio
+
+#: Objective names of Fruit-Tree, in reward order.
+FRUIT_TREE_OBJECTIVES = ("Protein", "Carbs", "Fats", "Vitamins", "Minerals", "Water")
+
+#: MO-Reacher's targets (world xy), in reward order.
+REACHER_TARGETS = ((0.14, 0.0), (-0.14, 0.0), (0.0, 0.14), (0.0, -0.14))
+
+#: The four preferences of Fig. 6b.
+REACHER_HEATMAP_PREFS = ((0.0, 1.0, 0.0, 0.0), (0.0, 0.67, 0.33, 0.0), (0.0, 0.33, 0.67, 0.0), (0.0, 0.0, 1.0, 0.0))
+
+
+def _pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def objective_names(env: str, m: int) -> list[str]:
+    """Axis labels of the objectives."""
+    if env == "fruit-tree":
+        return list(FRUIT_TREE_OBJECTIVES[:m])
+    return [f"target {i + 1} {REACHER_TARGETS[i]}" if i < 4 else f"objective {i}" for i in range(m)]
+
+
+def reacher_tip_xy(obs: np.ndarray) -> np.ndarray:
+    """Fingertip xy (n, 2) from MO-Reacher observations (n, 6)."""
+    obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+    c0, c1, s0, s1 = obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3]
+    c01 = c0 * c1 - s0 * s1
+    s01 = s0 * c1 + c0 * s1
+    return np.stack((0.1 * c0 + 0.11 * c01, 0.1 * s0 + 0.11 * s01), axis=-1)
+
+
+def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir: Path, title: str) -> list[Path]:
+    """The 3-D view (first three objectives) and the pairwise 2-D views of a value set."""
+    plt = _pyplot()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    m = values.shape[1]
+    colour = prefs[:, :3] / np.maximum(prefs[:, :3].sum(1, keepdims=True), 1e-12) if m >= 3 else None
+    written: list[Path] = []
+    # 3-D scatter with a few preference rays (Fig. 4a).
+    if m >= 3:
+        fig = plt.figure(figsize=(6, 5))
+        ax = fig.add_subplot(projection="3d")
+        ax.scatter(values[:, 0], values[:, 1], values[:, 2], c=colour, s=18, depthshade=False)
+        reach = float(np.max(np.abs(values[:, :3]))) or 1.0
+        corner = np.eye(3)
+        for ray in list(corner) + [np.full(3, 1 / 3)]:
+            end = ray / np.linalg.norm(ray) * reach
+            ax.plot([0, end[0]], [0, end[1]], [0, end[2]], color="grey", lw=0.8, ls="--")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
+        ax.set_zlabel(names[2])
+        ax.set_title(title)
+        path = out_dir / "values_3d.png"
+        _save(fig, path)
+        written.append(path)
+    # Every pair of objectives in 2-D (Fig. 4b-d).
+    pairs = list(itertools.combinations(range(m), 2))
+    cols = min(3, len(pairs))
+    rows = int(np.ceil(len(pairs) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.6 * rows), squeeze=False)
+    for ax, (i, j) in zip(axes.flat, pairs):
+        ax.scatter(values[:, i], values[:, j], c=colour, s=14)
+        ax.set_xlabel(names[i])
+        ax.set_ylabel(names[j])
+    for ax in list(axes.flat)[len(pairs):]:
+        ax.axis("off")
+    fig.suptitle(title)
+    path = out_dir / "values_pairs.png"
+    _save(fig, path)
+    written.append(path)
+    return written
+
+
+def plot_tip_heatmaps(agent: Any, config: Any, out_dir: Path, episodes: int = 10) -> Path:
+    """Fig. 6b: fingertip density of ``episodes`` episodes for each of four preferences."""
+    from pcrl.algos.ppo import derive_seed, make_envs
+
+    plt = _pyplot()
+    prefs = np.asarray(REACHER_HEATMAP_PREFS, dtype=np.float64)
+    prefs = prefs / prefs.sum(1, keepdims=True)
+    fig, axes = plt.subplots(1, len(prefs), figsize=(4 * len(prefs), 4), squeeze=False)
+    for ax, p in zip(axes.flat, prefs):
+        envs = make_envs(config, episodes, derive_seed(config.seed, 1 << 21, 6))
+        obs, _ = envs.reset()
+        tips = []
+        alive = np.ones(episodes, dtype=bool)
+        # Every env runs one episode; the tip of every visited state is recorded.
+        while alive.any():
+            tips.append(reacher_tip_xy(obs)[alive])
+            actions = agent.act(np.asarray(obs, dtype=np.float64), p)
+            obs, _, term, trunc, _ = envs.step(actions)
+            alive &= ~(np.asarray(term, dtype=bool) | np.asarray(trunc, dtype=bool))
+        envs.close()
+        xy = np.concatenate(tips)
+        ax.hist2d(xy[:, 0], xy[:, 1], bins=40, range=[[-0.22, 0.22], [-0.22, 0.22]], cmap="jet")
+        for tx, ty in REACHER_TARGETS:
+            ax.plot(tx, ty, marker="o", color="white", markeredgecolor="black")
+        ax.set_aspect("equal")
+        ax.set_title("p = [" + ", ".join(f"{x:.2f}" for x in p) + "]")
+    fig.suptitle(f"fingertip coverage: {config.default_run_name()}")
+    path = out_dir / "tip_heatmaps.png"
+    _save(fig, path)
+    return path
+
+
+def _save(fig: Any, path: Path) -> None:
+    """Saves a figure atomically as PNG and closes it."""
+    import io
+
+    buffer = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buffer, format="png", dpi=110)
+    _pyplot().close(fig)
+    pio.atomic_write_bytes(path, buffer.getvalue())
+
+
+def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """Draws every figure of a run (evaluating it first when eval.json is missing)."""
+    from pcrl.agent import load
+    from pcrl.config import TrainConfig
+
+    run_dir = Path(run_dir)
+    out = Path(out_dir) if out_dir else run_dir / pio.FIGURES_DIR
+    config = TrainConfig.from_dict(pio.read_json(run_dir / pio.CONFIG_FILE))
+    eval_path = run_dir / pio.EVAL_JSON
+    if not eval_path.exists():
+        from pcrl.evaluate import evaluate, write_eval
+
+        agent = load(run_dir)
+        write_eval(run_dir, evaluate(agent.policy_fn(), config))
+    payload = pio.read_json(eval_path)
+    prefs, values = np.asarray(payload["prefs"]), np.asarray(payload["values"])
+    title = (f"{config.default_run_name()}: HV {payload['eval/hypervolume']:.4g}, "
+             f"CS {payload['eval/cosine_similarity']:.3f}")
+    written = plot_values(prefs, values, objective_names(config.env, config.reward_dim), out, title)
+    if config.env == "mo-reacher":
+        written.append(plot_tip_heatmaps(load(run_dir), config, out))
+    return written
+
+
+__all__ = ["objective_names", "reacher_tip_xy", "plot_values", "plot_tip_heatmaps", "plot_run"]

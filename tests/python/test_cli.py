@@ -1,0 +1,139 @@
+"""The pcrl command and the config: help from docstrings, presets, clear errors on bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from pcrl import cli
+from pcrl import io as pio
+from pcrl.config import PRESETS, TrainConfig, build_config, field_docs
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+    return env
+
+
+def test_every_field_has_a_docstring():
+    docs = field_docs()
+    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    assert sorted(docs) == sorted(names)
+    assert all(len(doc) > 10 and doc.endswith((".", ")")) for doc in docs.values())
+
+
+def test_help_text_comes_from_the_docstrings(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--help"])
+    assert exit_info.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    for name, doc in field_docs().items():
+        if name == "env":
+            continue
+        assert "--" + name.replace("_", "-") in out
+        assert " ".join(doc.split()[:6]) in out, name
+
+
+def test_presets_follow_the_paper_tables():
+    tree = build_config("fruit-tree", None, {})
+    assert (tree.lr, tree.hidden_layers, tree.hidden_units, tree.clip_eps, tree.entropy_coef) == (3e-4, 3, 256, 0.001, 0.001)
+    assert (tree.update_epochs, tree.timesteps_per_update, tree.episodes_per_preference) == (3, 100, 20)
+    assert tree.num_preference_samples == 3000 and tree.gamma == 0.99
+    reacher = build_config("mo-reacher", None, {"method": "epo", "seed": 1})
+    assert (reacher.max_episode_steps, reacher.episodes_per_preference, reacher.num_preference_samples) == (250, 40, 600)
+    assert (reacher.lam_start, reacher.lam_end, reacher.cagrad_c, reacher.eval_episodes) == (10.0, 20.0, 0.1, 10)
+    assert reacher.default_run_name() == "mo-reacher-4d-epo-s1"
+    quick = build_config("fruit-tree", "quick", {"reward_dim": 5})
+    assert quick.num_preference_samples < tree.num_preference_samples and quick.reward_dim == 5
+    assert set(PRESETS) == {"fruit-tree", "mo-reacher", "quick"}
+
+
+def test_config_round_trips_and_rejects_unknown_fields():
+    config = build_config("fruit-tree", "quick", {"method": "ls", "seed": 4})
+    assert TrainConfig.from_dict(json.loads(config.to_json())) == config
+    with pytest.raises(ValueError, match="unknown field"):
+        TrainConfig.from_dict({**config.to_dict(), "learning_rate": 1.0})
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("method", "sgd", "method"), ("reward_dim", 7, "reward_dim"), ("depth", 4, "depth"),
+    ("gamma", 1.5, "gamma"), ("cagrad_c", 1.0, "cagrad_c"), ("num_envs", 0, "num_envs"),
+    ("timesteps_per_update", 1, "timesteps_per_update"), ("seed", -1, "seed"),
+])
+def test_validate_names_the_field(field, value, match):
+    config = TrainConfig(**{field: value})
+    with pytest.raises(ValueError, match=match):
+        config.validate()
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["train", "fruit-tree", "--method", "sgd"], "invalid choice: 'sgd'"),
+    (["train", "fruit-tree", "--seed", "abc"], "invalid int value: 'abc'"),
+    (["train", "fruit-tree", "--reward-dim", "9"], "reward_dim: expected 3..6"),
+    (["train", "fruit-tree", "--gamma", "0"], "gamma: expected a value in (0, 1]"),
+    (["train", "pong"], "invalid choice: 'pong'"),
+    (["train"], "give an ENV"),
+    (["train", "--resume", "/nonexistent/run"], "not a pcrl run directory"),
+    (["eval", "/nonexistent/run"], "not a pcrl run directory"),
+    (["plot", "/nonexistent/run"], "not a pcrl run directory"),
+    (["eval", "x", "--episodes", "0"], "expected a positive integer"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_input_is_a_clear_argparse_error(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_resume_rejects_new_settings(tmp_path, capsys):
+    (tmp_path / pio.CONFIG_FILE).write_text(TrainConfig().to_json())
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--resume", str(tmp_path), "--seed", "2"])
+    assert exit_info.value.code == 2
+    assert "give no ENV" in capsys.readouterr().err
+
+
+def test_existing_run_is_not_overwritten_silently(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text("{}")
+    with pytest.raises(SystemExit):
+        cli.main(["train", "fruit-tree", "--run-dir", str(run)])
+    assert "already exists" in capsys.readouterr().err
+    assert (run / "config.json").read_text() == "{}"
+
+
+def test_console_entry_exits_non_zero_in_a_subprocess():
+    out = subprocess.run([sys.executable, "-m", "pcrl", "train", "fruit-tree", "--clip-eps", "-1"],
+                         capture_output=True, text=True, env=_env(), timeout=60)
+    assert out.returncode == 2
+    assert "clip_eps: expected > 0" in out.stderr
+
+
+def test_eval_and_plot_of_a_trained_run(tmp_path, capsys):
+    run = tmp_path / "run"
+    argv = ["train", "fruit-tree", "--run-dir", str(run), "--reward-dim", "3", "--num-preference-samples", "2",
+            "--episodes-per-preference", "1", "--num-envs", "2", "--timesteps-per-update", "4",
+            "--hidden-units", "8", "--eval-resolution", "0.5", "--no-progress", "--no-plots"]
+    assert cli.main(argv) == 0
+    other = tmp_path / "other"
+    argv[argv.index(str(run))] = str(other)
+    argv[argv.index("--num-preference-samples") + 1] = "4"
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    assert cli.main(["eval", str(run), str(other)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("eval/onr") == 2 and "eval/hypervolume" in out
+    payload = json.loads((run / "eval.json").read_text())
+    assert 0.0 <= payload["eval/onr"] <= 1.0
+    assert cli.main(["plot", str(run)]) == 0
+    for name in ("values_3d.png", "values_pairs.png"):
+        path = run / "figures" / name
+        assert path.exists() and path.read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,167 @@
+"""Evaluation: hand-computed metrics for fixed policies, the best-HV constants, the agent API."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import pcrl_core
+from pcrl import evaluate as ev
+from pcrl.agent import Agent, load
+from pcrl.algos.networks import Actor, Critic
+from pcrl.config import TrainConfig
+from pcrl.plots import reacher_tip_xy
+
+DATA = Path("/work/shared/data/fruit_tree_depth6.csv")
+
+
+def _leaf_table() -> np.ndarray:
+    """The 64 depth-6 leaves (reference data), in leaf order, 6 nutrients."""
+    with open(DATA) as handle:
+        rows = list(csv.DictReader(handle))
+    keys = ["protein", "carbs", "fats", "vitamins", "minerals", "water"]
+    return np.array([[float(r[k]) for k in keys] for r in rows])
+
+
+def _always(action: int):
+    return lambda obs, p: np.full(len(obs), action, dtype=np.int64)
+
+
+@pytest.mark.parametrize("action,leaf", [(0, 0), (1, 63)])
+def test_fixed_leaf_policy_metrics_by_hand(action, leaf):
+    config = TrainConfig(reward_dim=3, eval_envs=16)
+    result = ev.evaluate(_always(action), config)
+    value = _leaf_table()[leaf, :3]
+    assert result.prefs.shape == (66, 3)
+    np.testing.assert_allclose(result.values, np.tile(value, (66, 1)), atol=1e-6)
+    # One point: HV against the origin is the box volume; CS is the mean cosine by hand.
+    m = result.metrics
+    assert m["eval/hypervolume"] == pytest.approx(np.prod(value), rel=1e-5)
+    cos = [p @ value / (np.linalg.norm(p) * np.linalg.norm(value)) for p in result.prefs]
+    assert m["eval/cosine_similarity"] == pytest.approx(np.mean(cos), rel=1e-6)
+    assert m["eval/distinct_values"] == 1
+    assert m["eval/num_preferences"] == 66
+    assert m["eval/hv_fraction"] == pytest.approx(np.prod(value) / 262.878852, rel=1e-5)
+
+
+def test_episode_mean_and_discount():
+    # Alternating first action (per preference row), then left: two leaves averaged over 2 episodes.
+    calls = {"n": 0}
+
+    def policy(obs, p):
+        calls["n"] += 1
+        return np.where(obs[:, 0] == 0, p[:, 0] > 0.5, 0).astype(np.int64)
+
+    config = TrainConfig(reward_dim=3, eval_envs=3, eval_gamma=0.5)
+    prefs = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    values = ev.rollout_values(policy, lambda n: ev_make(config, n), prefs, episodes=2, gamma=0.5, num_envs=3)
+    leaves = _leaf_table()[:, :3]
+    np.testing.assert_allclose(values[0], 0.5 ** 5 * leaves[32], atol=1e-6)  # R then L x5: leaf 100000b
+    np.testing.assert_allclose(values[1], 0.5 ** 5 * leaves[0], atol=1e-6)
+    assert calls["n"] >= 6
+
+
+def ev_make(config, n):
+    from pcrl.algos.ppo import make_envs
+
+    return make_envs(config, n, 0)
+
+
+@pytest.mark.parametrize("k,best", [(3, 262.878852), (4, 1168.798075), (6, 12575.873297)])
+def test_best_hypervolume_matches_envs_table(k, best):
+    config = TrainConfig(reward_dim=k)
+    assert ev.best_hypervolume(config) == pytest.approx(best, abs=3e-4)
+    leaves = ev.fruit_tree_leaves(config)
+    np.testing.assert_allclose(leaves, _leaf_table()[:, :k], atol=1e-6)
+
+
+def test_compute_metrics_two_points_by_hand():
+    prefs = np.array([[1.0, 0.0], [0.0, 1.0]])
+    values = np.array([[3.0, 1.0], [1.0, 2.0]])
+    m = ev.compute_metrics(prefs, values, np.zeros(2), best_hv=10.0)
+    # Union of [0,3]x[0,1] and [0,1]x[0,2]: 3 + 2 - 1.
+    assert m["eval/hypervolume"] == pytest.approx(4.0)
+    assert m["eval/cosine_similarity"] == pytest.approx((3 / np.sqrt(10) + 2 / np.sqrt(5)) / 2)
+    assert m["eval/distinct_values"] == 2
+    assert m["eval/hv_fraction"] == pytest.approx(0.4)
+    before = values.copy()
+    ev.compute_metrics(prefs, values, np.zeros(2))
+    np.testing.assert_array_equal(values, before)
+
+
+def test_reference_points():
+    np.testing.assert_array_equal(ev.reference_point(TrainConfig(reward_dim=5)), np.zeros(5))
+    reacher = TrainConfig(env="mo-reacher", reward_dim=4, max_episode_steps=250)
+    np.testing.assert_allclose(ev.reference_point(reacher), np.full(4, -0.4 * 250))
+    reacher.eval_gamma = 0.99
+    np.testing.assert_allclose(ev.reference_point(reacher), np.full(4, -0.4 * (1 - 0.99 ** 250) / 0.01))
+
+
+def test_onr_across_runs():
+    a = np.array([[3.0, 3.0], [1.0, 1.0]])
+    b = np.array([[2.0, 2.0], [4.0, 0.5]])
+    # Union front: (3,3) and (4,0.5); a keeps 1 of 2, b keeps 1 of 2.
+    assert ev.onr_across([a, b]) == pytest.approx([0.5, 0.5])
+    assert ev.onr_across([a, a * 2]) == pytest.approx([0.0, 1.0])
+
+
+def _agent(reward_dim=3, obs_dim=2, num_actions=2) -> Agent:
+    torch.manual_seed(0)
+    config = TrainConfig(reward_dim=reward_dim)
+    return Agent(config, Actor(obs_dim, reward_dim, num_actions, 1, 8), Critic(obs_dim, reward_dim, 1, 8))
+
+
+def test_agent_act_shapes_and_broadcast():
+    agent = _agent()
+    p = np.array([0.2, 0.3, 0.5])
+    a = agent.act(np.array([0, 0]), p)
+    assert isinstance(a, int) and a in (0, 1)
+    batch = agent.act(np.zeros((4, 2)), p)
+    assert batch.shape == (4,) and batch.dtype == np.int64
+    probs = agent.action_probs(np.zeros((4, 2)), np.tile(p, (4, 1)))
+    np.testing.assert_allclose(probs.sum(-1), 1.0, rtol=1e-6)
+    assert np.all(batch == probs.argmax(-1))
+    assert agent.value(np.array([0, 0]), p).shape == (3,)
+    sampled = agent.act(np.zeros((200, 2)), p, deterministic=False, rng=np.random.default_rng(0))
+    assert set(np.unique(sampled)) <= {0, 1}
+
+
+@pytest.mark.parametrize("bad,match", [
+    (np.array([0.5, 0.5]), "expected 3 entries"),
+    (np.array([0.5, 0.6, -0.1]), "non-negative"),
+    (np.array([0.5, 0.6, 0.1]), "summing to 1"),
+    (np.array([np.nan, 0.5, 0.5]), "finite"),
+    (np.full((3, 3), 1 / 3), "one per observation"),
+])
+def test_agent_rejects_bad_preferences(bad, match):
+    with pytest.raises(ValueError, match=match):
+        _agent().act(np.zeros((2, 2)), bad)
+
+
+def test_load_rejects_missing_runs(tmp_path):
+    with pytest.raises(FileNotFoundError, match="run_dir"):
+        load(tmp_path / "nope")
+    (tmp_path / "config.json").write_text(TrainConfig().to_json())
+    with pytest.raises(FileNotFoundError, match="neither"):
+        load(tmp_path)
+
+
+def test_reacher_tip_from_observation():
+    def obs(q0, q1):
+        return np.array([np.cos(q0), np.cos(q1), np.sin(q0), np.sin(q1), 0.0, 0.0])
+
+    np.testing.assert_allclose(reacher_tip_xy(obs(0.0, 0.0)), [[0.21, 0.0]], atol=1e-12)
+    # The reset pose (0, 3.1415/2) puts the tip at (0.1000051, 0.11) (envs.md §2.2).
+    np.testing.assert_allclose(reacher_tip_xy(obs(0.0, 3.1415 / 2)), [[0.1000051, 0.11]], atol=1e-7)
+    np.testing.assert_allclose(reacher_tip_xy(obs(np.pi / 2, 0.0)), [[0.0, 0.21]], atol=1e-12)
+
+
+def test_metrics_use_the_core():
+    # A cross-check of the CS definition against the core's own function.
+    p, v = np.array([0.2, 0.8]), np.array([1.0, 3.0])
+    m = ev.compute_metrics(p[None], v[None], np.zeros(2))
+    assert m["eval/cosine_similarity"] == pytest.approx(pcrl_core.cosine_similarity(p, v))
