@@ -1,10 +1,394 @@
-// Python bindings of pcrl's moo concept.
+// Python bindings of pcrl's multi-objective core: simplex, similarity, Gram, min-norm, directions.
+// Only conversion and shape checks live here (with the GIL held); the numerics and value checks
+// are the core's, run with the GIL released for the batch-sized work.
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <string>
+
 #include "bind.hpp"
+#include "pcrl/directions.hpp"
+#include "pcrl/gram.hpp"
+#include "pcrl/min_norm.hpp"
+#include "pcrl/similarity.hpp"
+#include "pcrl/simplex.hpp"
 
 namespace py = pybind11;
 
 namespace pcrl {
+namespace {
 
-void bind_moo(py::module_& m) { (void)m; }
+// A numeric numpy view of obj: numpy arrays as they are, anything else through numpy.asarray
+// (CPU torch tensors, lists, objects with __array__).
+py::array as_numpy(py::handle obj, const char* name) {
+  if (py::isinstance<py::array>(obj)) return py::reinterpret_borrow<py::array>(obj);
+  try {
+    return py::module_::import("numpy").attr("asarray")(obj);
+  } catch (py::error_already_set& e) {
+    throw py::value_error(std::string(name) + ": expected an array-like (numpy array, CPU tensor, list), got " +
+                          std::string(py::str(py::type::of(obj).attr("__name__"))) + " (" + e.what() + ")");
+  }
+}
+
+// Whether an array's dtype is a real number type (bool, complex and objects are refused).
+void check_real(const py::array& a, const char* name) {
+  const char kind = a.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u')
+    throw py::value_error(std::string(name) + ": expected a real-valued array, got dtype " +
+                          std::string(py::str(a.dtype())));
+}
+
+// Describes a shape as "(a, b)" for messages.
+std::string shape_of(const py::array& a) {
+  std::ostringstream os;
+  os << '(';
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) os << (i ? ", " : "") << a.shape(i) << (a.ndim() == 1 ? "," : "");
+  os << ')';
+  return os.str();
+}
+
+// A 1-D float64 vector (a copy: these are m entries).
+Eigen::VectorXd vector_arg(py::handle obj, const char* name) {
+  py::array a = as_numpy(obj, name);
+  check_real(a, name);
+  if (a.ndim() != 1)
+    throw py::value_error(std::string(name) + ": expected a 1-D array, got shape " + shape_of(a));
+  auto d = py::array_t<double, py::array::forcecast>::ensure(a);
+  Eigen::VectorXd out(d.shape(0));
+  for (py::ssize_t i = 0; i < d.shape(0); ++i) out[i] = d.at(i);
+  return out;
+}
+
+// A 2-D float64 C-contiguous array (zero-copy when it already is one).
+py::array_t<double, py::array::c_style> matrix_arg(py::handle obj, const char* name) {
+  py::array a = as_numpy(obj, name);
+  check_real(a, name);
+  if (a.ndim() != 2)
+    throw py::value_error(std::string(name) + ": expected a 2-D array, got shape " + shape_of(a));
+  return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+}
+
+// A Jacobian (m, B): float32 or float64 C-contiguous used in place; other real dtypes and
+// layouts are converted once (to float64, or to contiguous float32 for a strided float32).
+py::array jacobian_arg(py::handle obj, const char* name = "J") {
+  py::array a = as_numpy(obj, name);
+  check_real(a, name);
+  if (a.ndim() != 2)
+    throw py::value_error(std::string(name) + ": expected a 2-D array of shape (m, B), one row per objective, got shape " +
+                          shape_of(a));
+  if (a.shape(0) < 2)
+    throw py::value_error(std::string(name) + ": expected m >= 2 rows (one per objective), got shape " + shape_of(a));
+  if (a.shape(1) < 1)
+    throw py::value_error(std::string(name) + ": expected B >= 1 columns, got shape " + shape_of(a));
+  if (a.dtype().is(py::dtype::of<float>()))
+    return py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(a);
+  return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+}
+
+bool is_float32(const py::array& a) { return a.dtype().is(py::dtype::of<float>()); }
+
+// Zero-copy Eigen views of a checked Jacobian.
+Eigen::Map<const RowMatrixXd> view_d(const py::array& a) {
+  return Eigen::Map<const RowMatrixXd>(static_cast<const double*>(a.data()), a.shape(0), a.shape(1));
+}
+Eigen::Map<const RowMatrixXf> view_f(const py::array& a) {
+  return Eigen::Map<const RowMatrixXf>(static_cast<const float*>(a.data()), a.shape(0), a.shape(1));
+}
+
+// A required argument that Python let default to None.
+void require(const py::object& obj, const char* func, const char* what) {
+  if (obj.is_none()) throw py::type_error(std::string(func) + "() missing required argument " + what);
+}
+
+// Runs one method on J (zero-copy), returning d with J's dtype, or (d, c) when asked.
+py::object run_direction(Method method, py::handle J_obj, const Eigen::VectorXd& p, const Eigen::VectorXd& v,
+                         const DirectionParams& params, bool return_coeffs) {
+  py::array J = jacobian_arg(J_obj);
+  const Eigen::Index m = J.shape(0), B = J.shape(1);
+  py::array_t<double> c(m);
+  Eigen::Map<Eigen::VectorXd> cm(c.mutable_data(), m);
+  py::object d_out;
+  if (is_float32(J)) {
+    py::array_t<float> d(B);
+    Eigen::Map<Eigen::VectorXf> dm(d.mutable_data(), B);
+    auto Jm = view_f(J);
+    {
+      py::gil_scoped_release release;
+      direction(method, Jm, p, v, params, dm, cm);
+    }
+    d_out = std::move(d);
+  } else {
+    py::array_t<double> d(B);
+    Eigen::Map<Eigen::VectorXd> dm(d.mutable_data(), B);
+    auto Jm = view_d(J);
+    {
+      py::gil_scoped_release release;
+      direction(method, Jm, p, v, params, dm, cm);
+    }
+    d_out = std::move(d);
+  }
+  if (return_coeffs) return py::make_tuple(d_out, c);
+  return d_out;
+}
+
+}  // namespace
+
+void bind_moo(py::module_& m) {
+  // ---- simplex ----
+  m.def(
+      "project_simplex", [](py::handle x) { return project_simplex(vector_arg(x, "x")); }, py::arg("x"),
+      "Euclidean projection of x (m >= 2 finite entries) onto the probability simplex; returns (m,) float64.");
+  m.def(
+      "sample_preferences",
+      [](Eigen::Index n, Eigen::Index mm, py::int_ seed) {
+        if (py::int_(0) > seed || seed >= py::int_(py::module_::import("builtins").attr("pow")(2, 64)))
+          throw py::value_error("seed: expected an integer in [0, 2**64), got " + std::string(py::str(seed)));
+        const auto s = seed.cast<std::uint64_t>();
+        RowMatrixXd out;
+        {
+          py::gil_scoped_release release;
+          out = sample_preferences(n, mm, s);
+        }
+        return out;
+      },
+      py::arg("n"), py::arg("m"), py::arg("seed"),
+      "(n, m) float64 preferences drawn uniformly on the simplex (Dirichlet(1)), fully determined by seed.");
+  m.def(
+      "preference_grid", [](Eigen::Index mm, double resolution) { return preference_grid(mm, resolution); },
+      py::arg("m"), py::arg("resolution") = 0.1,
+      "(K, m) float64 grid of preferences whose entries are multiples of resolution = 1/k, zeros included, in\n"
+      "ascending lexicographic order. K = 66, 286, 1001, 3003 for m = 3..6 at 0.1 (the paper's App. D test set).");
+
+  // ---- similarity ----
+  m.def(
+      "psi", [](py::handle p, py::handle v) { return psi(vector_arg(p, "p"), vector_arg(v, "v")); }, py::arg("p"),
+      py::arg("v"),
+      "Psi(p, v) = -1/2 ||max_i(v_i/p_i) p - v||^2 (Definition 4.1, eq. 8); the max runs over the p_i > 0.");
+  m.def(
+      "psi_grad", [](py::handle p, py::handle v) { return psi_grad(vector_arg(p, "p"), vector_arg(v, "v")); },
+      py::arg("p"), py::arg("v"),
+      "The similarity gradient of eq. 44, max_i(v_i/p_i) p - v: non-negative on the open simplex, -v_i where\n"
+      "p_i = 0. Not the exact derivative of eq. 8 (see psi_exact_grad).");
+  m.def(
+      "psi_exact_grad",
+      [](py::handle p, py::handle v) { return psi_exact_grad(vector_arg(p, "p"), vector_arg(v, "v")); },
+      py::arg("p"), py::arg("v"),
+      "The exact derivative of eq. 8 in v: psi_grad with -(r.p)/p_k added at the argmax component k.");
+  m.def(
+      "psi_prime_grad",
+      [](py::handle p, py::handle v, double eta) {
+        return psi_prime_grad(vector_arg(p, "p"), vector_arg(v, "v"), eta);
+      },
+      py::arg("p"), py::arg("v"), py::arg("eta"),
+      "App. F.2's convex-coefficient gradient a p + (1 - a) r/||r||_1, a = exp(-(1 - CS(p, v))/eta): always on the\n"
+      "simplex (eq. 38 with the sign of the exponent that makes a a convex weight). eta > 0.");
+  m.def(
+      "cosine_similarity",
+      [](py::handle p, py::handle v) { return cosine_similarity(vector_arg(p, "p"), vector_arg(v, "v")); },
+      py::arg("p"), py::arg("v"), "Cosine similarity p.v / (||p|| ||v||); 0 when v = 0.");
+  m.def(
+      "cosine_similarity_grad",
+      [](py::handle p, py::handle v) { return cosine_similarity_grad(vector_arg(p, "p"), vector_arg(v, "v")); },
+      py::arg("p"), py::arg("v"), "Derivative of cosine_similarity(p, v) with respect to v; zeros when v = 0.");
+
+  // ---- gram ----
+  m.def(
+      "gram",
+      [](py::handle J_obj) {
+        py::array J = jacobian_arg(J_obj);
+        const Eigen::Index mm = J.shape(0);
+        py::array_t<double> G({mm, mm});
+        Eigen::Map<RowMatrixXd> Gm(G.mutable_data(), mm, mm);
+        if (is_float32(J)) {
+          auto Jm = view_f(J);
+          py::gil_scoped_release release;
+          gram(Jm, Gm);
+        } else {
+          auto Jm = view_d(J);
+          py::gil_scoped_release release;
+          gram(Jm, Gm);
+        }
+        return G;
+      },
+      py::arg("J"),
+      "G = J J^T, (m, m) float64, of a Jacobian J (m, B) float32 or float64 (accumulated in float64, one pass).");
+
+  // ---- min-norm ----
+  py::class_<MinNormResult>(m, "MinNormResult", "Result of min_norm: weights w and solver statistics.")
+      .def_readonly("w", &MinNormResult::w, "The minimiser on the simplex, (m,) float64.")
+      .def_readonly("iterations", &MinNormResult::iterations, "Iterations used (0 for the m = 2 closed form).")
+      .def_readonly("converged", &MinNormResult::converged, "Whether the Frank-Wolfe gap reached tol.")
+      .def_readonly("objective", &MinNormResult::objective, "w^T G w + 2 lam w^T G u at w.")
+      .def_readonly("gap", &MinNormResult::gap, "The final Frank-Wolfe gap.")
+      .def("__repr__", [](const MinNormResult& r) {
+        std::ostringstream os;
+        os.precision(12);
+        os << "MinNormResult(w=" << detail::format_vector(r.w) << ", iterations=" << r.iterations
+           << ", converged=" << (r.converged ? "True" : "False") << ", objective=" << r.objective << ")";
+        return os.str();
+      });
+  m.def(
+      "min_norm",
+      [](py::handle G_obj, py::object u_obj, double lam, double tol, int max_iter) {
+        auto G = matrix_arg(G_obj, "G");
+        const Eigen::Index mm = G.shape(0);
+        if (G.shape(1) != mm || mm < 2)
+          throw py::value_error("G: expected a square (m, m) array with m >= 2, got shape " + shape_of(G));
+        Eigen::VectorXd u = Eigen::VectorXd::Zero(mm);
+        if (u_obj.is_none()) {
+          if (lam != 0.0)
+            throw py::value_error("u: required when lam != 0 (the problem is w^T G w + 2 lam w^T G u)");
+        } else {
+          u = vector_arg(u_obj, "u");
+        }
+        MinNormOptions opt;
+        opt.tol = tol;
+        opt.max_iter = max_iter;
+        Eigen::Map<const RowMatrixXd> Gm(G.data(), mm, mm);
+        return min_norm(Gm, u, lam, opt);
+      },
+      py::arg("G"), py::arg("u") = py::none(), py::arg("lam") = 0.0, py::kw_only(), py::arg("tol") = 1e-12,
+      py::arg("max_iter") = 1000,
+      "argmin over the simplex of w^T G w + 2 lam w^T G u for a Gram matrix G (m, m): the closed form for m = 2,\n"
+      "otherwise Frank-Wolfe with exact line search and fully corrective steps. u=None (with lam=0) is MGDA.");
+
+  // ---- directions ----
+  m.def(
+      "preco_direction",
+      [](py::handle J, py::handle p, double lam, py::object v, bool return_coeffs) {
+        require(v, "preco_direction",
+                "'v': the value estimate v (m entries); PreCo's similarity gradient psi_grad(p, v) depends on it");
+        DirectionParams params;
+        params.lam = lam;
+        return run_direction(Method::preco, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
+      },
+      py::arg("J"), py::arg("p"), py::arg("lam"), py::arg("v") = py::none(), py::kw_only(),
+      py::arg("return_coeffs") = false,
+      "PreCo (eq. 6-7): d = J^T (w* + lam u), u = psi_grad(p, v), w* = argmin_w ||J^T (w + lam u)||.\n"
+      "v is required. Returns d (B,) with J's dtype, or (d, c) with c (m,) float64 when return_coeffs.");
+  m.def(
+      "ls_direction",
+      [](py::handle J, py::handle p, bool return_coeffs) {
+        const Eigen::VectorXd pv = vector_arg(p, "p");
+        return run_direction(Method::ls, J, pv, Eigen::VectorXd::Zero(pv.size()), DirectionParams(), return_coeffs);
+      },
+      py::arg("J"), py::arg("p"), py::kw_only(), py::arg("return_coeffs") = false,
+      "Linear scalarisation: d = J^T p (c = p).");
+  m.def(
+      "mgda_direction",
+      [](py::handle J, bool return_coeffs) {
+        const Eigen::VectorXd zero;
+        return run_direction(Method::mgda, J, zero, zero, DirectionParams(), return_coeffs);
+      },
+      py::arg("J"), py::kw_only(), py::arg("return_coeffs") = false,
+      "MGDA: the min-norm point of the convex hull of the rows of J (a common ascent direction).");
+  m.def(
+      "sdmgrad_direction",
+      [](py::handle J, py::handle p, double lam, bool return_coeffs) {
+        DirectionParams params;
+        params.lam = lam;
+        const Eigen::VectorXd pv = vector_arg(p, "p");
+        return run_direction(Method::sdmgrad, J, pv, Eigen::VectorXd::Zero(pv.size()), params, return_coeffs);
+      },
+      py::arg("J"), py::arg("p"), py::arg("lam"), py::kw_only(), py::arg("return_coeffs") = false,
+      "SDMGrad (eq. 14-15): d = J^T (w* + lam p), w* = argmin_w ||J^T (w + lam p)||.");
+  m.def(
+      "epo_direction",
+      [](py::handle J, py::handle p, py::object v, double eps, bool return_coeffs) {
+        require(v, "epo_direction", "'v': the value estimate v (m entries); EPO's mode switch depends on it");
+        DirectionParams params;
+        params.eps = eps;
+        return run_direction(Method::epo, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
+      },
+      py::arg("J"), py::arg("p"), py::arg("v"), py::arg("eps"), py::kw_only(), py::arg("return_coeffs") = false,
+      "EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else the MGDA direction.");
+  m.def(
+      "cagrad_direction",
+      [](py::handle J, py::handle p, py::object v, double c, bool return_coeffs) {
+        require(v, "cagrad_direction", "'v': the value estimate v (m entries); the similarity gradient depends on it");
+        DirectionParams params;
+        params.c = c;
+        return run_direction(Method::cagrad, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
+      },
+      py::arg("J"), py::arg("p"), py::arg("v"), py::arg("c"), py::kw_only(), py::arg("return_coeffs") = false,
+      "CAGrad-style (eq. 19): argmax_d min_i g_i.d subject to ||d - g_s|| <= c ||g_s||, g_s = J^T psi_grad(p, v),\n"
+      "solved through its dual on the simplex.");
+  m.def(
+      "group_directions",
+      [](const std::string& method_name_, py::handle J_obj, py::handle groups_obj, py::handle P_obj, py::object V_obj,
+         double lam, double eps, double c) {
+        const Method method = method_from_name(method_name_);
+        py::array J = jacobian_arg(J_obj);
+        const Eigen::Index mm = J.shape(0), B = J.shape(1);
+        // groups: integer ids, one per column.
+        py::array g = as_numpy(groups_obj, "groups");
+        const char kind = g.dtype().kind();
+        if (kind != 'i' && kind != 'u')
+          throw py::value_error("groups: expected an integer array of group ids, got dtype " +
+                                std::string(py::str(g.dtype())));
+        if (g.ndim() != 1 || g.shape(0) != B)
+          throw py::value_error("groups: expected shape (" + std::to_string(B) + ",) (one id per column of J), got " +
+                                shape_of(g));
+        auto gi = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(g);
+        auto P = matrix_arg(P_obj, "P");
+        if (P.shape(1) != mm || P.shape(0) < 1)
+          throw py::value_error("P: expected shape (G, " + std::to_string(mm) + ") with G >= 1, got " + shape_of(P));
+        const Eigen::Index ng = P.shape(0);
+        py::array_t<double, py::array::c_style> V;
+        if (V_obj.is_none()) {
+          if (method_uses_values(method))
+            throw py::type_error("group_directions() missing required argument 'V': method \"" + method_name_ +
+                                 "\" needs the value estimates, one row per group");
+          V = py::array_t<double, py::array::c_style>(std::vector<py::ssize_t>{0, 0});
+        } else {
+          V = matrix_arg(V_obj, "V");
+          if (V.shape(0) != ng || V.shape(1) != mm)
+            throw py::value_error("V: expected shape (" + std::to_string(ng) + ", " + std::to_string(mm) +
+                                  ") like P, got " + shape_of(V));
+        }
+        DirectionParams params;
+        params.lam = lam;
+        params.eps = eps;
+        params.c = c;
+        Eigen::Map<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>> gm(gi.data(), B);
+        Eigen::Map<const RowMatrixXd> Pm(P.data(), ng, mm);
+        Eigen::Map<const RowMatrixXd> Vm(V.data(), V.shape(0), V.shape(1));
+        py::array_t<double> C({ng, mm});
+        Eigen::Map<RowMatrixXd> Cm(C.mutable_data(), ng, mm);
+        py::object d_out;
+        if (is_float32(J)) {
+          py::array_t<float> d(B);
+          Eigen::Map<Eigen::VectorXf> dm(d.mutable_data(), B);
+          auto Jm = view_f(J);
+          {
+            py::gil_scoped_release release;
+            group_directions(method, Jm, gm, Pm, Vm, params, dm, Cm);
+          }
+          d_out = std::move(d);
+        } else {
+          py::array_t<double> d(B);
+          Eigen::Map<Eigen::VectorXd> dm(d.mutable_data(), B);
+          auto Jm = view_d(J);
+          {
+            py::gil_scoped_release release;
+            group_directions(method, Jm, gm, Pm, Vm, params, dm, Cm);
+          }
+          d_out = std::move(d);
+        }
+        return py::make_tuple(d_out, C);
+      },
+      py::arg("method"), py::arg("J"), py::arg("groups"), py::arg("P"), py::arg("V"), py::kw_only(),
+      py::arg("lam") = 1.0, py::arg("eps") = 1e-4, py::arg("c") = 0.5,
+      "Directions of a batch mixing G preferences in two passes over J: returns (d (B,), C (G, m)) where\n"
+      "C[g] are the coefficients of `method` from the columns with groups == g (preference P[g], values V[g])\n"
+      "and d[b] = J[:, b] . C[groups[b]]. method is one of preco, ls, mgda, sdmgrad, epo, cagrad;\n"
+      "V may be None for ls, mgda and sdmgrad.");
+}
 
 }  // namespace pcrl

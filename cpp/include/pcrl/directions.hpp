@@ -135,7 +135,8 @@ Direction cagrad_direction(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::
 /// for each group g, c_g = coefficients of `method` from the columns of that group with
 /// preference P.row(g) and value estimate V.row(g), stored in C.row(g); then
 /// d[b] = J[:, b]^T c_{groups[b]}. P and V are G x m (V is read only by methods that use
-/// values). A group with no column gets the coefficients of a zero Jacobian. One pass over
+/// values; V may be empty, 0 x 0, for methods that do not). A group with no column gets the
+/// coefficients of a zero Jacobian. One pass over
 /// J builds all G Gram matrices, one pass writes d; both use OpenMP for large batches.
 void group_directions(Method method, const Eigen::Ref<const RowMatrixXd>& J,
                       const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
@@ -153,5 +154,12 @@ GroupDirections group_directions(Method method, const Eigen::Ref<const RowMatrix
                                  const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
                                  const Eigen::Ref<const RowMatrixXd>& P, const Eigen::Ref<const RowMatrixXd>& V,
                                  const DirectionParams& params = DirectionParams());
+
+namespace detail {
+/// The m x m step on validated inputs (G contiguous row-major m x m Gram matrix, p and v of m
+/// entries, c written): what direction_coeffs does after its checks.
+MinNormStats coeffs_unchecked(Method method, const double* G, Eigen::Index m, const double* p, const double* v,
+                              const DirectionParams& params, double* c);
+}  // namespace detail
 
 }  // namespace pcrl

@@ -42,4 +42,31 @@ void combine_rows(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const
 void combine_rows(const Eigen::Ref<const RowMatrixXf>& J, const Eigen::Ref<const Eigen::VectorXd>& c,
                   Eigen::Ref<Eigen::VectorXf> d);
 
+namespace detail {
+
+/// Adds the upper triangle (i <= j) of J[:, begin:end] J[:, begin:end]^T into the row-major
+/// m x m array acc; J is row-major with `stride` elements between rows. No allocation.
+void gram_accumulate(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
+                     double* acc);
+
+/// Adds the upper triangle of a float32 block's Gram matrix into acc (products in float64).
+void gram_accumulate(const float* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
+                     double* acc);
+
+/// Writes d[b] = sum_i c[i] J[i, b] for b in [begin, end) (summed in double, in row order; serial).
+void combine_range(const double* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
+                   Eigen::Index end, double* d);
+
+/// Writes d[b] = sum_i c[i] J[i, b] for a float32 J (summed in double, rounded once).
+void combine_range(const float* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
+                   Eigen::Index end, float* d);
+
+/// Throws the ValueError-style message for a non-finite Gram matrix of J (names the first
+/// non-finite entry of J, or reports overflow when J itself is finite).
+template <typename T>
+[[noreturn]] void throw_nonfinite_jacobian(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index B,
+                                           const char* arg);
+
+}  // namespace detail
+
 }  // namespace pcrl

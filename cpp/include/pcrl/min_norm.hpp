@@ -25,7 +25,8 @@ namespace pcrl {
 
 /// Stopping rule and iteration cap of min_norm.
 struct MinNormOptions {
-  /// Converged when the Frank-Wolfe gap (H w)^T w - min_i (H w)_i <= tol * max(max_i H_ii, tiny).
+  /// Converged when the Frank-Wolfe gap (H w)^T w - min_i (H w)_i <= tol * max_i max(G_ii, H_ii);
+  /// tol is floored at 64 machine epsilons, below which rounding decides.
   double tol = 1e-12;
   /// Cap on the number of iterations (major plus minor); the result reports converged = false if hit.
   int max_iter = 1000;
@@ -70,5 +71,12 @@ MinNormResult min_norm(const Eigen::Ref<const RowMatrixXd>& G, const Eigen::Ref<
 
 /// Returns the MGDA weights: the minimiser of w^T G w over the simplex (lam = 0).
 MinNormResult min_norm(const Eigen::Ref<const RowMatrixXd>& G, const MinNormOptions& options = MinNormOptions());
+
+namespace detail {
+/// The solver without argument checks: G row-major contiguous m x m PSD, u m entries, w m
+/// entries written. Used by the direction routines, whose G is a Gram matrix by construction.
+MinNormStats min_norm_unchecked(const double* G, Eigen::Index m, const double* u, double lam, double* w,
+                                const MinNormOptions& options);
+}  // namespace detail
 
 }  // namespace pcrl

@@ -69,4 +69,11 @@ void cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
 Eigen::VectorXd cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
                                        const Eigen::Ref<const Eigen::VectorXd>& v);
 
+namespace detail {
+/// Writes eq. 44, d(v, p) p - v, for already validated p and v of m entries (no checks).
+void psi_grad_unchecked(const double* p, const double* v, Eigen::Index m, double* out);
+/// Returns the cosine similarity of already validated p and v (0 when v = 0).
+double cosine_unchecked(const double* p, const double* v, Eigen::Index m);
+}  // namespace detail
+
 }  // namespace pcrl

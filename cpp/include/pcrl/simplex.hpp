@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <string>
 
 namespace pcrl {
 
@@ -48,5 +49,10 @@ Eigen::Index preference_grid_size(Eigen::Index m, double resolution = 0.1);
 /// entries; zeros are included. m = 3..6 at 0.1 gives 66 / 286 / 1001 / 3003 rows (App. D).
 /// Throws when the grid would exceed 10^7 rows.
 RowMatrixXd preference_grid(Eigen::Index m, double resolution = 0.1);
+
+namespace detail {
+/// Formats a vector as "[a, b, ...]" (long ones elided) for the messages of failed checks.
+std::string format_vector(const Eigen::Ref<const Eigen::VectorXd>& x);
+}  // namespace detail
 
 }  // namespace pcrl

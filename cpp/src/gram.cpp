@@ -1,0 +1,265 @@
+// The Gram matrix G = J J^T in one fused pass, and the combine pass d = J^T c.
+#include "pcrl/gram.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "pcrl/check.hpp"
+
+namespace pcrl {
+namespace detail {
+namespace {
+
+// Lanes of the independent partial sums (the compiler maps them to SIMD registers).
+constexpr Eigen::Index kLanes = 8;
+// Doubles of the stack buffer a float32 block is widened into (32 KiB).
+constexpr Eigen::Index kWideBuffer = 4096;
+// Columns per block of the double kernel: m rows of it stay in L1 while all pairs are formed.
+constexpr Eigen::Index kBlockColumns = 512;
+
+// Dot product of two double runs of length n with kLanes partial sums.
+inline double dot_lanes(const double* a, const double* b, Eigen::Index n) {
+  double lane[kLanes] = {0, 0, 0, 0, 0, 0, 0, 0};
+  Eigen::Index t = 0;
+  for (; t + kLanes <= n; t += kLanes) {
+    for (Eigen::Index l = 0; l < kLanes; ++l) lane[l] += a[t + l] * b[t + l];
+  }
+  double s = ((lane[0] + lane[1]) + (lane[2] + lane[3])) + ((lane[4] + lane[5]) + (lane[6] + lane[7]));
+  for (; t < n; ++t) s += a[t] * b[t];
+  return s;
+}
+
+// Adds the upper triangle of the products of m double rows (row r at rows + r * stride), n columns.
+inline void pairs_accumulate(const double* rows, Eigen::Index stride, Eigen::Index m, Eigen::Index n,
+                             double* acc) {
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const double* a = rows + i * stride;
+    for (Eigen::Index j = i; j < m; ++j) acc[i * m + j] += dot_lanes(a, rows + j * stride, n);
+  }
+}
+
+// The fused Gram pass over columns [begin, end) of one thread's share.
+template <typename T>
+void gram_range(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
+                double* acc);
+
+template <>
+void gram_range<double>(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin,
+                        Eigen::Index end, double* acc) {
+  // Blocks of columns; all m(m+1)/2 products of a block while it is in cache.
+  for (Eigen::Index b = begin; b < end; b += kBlockColumns) {
+    const Eigen::Index n = std::min(kBlockColumns, end - b);
+    pairs_accumulate(J + b, stride, m, n, acc);
+  }
+}
+
+template <>
+void gram_range<float>(const float* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin,
+                       Eigen::Index end, double* acc) {
+  const Eigen::Index width = (kWideBuffer / m) / kLanes * kLanes;
+  if (width < kLanes) {
+    // Very many objectives: widen on the fly, pair by pair.
+    for (Eigen::Index i = 0; i < m; ++i) {
+      for (Eigen::Index j = i; j < m; ++j) {
+        double s = 0.0;
+        for (Eigen::Index b = begin; b < end; ++b)
+          s += static_cast<double>(J[i * stride + b]) * static_cast<double>(J[j * stride + b]);
+        acc[i * m + j] += s;
+      }
+    }
+    return;
+  }
+  // Widen each block to double once, then form every pair from the widened copy.
+  double wide[kWideBuffer];
+  for (Eigen::Index b = begin; b < end; b += width) {
+    const Eigen::Index n = std::min(width, end - b);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      const float* src = J + i * stride + b;
+      double* dst = wide + i * n;
+      for (Eigen::Index t = 0; t < n; ++t) dst[t] = static_cast<double>(src[t]);
+    }
+    pairs_accumulate(wide, n, m, n, acc);
+  }
+}
+
+// d[b] = sum_i c_i J[i, b] over [begin, end), accumulated in double blocks.
+template <typename T>
+void combine_block_range(const T* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
+                         Eigen::Index end, T* d) {
+  constexpr Eigen::Index kChunk = 1024;
+  double buf[kChunk];
+  for (Eigen::Index b = begin; b < end; b += kChunk) {
+    const Eigen::Index n = std::min(kChunk, end - b);
+    // First row sets the running sum, later rows add to it, in row order.
+    const T* r0 = J + b;
+    const double c0 = c[0];
+    for (Eigen::Index t = 0; t < n; ++t) buf[t] = c0 * static_cast<double>(r0[t]);
+    for (Eigen::Index i = 1; i < m; ++i) {
+      const T* ri = J + i * stride + b;
+      const double ci = c[i];
+      for (Eigen::Index t = 0; t < n; ++t) buf[t] += ci * static_cast<double>(ri[t]);
+    }
+    for (Eigen::Index t = 0; t < n; ++t) d[b + t] = static_cast<T>(buf[t]);
+  }
+}
+
+// Full G: serial for small batches, OpenMP with per-thread partial sums otherwise.
+template <typename T>
+void gram_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index B, Eigen::Ref<RowMatrixXd> G) {
+  // Upper-triangle accumulator: on the stack for m <= 8, else on the heap.
+  double small[64];
+  std::vector<double> heap;
+  double* acc = small;
+  if (m * m > 64) {
+    heap.assign(static_cast<size_t>(m * m), 0.0);
+    acc = heap.data();
+  }
+  std::fill(acc, acc + m * m, 0.0);
+  if (m * B < kGramParallelMinElements || omp_get_max_threads() == 1) {
+    gram_range<T>(J, stride, m, 0, B, acc);
+  } else {
+    const int threads = omp_get_max_threads();
+    std::vector<double> partial(static_cast<size_t>(threads * m * m), 0.0);
+    int used = 1;
+#pragma omp parallel num_threads(threads)
+    {
+      const int t = omp_get_thread_num();
+      const int nt = omp_get_num_threads();
+#pragma omp single
+      used = nt;
+      // Contiguous share of the columns, aligned to whole blocks.
+      const Eigen::Index per = ((B + nt - 1) / nt + kBlockColumns - 1) / kBlockColumns * kBlockColumns;
+      const Eigen::Index lo = std::min(B, per * t);
+      const Eigen::Index hi = std::min(B, lo + per);
+      gram_range<T>(J, stride, m, lo, hi, partial.data() + t * m * m);
+    }
+    // Combine the partial sums in thread order (deterministic for a given thread count).
+    for (int t = 0; t < used; ++t)
+      for (Eigen::Index k = 0; k < m * m; ++k) acc[k] += partial[static_cast<size_t>(t * m * m + k)];
+  }
+  // Mirror the upper triangle and check finiteness.
+  bool finite = true;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    for (Eigen::Index j = i; j < m; ++j) {
+      const double g = acc[i * m + j];
+      finite = finite && std::isfinite(g);
+      G(i, j) = g;
+      G(j, i) = g;
+    }
+  }
+  if (!finite) throw_nonfinite_jacobian<T>(J, stride, m, B, "J");
+}
+
+// Shape checks shared by both Gram overloads.
+void check_gram_shapes(Eigen::Index m, Eigen::Index B, Eigen::Index gr, Eigen::Index gc) {
+  PCRL_CHECK(m >= 2, "J: expected m >= 2 rows (one per objective), got ", m);
+  PCRL_CHECK(B >= 1, "J: expected B >= 1 columns, got ", B);
+  PCRL_CHECK(gr == m && gc == m, "G: expected a ", m, " x ", m, " output, got ", gr, " x ", gc);
+}
+
+// d = J^T c, threaded for large batches (each entry's sum order is independent of threads).
+template <typename T, typename DRef>
+void combine_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index B,
+                  const Eigen::Ref<const Eigen::VectorXd>& c, DRef& d) {
+  PCRL_CHECK(m >= 2, "J: expected m >= 2 rows (one per objective), got ", m);
+  PCRL_CHECK(B >= 1, "J: expected B >= 1 columns, got ", B);
+  PCRL_CHECK(c.size() == m, "c: expected ", m, " coefficients, got ", c.size());
+  PCRL_CHECK(c.allFinite(), "c: expected finite coefficients, got ", format_vector(c));
+  PCRL_CHECK(d.size() == B, "d: expected ", B, " entries, got ", d.size());
+  double cbuf[64];
+  std::vector<double> cheap;
+  const double* cp = cbuf;
+  if (m <= 64) {
+    for (Eigen::Index i = 0; i < m; ++i) cbuf[i] = c[i];
+  } else {
+    cheap.assign(c.data(), c.data() + m);
+    cp = cheap.data();
+  }
+  T* out = d.data();
+  if (m * B < kGramParallelMinElements || omp_get_max_threads() == 1) {
+    combine_block_range<T>(J, stride, m, cp, 0, B, out);
+    return;
+  }
+  // Chunks of whole 4096-column pieces, statically shared among the threads.
+  const Eigen::Index chunks = (B + 4095) / 4096;
+#pragma omp parallel for schedule(static)
+  for (Eigen::Index k = 0; k < chunks; ++k) {
+    const Eigen::Index lo = k * 4096;
+    combine_block_range<T>(J, stride, m, cp, lo, std::min(B, lo + 4096), out);
+  }
+}
+
+}  // namespace
+
+void gram_accumulate(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
+                     double* acc) {
+  gram_range<double>(J, stride, m, begin, end, acc);
+}
+
+void gram_accumulate(const float* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
+                     double* acc) {
+  gram_range<float>(J, stride, m, begin, end, acc);
+}
+
+void combine_range(const double* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
+                   Eigen::Index end, double* d) {
+  combine_block_range<double>(J, stride, m, c, begin, end, d);
+}
+
+void combine_range(const float* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
+                   Eigen::Index end, float* d) {
+  combine_block_range<float>(J, stride, m, c, begin, end, d);
+}
+
+template <typename T>
+void throw_nonfinite_jacobian(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index B, const char* arg) {
+  // Name the first non-finite entry; a finite J whose products overflow is reported as such.
+  for (Eigen::Index i = 0; i < m; ++i)
+    for (Eigen::Index b = 0; b < B; ++b)
+      PCRL_CHECK(std::isfinite(static_cast<double>(J[i * stride + b])), arg,
+                 ": expected finite entries, got ", static_cast<double>(J[i * stride + b]), " at [", i, ", ", b, "]");
+  throw_invalid(arg, ": expected entries whose products fit in double, got a Gram matrix J J^T that overflows");
+}
+
+template void throw_nonfinite_jacobian<double>(const double*, Eigen::Index, Eigen::Index, Eigen::Index,
+                                               const char*);
+template void throw_nonfinite_jacobian<float>(const float*, Eigen::Index, Eigen::Index, Eigen::Index, const char*);
+
+}  // namespace detail
+
+void gram(const Eigen::Ref<const RowMatrixXd>& J, Eigen::Ref<RowMatrixXd> G) {
+  detail::check_gram_shapes(J.rows(), J.cols(), G.rows(), G.cols());
+  detail::gram_impl<double>(J.data(), J.outerStride(), J.rows(), J.cols(), G);
+}
+
+void gram(const Eigen::Ref<const RowMatrixXf>& J, Eigen::Ref<RowMatrixXd> G) {
+  detail::check_gram_shapes(J.rows(), J.cols(), G.rows(), G.cols());
+  detail::gram_impl<float>(J.data(), J.outerStride(), J.rows(), J.cols(), G);
+}
+
+RowMatrixXd gram(const Eigen::Ref<const RowMatrixXd>& J) {
+  RowMatrixXd G(J.rows(), J.rows());
+  gram(J, G);
+  return G;
+}
+
+RowMatrixXd gram(const Eigen::Ref<const RowMatrixXf>& J) {
+  RowMatrixXd G(J.rows(), J.rows());
+  gram(J, G);
+  return G;
+}
+
+void combine_rows(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& c,
+                  Eigen::Ref<Eigen::VectorXd> d) {
+  detail::combine_impl(J.data(), J.outerStride(), J.rows(), J.cols(), c, d);
+}
+
+void combine_rows(const Eigen::Ref<const RowMatrixXf>& J, const Eigen::Ref<const Eigen::VectorXd>& c,
+                  Eigen::Ref<Eigen::VectorXf> d) {
+  detail::combine_impl(J.data(), J.outerStride(), J.rows(), J.cols(), c, d);
+}
+
+}  // namespace pcrl

@@ -1,0 +1,176 @@
+// Similarity between a preference and a value vector: Psi (eq. 8), its gradients, Psi' and cosine.
+#include "pcrl/similarity.hpp"
+
+#include <cmath>
+
+#include "pcrl/check.hpp"
+#include "pcrl/simplex.hpp"
+
+namespace pcrl {
+namespace detail {
+namespace {
+
+// Validates p (a preference) and v (finite, same length).
+void check_pair(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
+  check_preference(p, "p");
+  PCRL_CHECK(v.size() == p.size(), "v: expected ", p.size(), " entries (one per objective, like p), got ", v.size());
+  PCRL_CHECK(v.allFinite(), "v: expected finite entries, got ", format_vector(v));
+}
+
+// Validates the output length.
+void check_out(const Eigen::Ref<Eigen::VectorXd>& out, Eigen::Index m) {
+  PCRL_CHECK(out.size() == m, "out: expected ", m, " entries, got ", out.size());
+}
+
+// d(v, p) = max over the support of v_i / p_i, and its argmax (smallest index on ties).
+double ratio_max(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                 Eigen::Index* argmax) {
+  double best = 0.0;
+  Eigen::Index k = -1;
+  for (Eigen::Index i = 0; i < p.size(); ++i) {
+    if (p[i] > 0.0) {
+      const double r = v[i] / p[i];
+      if (k < 0 || r > best) {
+        best = r;
+        k = i;
+      }
+    }
+  }
+  *argmax = k;
+  return best;
+}
+
+// r = d(v, p) p - v (eq. 44), written into out; returns the argmax k.
+Eigen::Index residual(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                      Eigen::Ref<Eigen::VectorXd> out) {
+  Eigen::Index k = 0;
+  const double d = ratio_max(p, v, &k);
+  for (Eigen::Index i = 0; i < p.size(); ++i) out[i] = d * p[i] - v[i];
+  // The argmax component is exactly zero by construction; remove its rounding error.
+  out[k] = 0.0;
+  return k;
+}
+
+// Cosine similarity of validated inputs, 0 when v = 0.
+double cosine(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
+  const double nv = v.norm();
+  if (nv == 0.0) return 0.0;
+  const double c = p.dot(v) / (p.norm() * nv);
+  return std::min(1.0, std::max(-1.0, c));
+}
+
+}  // namespace
+
+void psi_grad_unchecked(const double* p, const double* v, Eigen::Index m, double* out) {
+  Eigen::Map<const Eigen::VectorXd> pm(p, m), vm(v, m);
+  Eigen::Map<Eigen::VectorXd> om(out, m);
+  residual(pm, vm, om);
+}
+
+double cosine_unchecked(const double* p, const double* v, Eigen::Index m) {
+  Eigen::Map<const Eigen::VectorXd> pm(p, m), vm(v, m);
+  return cosine(pm, vm);
+}
+
+}  // namespace detail
+
+double psi(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
+  detail::check_pair(p, v);
+  Eigen::Index k = 0;
+  const double d = detail::ratio_max(p, v, &k);
+  // -1/2 ||d p - v||^2 summed directly (the argmax term is zero).
+  double s = 0.0;
+  for (Eigen::Index i = 0; i < p.size(); ++i) {
+    if (i == k) continue;
+    const double r = d * p[i] - v[i];
+    s += r * r;
+  }
+  return -0.5 * s;
+}
+
+void psi_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+              Eigen::Ref<Eigen::VectorXd> out) {
+  detail::check_pair(p, v);
+  detail::check_out(out, p.size());
+  detail::residual(p, v, out);
+}
+
+Eigen::VectorXd psi_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
+  Eigen::VectorXd out(p.size());
+  psi_grad(p, v, out);
+  return out;
+}
+
+void psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                    Eigen::Ref<Eigen::VectorXd> out) {
+  detail::check_pair(p, v);
+  detail::check_out(out, p.size());
+  // d Psi / d v_j = r_j - (r.p) (d d / d v_j), and d d / d v_j = [j == k] / p_k.
+  const Eigen::Index k = detail::residual(p, v, out);
+  const double rp = out.dot(p);
+  out[k] -= rp / p[k];
+}
+
+Eigen::VectorXd psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
+                               const Eigen::Ref<const Eigen::VectorXd>& v) {
+  Eigen::VectorXd out(p.size());
+  psi_exact_grad(p, v, out);
+  return out;
+}
+
+void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                    double eta, Eigen::Ref<Eigen::VectorXd> out) {
+  detail::check_pair(p, v);
+  detail::check_out(out, p.size());
+  PCRL_CHECK(std::isfinite(eta) && eta > 0.0, "eta: expected a finite temperature > 0, got ", eta);
+  const double a = std::exp(-(1.0 - detail::cosine(p, v)) / eta);
+  // r+ = eq. 44 with negative components (only where p_i = 0) clipped, normalised in l1.
+  detail::residual(p, v, out);
+  double l1 = 0.0;
+  for (Eigen::Index i = 0; i < out.size(); ++i) {
+    out[i] = std::max(out[i], 0.0);
+    l1 += out[i];
+  }
+  if (!(l1 > 0.0)) {
+    out = p;
+    return;
+  }
+  // Convex combination of p and r+ / ||r+||_1.
+  for (Eigen::Index i = 0; i < out.size(); ++i) out[i] = a * p[i] + (1.0 - a) * (out[i] / l1);
+}
+
+Eigen::VectorXd psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
+                               const Eigen::Ref<const Eigen::VectorXd>& v, double eta) {
+  Eigen::VectorXd out(p.size());
+  psi_prime_grad(p, v, eta, out);
+  return out;
+}
+
+double cosine_similarity(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
+  detail::check_pair(p, v);
+  return detail::cosine(p, v);
+}
+
+void cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
+                            const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Ref<Eigen::VectorXd> out) {
+  detail::check_pair(p, v);
+  detail::check_out(out, p.size());
+  const double nv = v.norm();
+  if (nv == 0.0) {
+    out.setZero();
+    return;
+  }
+  // d/dv (p.v / (|p| |v|)) = p / (|p| |v|) - (p.v / (|p| |v|)) v / |v|^2.
+  const double np = p.norm();
+  const double cs = p.dot(v) / (np * nv);
+  for (Eigen::Index i = 0; i < p.size(); ++i) out[i] = p[i] / (np * nv) - cs * v[i] / (nv * nv);
+}
+
+Eigen::VectorXd cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
+                                       const Eigen::Ref<const Eigen::VectorXd>& v) {
+  Eigen::VectorXd out(p.size());
+  cosine_similarity_grad(p, v, out);
+  return out;
+}
+
+}  // namespace pcrl
