@@ -294,7 +294,7 @@ EnvSpec FruitTreeEnv::make_spec(int depth, int reward_dim) {
   s.reward_high.assign(reward_dim, 10.0);
   s.max_episode_steps = 0;
   // A step costs a few nanoseconds: only very large batches are worth a thread.
-  s.min_envs_per_thread = 8192;
+  s.min_envs_per_thread = 32768;
   return s;
 }
 

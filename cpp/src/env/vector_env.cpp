@@ -82,17 +82,21 @@ void VectorEnv::seed(const std::vector<std::uint64_t>& seeds) {
 void VectorEnv::reset() {
   const int n = num_envs();
   // Resets are independent per env; the same thread split as step().
-  std::exception_ptr error;
-#pragma omp parallel for num_threads(threads_) schedule(static) if (threads_ > 1)
-  for (int i = 0; i < n; ++i) {
-    try {
-      envs_[static_cast<std::size_t>(i)]->reset(obs_.row(i).data());
-    } catch (...) {
+  if (threads_ <= 1) {
+    for (int i = 0; i < n; ++i) envs_[static_cast<std::size_t>(i)]->reset(obs_.row(i).data());
+  } else {
+    std::exception_ptr error;
+#pragma omp parallel for num_threads(threads_) schedule(static)
+    for (int i = 0; i < n; ++i) {
+      try {
+        envs_[static_cast<std::size_t>(i)]->reset(obs_.row(i).data());
+      } catch (...) {
 #pragma omp critical(pcrl_vector_env_error)
-      if (!error) error = std::current_exception();
+        if (!error) error = std::current_exception();
+      }
     }
+    if (error) std::rethrow_exception(error);
   }
-  if (error) std::rethrow_exception(error);
   rewards_.setZero();
   terminated_.setConstant(false);
   truncated_.setConstant(false);
@@ -139,9 +143,14 @@ void VectorEnv::step(const double* actions) {
       check_action(s, a, where.c_str());
     }
   }
+  // One thread: a plain loop (an OpenMP region costs more than a small batch of steps).
+  if (threads_ <= 1) {
+    for (int i = 0; i < n; ++i) step_one(i, actions + static_cast<std::ptrdiff_t>(i) * a_dim);
+    return;
+  }
   // Step the envs; each touches only its own rows, so any split gives the same bits.
   std::exception_ptr error;
-#pragma omp parallel for num_threads(threads_) schedule(static) if (threads_ > 1)
+#pragma omp parallel for num_threads(threads_) schedule(static)
   for (int i = 0; i < n; ++i) {
     try {
       step_one(i, actions + static_cast<std::ptrdiff_t>(i) * a_dim);
@@ -155,23 +164,28 @@ void VectorEnv::step(const double* actions) {
 
 void VectorEnv::step_one(int i, const double* action) {
   Env& e = *envs_[static_cast<std::size_t>(i)];
-  const EnvSpec& s = e.spec();
-  double* obs = obs_.row(i).data();
-  float* reward = rewards_.row(i).data();
+  const Eigen::Index od = obs_.cols(), rd = rewards_.cols();
+  double* obs = obs_.data() + i * od;
+  float* reward = rewards_.data() + i * rd;
   const StepResult r = e.step(action, obs, reward);
   terminated_(i) = r.terminated;
   truncated_(i) = r.truncated;
   const bool ended = r.terminated || r.truncated;
   done_(i) = ended;
   // Episode statistics in float64 (the reward itself stays float32).
-  for (int j = 0; j < s.reward_dim; ++j) episode_returns_(i, j) += static_cast<double>(reward[j]);
+  double* ret = episode_returns_.data() + i * rd;
+  for (Eigen::Index j = 0; j < rd; ++j) ret[j] += static_cast<double>(reward[j]);
   episode_lengths_(i) += 1;
   if (!ended) return;
   // SAME_STEP autoreset: keep the final observation and statistics, then reset in place.
-  for (int j = 0; j < s.obs_dim; ++j) final_obs_(i, j) = obs[j];
-  final_returns_.row(i) = episode_returns_.row(i);
+  double* fin = final_obs_.data() + i * od;
+  for (Eigen::Index j = 0; j < od; ++j) fin[j] = obs[j];
+  double* fret = final_returns_.data() + i * rd;
+  for (Eigen::Index j = 0; j < rd; ++j) {
+    fret[j] = ret[j];
+    ret[j] = 0.0;
+  }
   final_lengths_(i) = episode_lengths_(i);
-  episode_returns_.row(i).setZero();
   episode_lengths_(i) = 0;
   e.reset(obs);
 }

@@ -114,8 +114,8 @@ class NativeVectorEnv(VectorEnv):
         ended = np.flatnonzero(mask)
         rows = self._final_obs[ended].astype(self._obs_dtype)
         final_obs = np.full(self.num_envs, None, dtype=object)
-        for j, i in enumerate(ended.tolist()):
-            final_obs[i] = rows[j]
+        # One row view per ended env, built without a Python-level loop.
+        final_obs[ended] = np.fromiter(rows, dtype=object, count=len(ended))
         return {"final_obs": final_obs, "_final_obs": mask, "final_info": {}, "_final_info": mask.copy()}
 
     # ---- native access ----
