@@ -178,3 +178,191 @@ def test_parity_covers_long_runs_and_episode_ends(parity):
     assert (ours[1]["length"] == 250).all()
     ant = ours[4]
     assert ant["length"].sum() > 500
+
+
+def test_gym_make_path_matches_the_reference(parity):
+    """Through gymnasium.make and env.unwrapped.set_state, the same numbers come out."""
+    import gymnasium as gym
+
+    import pcrl.envs  # noqa: F401  (registers the pcrl/ ids)
+
+    cases, ours, ref = parity
+    for k in (0, 2):
+        pcrl_id, limit, qpos, qvel, actions = cases[k]
+        env = gym.make(f"pcrl/{pcrl_id}", max_episode_steps=limit)
+        for e in range(3):
+            env.reset(seed=e)
+            env.unwrapped.set_state(qpos[e], qvel[e])
+            np.testing.assert_array_equal(env.unwrapped.state_vector(), np.concatenate([qpos[e], qvel[e]]))
+            for t in range(int(ref[f"length_{k}"][e])):
+                a = int(actions[e, t]) if actions.ndim == 2 else actions[e, t]
+                obs, reward, terminated, truncated, info = env.step(a)
+                assert info == {}
+                assert reward.dtype == np.float32
+                assert np.array_equal(obs, ref[f"obs_{k}"][e, t]), f"case {k} episode {e} step {t}"
+                assert np.array_equal(reward, ref[f"rewards_{k}"][e, t]), f"case {k} episode {e} step {t}"
+                assert terminated == ref[f"terminated_{k}"][e, t]
+                assert truncated == ref[f"truncated_{k}"][e, t]
+
+
+def test_compiled_models_equal_the_reference_files():
+    """pcrl's models and the reference XML files (loaded as model_path) compile alike."""
+    site = reference_site_packages()
+    pairs = {
+        "mo-reacher-v5": site / "mo_gymnasium" / "envs" / "mujoco" / "assets" / "mo_reacher.xml",
+        "mo-hopper-v5": site / "gymnasium" / "envs" / "mujoco" / "assets" / "hopper.xml",
+        "mo-ant-v5": site / "gymnasium" / "envs" / "mujoco" / "assets" / "ant.xml",
+    }
+    for env_id, path in pairs.items():
+        ours = pcrl_core.make_env(env_id).model_info
+        theirs = pcrl_core.make_env(env_id, model_path=str(path)).model_info
+        assert ours.keys() == theirs.keys()
+        for key in ours:
+            if key in ("body_names",):  # pcrl names the ant's feet; the reference leaves them unnamed
+                continue
+            a, b = ours[key], theirs[key]
+            if isinstance(a, np.ndarray):
+                assert a.shape == b.shape and np.array_equal(a, b), f"{env_id} {key}: {a} vs {b}"
+            else:
+                assert a == b, f"{env_id} {key}: {a} vs {b}"
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("env_id", ["mo-reacher-v5", "mo-hopper-v5", "mo-ant-2obj-v5"])
+def test_vector_env_equals_single_env_loop(env_id, threads):
+    """N copies stepped in parallel equal N single envs stepped one by one, bitwise."""
+    n, steps, seed = 5, 120, 11
+    rng = np.random.default_rng(seed)
+    vec = pcrl_core.VectorEnv(env_id, n, seed, threads=threads)
+    spec = vec.spec
+    singles = [pcrl_core.make_env(env_id) for _ in range(n)]
+    for i, env in enumerate(singles):
+        env.seed(seed + i)
+    # The batch resets every env once on construction.
+    single_obs = np.array([env.reset() for env in singles])
+    assert np.array_equal(vec.obs, single_obs), f"reset differs (seed {seed}, threads {threads})"
+    for t in range(steps):
+        if spec.is_discrete:
+            actions = rng.integers(0, spec.num_actions, n).astype(np.float64).reshape(n, 1)
+        else:
+            actions = rng.uniform(-1.5, 1.5, (n, spec.action_dim)).astype(np.float32).astype(np.float64)
+        vec.step(actions)
+        for i, env in enumerate(singles):
+            a = actions[i, 0] if spec.is_discrete else actions[i]
+            obs, reward, terminated, truncated = env.step(a)
+            assert np.array_equal(vec.rewards[i], reward), f"env {i} step {t} (seed {seed}, threads {threads})"
+            assert bool(vec.terminated[i]) == terminated and bool(vec.truncated[i]) == truncated
+            if terminated or truncated:
+                assert np.array_equal(vec.final_obs[i], obs)
+                obs = env.reset()
+            assert np.array_equal(vec.obs[i], obs), f"env {i} step {t} (seed {seed}, threads {threads})"
+
+
+def test_make_vec_through_pcrl_envs():
+    """pcrl.envs.make_vec builds the batched MuJoCo env with Gymnasium's spaces."""
+    import pcrl.envs
+
+    venv = pcrl.envs.make_vec("pcrl/mo-hopper-v5", num_envs=4, seed=0)
+    obs, _ = venv.reset()
+    assert obs.shape == (4, 11) and obs.dtype == np.float64
+    obs, rewards, terminated, truncated, _ = venv.step(venv.action_space.sample())
+    assert rewards.shape == (4, 3) and rewards.dtype == np.float32
+    assert venv.single_action_space.shape == (3,) and venv.single_action_space.dtype == np.float32
+    assert venv.reward_dim == 3
+
+
+def test_determinism_and_seeds():
+    """Equal seeds give equal episodes; different seeds different starts."""
+    def run(seed):
+        env = pcrl_core.make_env("mo-ant-v5")
+        env.seed(seed)
+        out = [env.reset()]
+        for t in range(30):
+            obs, reward, terminated, truncated = env.step(np.full(8, 0.5 * np.sin(t)))
+            out += [obs, reward]
+        return np.concatenate(out)
+
+    for seed in (0, 3, 99):
+        assert np.array_equal(run(seed), run(seed)), f"seed {seed}"
+    assert not np.array_equal(run(1), run(2))
+
+
+def test_invalid_actions_and_states_raise_value_error():
+    """Wrong shapes, NaN, out-of-range indices and bad states are ValueErrors naming the argument."""
+    reacher = pcrl_core.make_env("mo-reacher-v5")
+    reacher.reset()
+    for bad in (9, -1, 2.5, float("nan")):
+        with pytest.raises(ValueError, match="action"):
+            reacher.step(bad)
+    hopper = pcrl_core.make_env("mo-hopper-v5")
+    hopper.reset()
+    with pytest.raises(ValueError, match="action"):
+        hopper.step(np.zeros(4))
+    with pytest.raises(ValueError, match="action"):
+        hopper.step(np.array([0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match="qpos"):
+        hopper.set_state(np.zeros(5), np.zeros(6))
+    with pytest.raises(ValueError, match="qvel"):
+        hopper.set_state(np.zeros(6), np.full(6, np.inf))
+    vec = pcrl_core.VectorEnv("mo-hopper-v5", 2, 0)
+    vec.reset(None)
+    with pytest.raises(ValueError):
+        vec.step(np.zeros((2, 2)))
+    # A finished episode must be reset first.
+    short = pcrl_core.make_env("mo-reacher-v5", max_episode_steps=1)
+    short.reset()
+    assert short.step(4)[3]
+    with pytest.raises(RuntimeError, match="reset"):
+        short.step(4)
+
+
+def test_model_errors_carry_mujoco_messages(tmp_path):
+    """A missing file is a ValueError; a broken MJCF a RuntimeError with MuJoCo's message."""
+    with pytest.raises(ValueError, match="model_path"):
+        pcrl_core.make_env("mo-hopper-v5", model_path=str(tmp_path / "missing.xml"))
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><geom type='sphere' size='0.1' colour='red'/></worldbody></mujoco>")
+    with pytest.raises(RuntimeError, match="colour"):
+        pcrl_core.make_env("mo-hopper-v5", model_path=str(broken))
+    truncated_xml = tmp_path / "cut.xml"
+    truncated_xml.write_text("<mujoco><worldbody><body>")
+    with pytest.raises(RuntimeError, match="MuJoCo could not load"):
+        pcrl_core.make_env("mo-ant-v5", model_path=str(truncated_xml))
+    with pytest.raises(ValueError, match="nq=10"):
+        pcrl_core.make_env("mo-reacher-v5", model_path=pcrl_core.mujoco_model_file("mo_hopper.xml"))
+    with pytest.raises(ValueError, match="unknown option"):
+        pcrl_core.make_env("mo-ant-v5", frame_skip=2)
+
+
+def test_spaces_and_time_limits_through_gymnasium():
+    """The registered ids expose MO-Gymnasium's spaces and time limits."""
+    import gymnasium as gym
+
+    import pcrl.envs  # noqa: F401
+
+    expected = {
+        "mo-reacher-v5": ((6,), "Discrete(9)", 4, 50),
+        "mo-hopper-v5": ((11,), (3,), 3, 1000),
+        "mo-hopper-2obj-v5": ((11,), (3,), 2, 1000),
+        "mo-ant-v5": ((105,), (8,), 3, 1000),
+        "mo-ant-2obj-v5": ((105,), (8,), 2, 1000),
+    }
+    for env_id, (obs_shape, action, reward_dim, limit) in expected.items():
+        env = gym.make(f"pcrl/{env_id}")
+        assert env.observation_space.shape == obs_shape and env.observation_space.dtype == np.float64
+        if isinstance(action, str):
+            assert str(env.action_space) == action
+        else:
+            assert env.action_space.shape == action and env.action_space.dtype == np.float32
+        assert env.unwrapped.reward_dim == reward_dim
+        assert env.unwrapped.reward_space.shape == (reward_dim,)
+        assert env.spec.max_episode_steps == limit
+    # The paper's reacher horizon, natively.
+    env = pcrl.envs.mujoco.MOReacherEnv(max_episode_steps=250)
+    env.reset(seed=0)
+    lengths = 0
+    while True:
+        lengths += 1
+        if env.step(env.action_space.sample())[3]:
+            break
+    assert lengths == 250
