@@ -252,4 +252,94 @@ class VectorEnv:
 
 # ---- MuJoCo environments (bind_mujoco.cpp) ----
 
+WITH_MUJOCO: bool
+"""Whether this build has the MuJoCo envs (the names below exist only when True)."""
+MUJOCO_VERSION: int
+"""The linked MuJoCo library's version number (e.g. 222 for 2.2.2)."""
+
+class MujocoEnv(Env):
+    """A native MuJoCo env (MO-Reacher, MO-Hopper, MO-Ant) on MuJoCo's C API."""
+    def set_state(self, qpos: npt.ArrayLike, qvel: npt.ArrayLike) -> None:
+        """Resets mjData, sets qpos (nq) and qvel (nv), runs mj_forward."""
+    def state_vector(self) -> Array:
+        """Returns [qpos, qvel] (nq + nv)."""
+    def observe(self) -> Array:
+        """Returns the observation of the current state."""
+    @property
+    def qpos(self) -> Array: ...
+    @property
+    def qvel(self) -> Array: ...
+    @property
+    def nq(self) -> int: ...
+    @property
+    def nv(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
+    @property
+    def frame_skip(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def elapsed_steps(self) -> int: ...
+    @property
+    def model_info(self) -> dict[str, _Any]:
+        """Compiled-model facts: sizes, solver options, masses, inertias, ranges, gears."""
+    def warning_counts(self) -> dict[str, int]:
+        """MuJoCo warning counts by kind since the last reset / set_state."""
+
+class MoReacherEnv(MujocoEnv):
+    """MO-Reacher (mo-reacher-v5)."""
+
+class MoHopperEnv(MujocoEnv):
+    """MO-Hopper (mo-hopper-v5, mo-hopper-2obj-v5)."""
+
+class MoAntEnv(MujocoEnv):
+    """MO-Ant (mo-ant-v5, mo-ant-2obj-v5)."""
+
+def set_mujoco_model_dir(directory: str) -> None:
+    """Sets the directory of pcrl's own MJCF files."""
+def mujoco_model_file(name: str) -> str:
+    """Returns the full path pcrl uses for one of its MJCF files."""
+def last_mujoco_warning() -> str:
+    """The last MuJoCo warning seen in the calling thread ('' if none)."""
+
+
 # ---- the App. G toy problem (bind_toy.cpp) ----
+
+# The toy's losses L = (L1, L2) are minimized; pcrl's maximized values are v = -L.
+# Points and preferences accept numpy arrays, lists and CPU torch tensors; bad input raises
+# ValueError naming the argument.
+
+def toy_losses(x: npt.ArrayLike) -> Array:
+    """Losses (L1, L2) at x (2,) -> (2,), or at each row of x (n, 2) -> (n, 2)."""
+
+def toy_loss_jacobian(x: npt.ArrayLike) -> Array:
+    """(2, 2) Jacobian of the losses at x (2,); row i is the gradient of L_i."""
+
+def toy_pareto_set(n: int = 1001, tol: float = 1e-10) -> tuple[Array, Array]:
+    """n Pareto-optimal points, x1 from -7 to 7: (x (n, 2), losses (n, 2))."""
+
+def toy_initial_points() -> Array:
+    """(3, 2): App. G's initial points (-8.5, 7.5), (-8.5, 5), (9, 9)."""
+
+def toy_methods() -> list[str]:
+    """Methods toy_optimize accepts: preco, mgda, sdmgrad, cagrad, ls, epo."""
+
+def toy_optimize(
+    method: str,
+    start: npt.ArrayLike,
+    p: npt.ArrayLike,
+    iterations: int = 70000,
+    lr: float = 0.002,
+    seed: int = 0,
+    lam: float = 100.0,
+    *,
+    lam_start: float = 0.0,
+    noise_std: float = 0.1,
+    eps: float = 1e-4,
+    c: float = 0.5,
+    record_every: int = 100,
+) -> dict[str, npt.NDArray[np.float64] | npt.NDArray[np.int64]]:
+    """Adam (C++) on the toy from start along method's ascent direction of v = -L, with
+    N(0, noise_std^2) noise on each Jacobian entry; lam rises linearly from lam_start.
+    Returns {"steps": (K,) int64, "x": (K, 2), "losses": (K, 2)}."""
