@@ -1,0 +1,322 @@
+// Tests of the directions: each method's defining property, d = J^T c, float32, grouped batches.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "pcrl/directions.hpp"
+#include "pcrl/gram.hpp"
+#include "pcrl/similarity.hpp"
+#include "pcrl/simplex.hpp"
+
+namespace {
+
+template <typename F>
+bool throws_with(F&& f, const std::string& needle) {
+  try {
+    f();
+  } catch (const std::invalid_argument& e) {
+    return std::string(e.what()).find(needle) != std::string::npos;
+  }
+  return false;
+}
+
+pcrl::RowMatrixXd random_jacobian(Eigen::Index m, Eigen::Index B, std::mt19937_64& rng, double shared = 0.0) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  pcrl::RowMatrixXd J(m, B);
+  for (Eigen::Index i = 0; i < m; ++i)
+    for (Eigen::Index b = 0; b < B; ++b) J(i, b) = n(rng);
+  if (shared != 0.0) {
+    const Eigen::RowVectorXd common = J.row(0);
+    for (Eigen::Index i = 1; i < m; ++i) J.row(i) += shared * common;
+  }
+  return J;
+}
+
+Eigen::VectorXd random_vector(Eigen::Index m, std::mt19937_64& rng, double sd) {
+  std::normal_distribution<double> n(0.0, sd);
+  Eigen::VectorXd v(m);
+  for (Eigen::Index i = 0; i < m; ++i) v[i] = n(rng);
+  return v;
+}
+
+// The smallest inner product of d with the shifted points h_i = g_i + s, against ||d||^2:
+// at a min-norm point d of conv{h_i}, h_i . d >= ||d||^2 for every i.
+double min_norm_certificate(const pcrl::RowMatrixXd& J, const Eigen::VectorXd& shift, const Eigen::VectorXd& d) {
+  const Eigen::VectorXd hd = J * d + Eigen::VectorXd::Constant(J.rows(), shift.dot(d));
+  return hd.minCoeff() - d.squaredNorm();
+}
+
+}  // namespace
+
+TEST_CASE("ls: c = p and d = J^T p", "[directions]") {
+  std::mt19937_64 rng(1);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 50, rng);
+  const Eigen::Vector3d p(0.2, 0.3, 0.5);
+  const pcrl::Direction r = pcrl::ls_direction(J, p);
+  CHECK(r.c == Eigen::VectorXd(p));
+  CHECK((r.d - J.transpose() * p).cwiseAbs().maxCoeff() < 1e-14);
+}
+
+TEST_CASE("mgda: min-norm point of the hull, a common ascent direction", "[directions]") {
+  for (std::uint64_t seed = 0; seed < 200; ++seed) {
+    CAPTURE(seed);
+    std::mt19937_64 rng(seed);
+    const Eigen::Index m = 2 + static_cast<Eigen::Index>(seed % 5);
+    const Eigen::Index B = 4 + static_cast<Eigen::Index>(seed % 50);
+    const pcrl::RowMatrixXd J = random_jacobian(m, B, rng, seed % 2 ? 1.5 : 0.0);
+    const pcrl::Direction r = pcrl::mgda_direction(J);
+    CHECK((r.d - J.transpose() * r.c).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK(r.c.minCoeff() >= 0.0);
+    CHECK(r.c.sum() == Approx(1.0));
+    // Every objective improves at least by ||d||^2 along d (when not Pareto-stationary).
+    const double scale = (J * J.transpose()).diagonal().maxCoeff();
+    CHECK(min_norm_certificate(J, Eigen::VectorXd::Zero(B), r.d) >= -1e-10 * scale);
+    if (r.d.squaredNorm() > 1e-8 * scale) CHECK((J * r.d).minCoeff() > 0.0);
+  }
+}
+
+TEST_CASE("preco: eq. 6-7 optimality; lam = 0 is MGDA", "[directions]") {
+  for (std::uint64_t seed = 0; seed < 200; ++seed) {
+    CAPTURE(seed);
+    std::mt19937_64 rng(seed);
+    const Eigen::Index m = 2 + static_cast<Eigen::Index>(seed % 5);
+    const Eigen::Index B = 4 + static_cast<Eigen::Index>(seed % 60);
+    const pcrl::RowMatrixXd J = random_jacobian(m, B, rng, 1.0);
+    const Eigen::VectorXd p = pcrl::sample_preferences(1, m, seed).row(0).transpose();
+    const Eigen::VectorXd v = random_vector(m, rng, 3.0);
+    const double lam = 0.1 * static_cast<double>(seed % 30);
+    const pcrl::Direction r = pcrl::preco_direction(J, p, lam, v);
+    const Eigen::VectorXd u = pcrl::psi_grad(p, v);
+    const Eigen::VectorXd w = r.c - lam * u;
+    CHECK(w.minCoeff() >= 0.0);
+    CHECK(w.sum() == Approx(1.0));
+    CHECK((r.d - J.transpose() * r.c).cwiseAbs().maxCoeff() < 1e-11 * (1.0 + r.c.cwiseAbs().sum()));
+    // d is the min-norm point of conv{g_i + lam g_s}.
+    const Eigen::VectorXd gs = J.transpose() * u;
+    const double scale = (J * J.transpose()).diagonal().maxCoeff() + lam * lam * gs.squaredNorm();
+    CHECK(min_norm_certificate(J, lam * gs, r.d) >= -1e-10 * scale);
+    // lam = 0 equals MGDA exactly.
+    const pcrl::Direction r0 = pcrl::preco_direction(J, p, 0.0, v);
+    const pcrl::Direction mg = pcrl::mgda_direction(J);
+    CHECK(r0.c == mg.c);
+    CHECK(r0.d == mg.d);
+  }
+}
+
+TEST_CASE("sdmgrad: eq. 14-15 with the LS gradient", "[directions]") {
+  for (std::uint64_t seed = 0; seed < 100; ++seed) {
+    CAPTURE(seed);
+    std::mt19937_64 rng(seed);
+    const Eigen::Index m = 2 + static_cast<Eigen::Index>(seed % 5);
+    const pcrl::RowMatrixXd J = random_jacobian(m, 30, rng, 0.5);
+    const Eigen::VectorXd p = pcrl::sample_preferences(1, m, seed + 7).row(0).transpose();
+    const double lam = 0.2 * static_cast<double>(seed % 10);
+    const pcrl::Direction r = pcrl::sdmgrad_direction(J, p, lam);
+    const Eigen::VectorXd w = r.c - lam * p;
+    CHECK(w.minCoeff() >= -1e-15);
+    CHECK(w.sum() == Approx(1.0));
+    const Eigen::VectorXd gls = J.transpose() * p;
+    const double scale = (J * J.transpose()).diagonal().maxCoeff() * (1.0 + lam) * (1.0 + lam);
+    CHECK(min_norm_certificate(J, lam * gls, r.d) >= -1e-10 * scale);
+  }
+}
+
+TEST_CASE("epo: similarity gradient until aligned, then MGDA", "[directions]") {
+  std::mt19937_64 rng(5);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 40, rng);
+  const Eigen::Vector3d p(0.2, 0.3, 0.5);
+  // Misaligned v: c = psi_grad(p, v).
+  const Eigen::Vector3d v(3.0, 1.0, 0.2);
+  const pcrl::Direction far = pcrl::epo_direction(J, p, v, 1e-4);
+  CHECK((far.c - pcrl::psi_grad(p, v)).cwiseAbs().maxCoeff() == 0.0);
+  CHECK((far.d - J.transpose() * far.c).cwiseAbs().maxCoeff() < 1e-13);
+  // Aligned v (CS = 1): the MGDA direction.
+  const pcrl::Direction near = pcrl::epo_direction(J, p, 2.0 * p, 1e-4);
+  CHECK(near.c == pcrl::mgda_direction(J).c);
+  // The threshold is on 1 - CS: a loose eps switches to MGDA earlier.
+  const double gap = 1.0 - pcrl::cosine_similarity(p, v);
+  CHECK(pcrl::epo_direction(J, p, v, gap * 1.01).c == pcrl::mgda_direction(J).c);
+  CHECK(pcrl::epo_direction(J, p, v, gap * 0.99).c == pcrl::psi_grad(p, v));
+}
+
+TEST_CASE("cagrad: feasible and optimal by strong duality (eq. 19)", "[directions]") {
+  for (std::uint64_t seed = 0; seed < 150; ++seed) {
+    CAPTURE(seed);
+    std::mt19937_64 rng(seed);
+    const Eigen::Index m = 2 + static_cast<Eigen::Index>(seed % 5);
+    const pcrl::RowMatrixXd J = random_jacobian(m, 25, rng, seed % 2 ? 1.0 : 0.0);
+    const Eigen::VectorXd p = pcrl::sample_preferences(1, m, seed + 3).row(0).transpose();
+    const Eigen::VectorXd v = random_vector(m, rng, 2.0);
+    const double cb = 0.1 + 0.08 * static_cast<double>(seed % 10);
+    const pcrl::Direction r = pcrl::cagrad_direction(J, p, v, cb);
+    const Eigen::VectorXd gs = J.transpose() * pcrl::psi_grad(p, v);
+    const double radius = cb * gs.norm();
+    // Feasible: inside the ball around g_s.
+    CHECK((r.d - gs).norm() <= radius * (1.0 + 1e-9) + 1e-12);
+    // Primal value min_i g_i.d equals the dual value min_w g_w.g_s + radius ||g_w|| at the
+    // returned weights: any feasible d and any w satisfy primal <= dual, so equality proves both optimal.
+    const Eigen::VectorXd w = (r.c - pcrl::psi_grad(p, v)) / ((r.c - pcrl::psi_grad(p, v)).sum());
+    const double primal = (J * r.d).minCoeff();
+    const Eigen::VectorXd gw = J.transpose() * w;
+    const double dual = gw.dot(gs) + radius * gw.norm();
+    const double scale = (J * J.transpose()).diagonal().maxCoeff() * (1.0 + gs.norm());
+    CHECK(w.minCoeff() >= -1e-12);
+    CHECK(std::abs(primal - dual) <= 1e-8 * scale);
+  }
+  // c = 0 gives d = g_s; v on the ray gives g_s = 0 and d = 0.
+  std::mt19937_64 rng(77);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 10, rng);
+  const Eigen::Vector3d p(0.2, 0.3, 0.5), v(1.0, -1.0, 2.0);
+  CHECK(pcrl::cagrad_direction(J, p, v, 0.0).c == pcrl::psi_grad(p, v));
+  CHECK(pcrl::cagrad_direction(J, p, 3.0 * p, 0.5).d.cwiseAbs().maxCoeff() < 1e-14);
+}
+
+TEST_CASE("direction_coeffs from G equals the full direction's coefficients", "[directions]") {
+  std::mt19937_64 rng(9);
+  const pcrl::RowMatrixXd J = random_jacobian(4, 100, rng, 1.0);
+  const pcrl::RowMatrixXd G = pcrl::gram(J);
+  const Eigen::VectorXd p = pcrl::sample_preferences(1, 4, 2).row(0).transpose();
+  const Eigen::VectorXd v = random_vector(4, rng, 1.0);
+  for (pcrl::Method method : {pcrl::Method::preco, pcrl::Method::ls, pcrl::Method::mgda, pcrl::Method::sdmgrad,
+                              pcrl::Method::epo, pcrl::Method::cagrad}) {
+    CAPTURE(pcrl::method_name(method));
+    Eigen::VectorXd c(4);
+    pcrl::direction_coeffs(method, G, p, v, pcrl::DirectionParams(), c);
+    const pcrl::Direction r = pcrl::direction(method, J, p, v);
+    CHECK(c == r.c);
+    CHECK(pcrl::method_from_name(pcrl::method_name(method)) == method);
+  }
+}
+
+TEST_CASE("float32 Jacobians give float32 directions close to the float64 ones", "[directions]") {
+  std::mt19937_64 rng(10);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 3000, rng, 1.0);
+  const pcrl::RowMatrixXf Jf = J.cast<float>();
+  const Eigen::Vector3d p(0.3, 0.3, 0.4), v(1.0, 2.0, 3.0);
+  for (pcrl::Method method : {pcrl::Method::preco, pcrl::Method::ls, pcrl::Method::mgda, pcrl::Method::sdmgrad,
+                              pcrl::Method::epo, pcrl::Method::cagrad}) {
+    CAPTURE(pcrl::method_name(method));
+    Eigen::VectorXf df(3000);
+    Eigen::VectorXd cf(3);
+    pcrl::direction(method, Jf, p, v, pcrl::DirectionParams(), df, cf);
+    // Against the float64 direction of the same float-rounded J.
+    const pcrl::Direction r = pcrl::direction(method, pcrl::RowMatrixXd(Jf.cast<double>()), p, v);
+    CHECK((cf - r.c).cwiseAbs().maxCoeff() < 1e-9 * (1.0 + r.c.cwiseAbs().maxCoeff()));
+    CHECK((df.cast<double>() - r.d).cwiseAbs().maxCoeff() < 1e-5 * (1.0 + r.d.cwiseAbs().maxCoeff()));
+  }
+}
+
+TEST_CASE("group_directions equals per-group calls (serial and threaded)", "[directions]") {
+  for (Eigen::Index B : {37, 400, 120000}) {
+    for (bool sorted : {true, false}) {
+      CAPTURE(B, sorted);
+      std::mt19937_64 rng(static_cast<std::uint64_t>(B) + sorted);
+      const Eigen::Index m = 3, ng = 5;
+      const pcrl::RowMatrixXd J = random_jacobian(m, B, rng, 0.7);
+      Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> groups(B);
+      std::uniform_int_distribution<int> pick(0, static_cast<int>(ng) - 2);  // group ng - 1 stays empty
+      for (Eigen::Index b = 0; b < B; ++b) groups[b] = sorted ? (b * (ng - 1)) / B : pick(rng);
+      const pcrl::RowMatrixXd P = pcrl::sample_preferences(ng, m, 3);
+      pcrl::RowMatrixXd V(ng, m);
+      for (Eigen::Index g = 0; g < ng; ++g) V.row(g) = random_vector(m, rng, 2.0).transpose();
+      const pcrl::RowMatrixXd J0 = J;
+      for (pcrl::Method method : {pcrl::Method::preco, pcrl::Method::ls, pcrl::Method::mgda, pcrl::Method::sdmgrad,
+                                  pcrl::Method::epo, pcrl::Method::cagrad}) {
+        CAPTURE(pcrl::method_name(method));
+        const pcrl::GroupDirections out = pcrl::group_directions(method, J, groups, P, V);
+        for (Eigen::Index g = 0; g < ng - 1; ++g) {
+          // The group's columns as their own Jacobian.
+          std::vector<Eigen::Index> cols;
+          for (Eigen::Index b = 0; b < B; ++b)
+            if (groups[b] == g) cols.push_back(b);
+          pcrl::RowMatrixXd Jg(m, static_cast<Eigen::Index>(cols.size()));
+          for (size_t k = 0; k < cols.size(); ++k) Jg.col(static_cast<Eigen::Index>(k)) = J.col(cols[k]);
+          const pcrl::Direction r = pcrl::direction(method, Jg, P.row(g).transpose(), V.row(g).transpose());
+          const double cs = 1.0 + r.c.cwiseAbs().maxCoeff();
+          CHECK((out.C.row(g).transpose() - r.c).cwiseAbs().maxCoeff() <= 1e-12 * cs);
+          for (size_t k = 0; k < cols.size(); ++k)
+            CHECK(std::abs(out.d[cols[k]] - r.d[static_cast<Eigen::Index>(k)]) <=
+                  1e-12 * cs * (1.0 + std::abs(r.d[static_cast<Eigen::Index>(k)])));
+        }
+        // The empty group gets the coefficients of a zero Jacobian.
+        Eigen::VectorXd c0(m);
+        pcrl::direction_coeffs(method, pcrl::RowMatrixXd::Zero(m, m), P.row(ng - 1).transpose(),
+                               V.row(ng - 1).transpose(), pcrl::DirectionParams(), c0);
+        CHECK(out.C.row(ng - 1).transpose() == c0);
+      }
+      CHECK(J == J0);
+      // float32 path matches the float64 path of the rounded J.
+      const pcrl::RowMatrixXf Jf = J.cast<float>();
+      Eigen::VectorXf df(B);
+      pcrl::RowMatrixXd Cf(ng, m);
+      pcrl::group_directions(pcrl::Method::preco, Jf, groups, P, V, pcrl::DirectionParams(), df, Cf);
+      const pcrl::GroupDirections ref =
+          pcrl::group_directions(pcrl::Method::preco, pcrl::RowMatrixXd(Jf.cast<double>()), groups, P, V);
+      CHECK((Cf - ref.C).cwiseAbs().maxCoeff() < 1e-10);
+      CHECK((df.cast<double>() - ref.d).cwiseAbs().maxCoeff() < 1e-4);
+    }
+  }
+}
+
+TEST_CASE("directions do not mutate their inputs", "[directions]") {
+  std::mt19937_64 rng(12);
+  const pcrl::RowMatrixXd J = random_jacobian(4, 64, rng);
+  Eigen::VectorXd p = pcrl::sample_preferences(1, 4, 1).row(0).transpose();
+  Eigen::VectorXd v = random_vector(4, rng, 1.0);
+  const pcrl::RowMatrixXd J0 = J;
+  const Eigen::VectorXd p0 = p, v0 = v;
+  (void)pcrl::preco_direction(J, p, 1.0, v);
+  (void)pcrl::sdmgrad_direction(J, p, 1.0);
+  (void)pcrl::epo_direction(J, p, v, 1e-4);
+  (void)pcrl::cagrad_direction(J, p, v, 0.5);
+  CHECK(J == J0);
+  CHECK(p == p0);
+  CHECK(v == v0);
+}
+
+TEST_CASE("directions reject bad input", "[directions]") {
+  std::mt19937_64 rng(13);
+  pcrl::RowMatrixXd J = random_jacobian(3, 20, rng);
+  const Eigen::Vector3d p(0.2, 0.3, 0.5), v(1, 2, 3);
+  CHECK(throws_with([&] { pcrl::preco_direction(J, Eigen::Vector3d(0.2, 0.3, 0.6), 1.0, v); }, "p: expected"));
+  CHECK(throws_with([&] { pcrl::preco_direction(J, Eigen::Vector2d(0.5, 0.5), 1.0, v); }, "p: expected 3 entries"));
+  CHECK(throws_with([&] { pcrl::preco_direction(J, p, -1.0, v); }, "lam: expected"));
+  CHECK(throws_with([&] { pcrl::preco_direction(J, p, NAN, v); }, "lam: expected"));
+  CHECK(throws_with([&] { pcrl::preco_direction(J, p, 1.0, Eigen::Vector3d(1, NAN, 0)); }, "v: expected finite"));
+  CHECK(throws_with([&] { pcrl::preco_direction(J, p, 1.0, Eigen::Vector2d(1, 1)); }, "v: expected 3"));
+  CHECK(throws_with([&] { pcrl::sdmgrad_direction(J, p, -0.1); }, "lam: expected"));
+  CHECK(throws_with([&] { pcrl::epo_direction(J, p, v, -1.0); }, "eps: expected"));
+  CHECK(throws_with([&] { pcrl::cagrad_direction(J, p, v, -0.5); }, "c: expected"));
+  CHECK(throws_with([&] { pcrl::mgda_direction(pcrl::RowMatrixXd(1, 4)); }, "J: expected m >= 2"));
+  CHECK(throws_with([&] { pcrl::mgda_direction(pcrl::RowMatrixXd(3, 0)); }, "J: expected B >= 1"));
+  J(1, 4) = INFINITY;
+  CHECK(throws_with([&] { pcrl::ls_direction(J, p); }, "J: expected finite entries, got inf at [1, 4]"));
+  J(1, 4) = 0.0;
+  CHECK(throws_with([&] { pcrl::method_from_name("adam"); }, "method: expected one of"));
+  // Grouped batches.
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> groups = Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>::Zero(20);
+  const pcrl::RowMatrixXd P = pcrl::sample_preferences(2, 3, 1);
+  const pcrl::RowMatrixXd V = pcrl::RowMatrixXd::Ones(2, 3);
+  groups[7] = 2;
+  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::preco, J, groups, P, V); },
+                    "groups: expected group ids in [0, 2), got 2 at column 7"));
+  groups[7] = -1;
+  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::ls, J, groups, P, V); }, "got -1 at column 7"));
+  groups[7] = 1;
+  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::ls, J, groups.head(19), P, V); },
+                    "groups: expected 20"));
+  pcrl::RowMatrixXd Pbad = P;
+  Pbad(1, 0) += 0.1;
+  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::ls, J, groups, Pbad, V); }, "P[1]: expected"));
+  pcrl::RowMatrixXd Vbad = V;
+  Vbad(0, 2) = NAN;
+  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::preco, J, groups, P, Vbad); }, "V[0]: expected finite"));
+  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::preco, J, groups, P, pcrl::RowMatrixXd(0, 0)); },
+                    "V: expected a 2 x 3"));
+  CHECK_NOTHROW(pcrl::group_directions(pcrl::Method::ls, J, groups, P, pcrl::RowMatrixXd(0, 0)));
+}
