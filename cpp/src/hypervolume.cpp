@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <utility>
 #include <vector>
 
 #include <omp.h>
@@ -28,18 +29,28 @@ struct HvWorkspace {
   HvWorkspace(Eigen::Index n, int d)
       : raw(static_cast<std::size_t>(d + 1)),
         sorted(static_cast<std::size_t>(d + 1)),
-        order(static_cast<std::size_t>(n)),
+        keys(static_cast<std::size_t>(n)),
         stair_x(static_cast<std::size_t>(n) + 1),
-        stair_y(static_cast<std::size_t>(n) + 1) {
-    for (int k = 1; k <= d; ++k) {
-      raw[static_cast<std::size_t>(k)].resize(static_cast<std::size_t>(n * k));
-      sorted[static_cast<std::size_t>(k)].resize(static_cast<std::size_t>(n * k));
+        stair_y(static_cast<std::size_t>(n) + 1),
+        set_a(3 * (static_cast<std::size_t>(n) + 1)),
+        set_b(3 * (static_cast<std::size_t>(n) + 1)),
+        set_lo(static_cast<std::size_t>(d + 1)),
+        set_hi(static_cast<std::size_t>(d + 1)) {
+    const std::size_t rows = static_cast<std::size_t>(n) + 1;
+    for (int k = 0; k <= d; ++k) {
+      const std::size_t kd = static_cast<std::size_t>(std::max(k, 1));
+      raw[static_cast<std::size_t>(k)].resize(rows * (k == 0 ? std::max(d, 1) : kd));
+      sorted[static_cast<std::size_t>(k)].resize(rows * kd);
+      set_lo[static_cast<std::size_t>(k)].resize(rows * kd);
+      set_hi[static_cast<std::size_t>(k)].resize(rows * kd);
     }
   }
-  std::vector<std::vector<double>> raw;     // limit sets of dimension k, unsorted
-  std::vector<std::vector<double>> sorted;  // the same, sorted and filtered
-  std::vector<int> order;                   // sort permutation
-  std::vector<double> stair_x, stair_y;     // the 2-D staircase of the 3-D sweep
+  std::vector<std::vector<double>> raw;       // limit sets of dimension k (raw[0]: sort scratch)
+  std::vector<std::vector<double>> sorted;    // the same, sorted and filtered
+  std::vector<std::pair<double, int>> keys;   // (sort key, row) pairs
+  std::vector<double> stair_x, stair_y;       // a 2-D staircase
+  std::vector<double> set_a, set_b;           // the 3-D set of the 4-D sweep (double buffer)
+  std::vector<std::vector<double>> set_lo, set_hi;  // the sets of hv_slices, per dimension
 };
 
 // Product of the first k coordinates: the volume of the box [0, x].
@@ -63,8 +74,42 @@ double hv2(const double* x, int m) {
   return volume;
 }
 
+// Inserts (px, py) into a 2-D staircase of s points (x ascending, y descending, mutually
+// non-dominated) and returns the area the union of boxes [0, q] gains.
+double stair_insert(double* sx, double* sy, int& s, double px, double py) {
+  // First point with x >= px; if it also has y >= py, the new point adds nothing.
+  const int pos = static_cast<int>(std::lower_bound(sx, sx + s, px) - sx);
+  if (pos < s && sy[pos] >= py) return 0.0;
+  // The points in [lo, hi) are weakly dominated by the new one and leave the staircase.
+  int hi = pos;
+  if (hi < s && sx[hi] == px) ++hi;
+  int lo = pos;
+  while (lo > 0 && sy[lo - 1] <= py) --lo;
+  // Gain: the part of [0, px] x [0, py] above the old staircase height.
+  const double y_right = hi < s ? sy[hi] : 0.0;
+  double x_prev = lo > 0 ? sx[lo - 1] : 0.0;
+  double gain = 0.0;
+  for (int r = lo; r < hi; ++r) {
+    gain += (sx[r] - x_prev) * (py - sy[r]);
+    x_prev = sx[r];
+  }
+  gain += (px - x_prev) * (py - y_right);
+  // Replace [lo, hi) by the new point.
+  if (hi == lo) {
+    std::copy_backward(sx + lo, sx + s, sx + s + 1);
+    std::copy_backward(sy + lo, sy + s, sy + s + 1);
+  } else if (hi - lo > 1) {
+    std::copy(sx + hi, sx + s, sx + lo + 1);
+    std::copy(sy + hi, sy + s, sy + lo + 1);
+  }
+  sx[lo] = px;
+  sy[lo] = py;
+  s += 1 - (hi - lo);
+  return gain;
+}
+
 // HV of m points in 3-D sorted by z ascending: sweep down in z, inserting each point into a
-// 2-D staircase (x ascending, y descending) whose area is updated by the exact gain.
+// 2-D staircase whose area is updated by the exact gain.
 double hv3(const double* x, int m, HvWorkspace& ws) {
   double* sx = ws.stair_x.data();
   double* sy = ws.stair_y.data();
@@ -72,38 +117,7 @@ double hv3(const double* x, int m, HvWorkspace& ws) {
   double area = 0.0;
   double volume = 0.0;
   for (int i = m - 1; i >= 0; --i) {
-    const double px = x[3 * i];
-    const double py = x[3 * i + 1];
-    // First staircase point with x >= px; if it also has y >= py, the new point adds nothing.
-    const int pos = static_cast<int>(std::lower_bound(sx, sx + s, px) - sx);
-    if (!(pos < s && sy[pos] >= py)) {
-      // The points in [lo, hi) are weakly dominated by the new one and leave the staircase.
-      int hi = pos;
-      if (hi < s && sx[hi] == px) ++hi;
-      int lo = pos;
-      while (lo > 0 && sy[lo - 1] <= py) --lo;
-      // Gain: the part of [0, px] x [0, py] above the old staircase height.
-      const double y_right = hi < s ? sy[hi] : 0.0;
-      double x_prev = lo > 0 ? sx[lo - 1] : 0.0;
-      double gain = 0.0;
-      for (int r = lo; r < hi; ++r) {
-        gain += (sx[r] - x_prev) * (py - sy[r]);
-        x_prev = sx[r];
-      }
-      gain += (px - x_prev) * (py - y_right);
-      area += gain;
-      // Replace [lo, hi) by the new point.
-      if (hi == lo) {
-        std::copy_backward(sx + lo, sx + s, sx + s + 1);
-        std::copy_backward(sy + lo, sy + s, sy + s + 1);
-      } else if (hi - lo > 1) {
-        std::copy(sx + hi, sx + s, sx + lo + 1);
-        std::copy(sy + hi, sy + s, sy + lo + 1);
-      }
-      sx[lo] = px;
-      sy[lo] = py;
-      s += 1 - (hi - lo);
-    }
+    area += stair_insert(sx, sy, s, x[3 * i], x[3 * i + 1]);
     // The slab between this point's z and the next lower one has the current area.
     const double z_low = i > 0 ? x[3 * (i - 1) + 2] : 0.0;
     volume += area * (x[3 * i + 2] - z_low);
@@ -111,41 +125,156 @@ double hv3(const double* x, int m, HvWorkspace& ws) {
   return volume;
 }
 
+// HV of m points in 4-D sorted by the 4th coordinate ascending. Sweeping down in the 4th
+// coordinate, each point's 3-D exclusive volume against the points above it is found by
+// one z-descending pass over the (3-D non-dominated) set of those points, with a 2-D
+// staircase clipped to the point's box; the same pass drops the points it dominates and
+// inserts it, keeping the set sorted by z descending. No sorting, no allocation.
+double hv4(const double* x, int m, HvWorkspace& ws) {
+  double* cur = ws.set_a.data();
+  double* nxt = ws.set_b.data();
+  double* sx = ws.stair_x.data();
+  double* sy = ws.stair_y.data();
+  int size = 0;
+  double volume = 0.0;
+  for (int i = m - 1; i >= 0; --i) {
+    const double* p = x + 4 * i;
+    const double px = p[0], py = p[1], pz = p[2];
+    const double full = px * py;
+    // The points with z >= pz cover the whole z-range [0, pz]; if one of them covers the
+    // new point in x and y, it is weakly dominated in 3-D and adds nothing, now or later.
+    int j = 0;
+    bool covered = false;
+    for (; j < size && cur[3 * j + 2] >= pz; ++j) {
+      if (cur[3 * j] >= px && cur[3 * j + 1] >= py) {
+        covered = true;
+        break;
+      }
+    }
+    if (covered) continue;
+    // Pass 1: their clipped footprints form the starting staircase.
+    int s = 0;
+    double area = 0.0;
+    for (int r = 0; r < j; ++r) {
+      const double* q = cur + 3 * r;
+      area += stair_insert(sx, sy, s, std::min(q[0], px), std::min(q[1], py));
+    }
+    // Pass 2 over the lower points: slabs between consecutive z values.
+    double contribution = 0.0;
+    double z_prev = pz;
+    bool saturated = false;
+    for (int r = j; r < size && !saturated; ++r) {
+      const double* q = cur + 3 * r;
+      contribution += (full - area) * (z_prev - q[2]);
+      z_prev = q[2];
+      const double qx = std::min(q[0], px);
+      const double qy = std::min(q[1], py);
+      area += stair_insert(sx, sy, s, qx, qy);
+      saturated = qx == px && qy == py;
+    }
+    if (!saturated) contribution += (full - area) * z_prev;
+    volume += p[3] * contribution;
+    // Rebuild the set: keep points the new one does not weakly dominate, insert it by z.
+    int out = 0;
+    bool placed = false;
+    for (int r = 0; r < size; ++r) {
+      const double* q = cur + 3 * r;
+      if (!placed && q[2] < pz) {
+        nxt[3 * out] = px, nxt[3 * out + 1] = py, nxt[3 * out + 2] = pz;
+        ++out;
+        placed = true;
+      }
+      if (q[0] <= px && q[1] <= py && q[2] <= pz) continue;
+      nxt[3 * out] = q[0], nxt[3 * out + 1] = q[1], nxt[3 * out + 2] = q[2];
+      ++out;
+    }
+    if (!placed) {
+      nxt[3 * out] = px, nxt[3 * out + 1] = py, nxt[3 * out + 2] = pz;
+      ++out;
+    }
+    std::swap(cur, nxt);
+    size = out;
+  }
+  return volume;
+}
+
 double hv_sorted(const double* x, int m, int k, HvWorkspace& ws);
 
-// Sorts the m k-dimensional points in ws.raw[k] by their last coordinate ascending and drops
-// points weakly dominated by a later one. The result is written at the end of ws.sorted[k];
-// returns its first point and sets m to the number kept.
-const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
-  const double* raw = ws.raw[static_cast<std::size_t>(k)].data();
-  double* out = ws.sorted[static_cast<std::size_t>(k)].data();
-  int* order = ws.order.data();
-  std::iota(order, order + m, 0);
-  const int last = k - 1;
-  std::sort(order, order + m,
-            [raw, k, last](int a, int b) { return raw[a * k + last] < raw[b * k + last]; });
-  // Scan from the largest last coordinate; kept points are written backwards from the end.
-  double* kept_begin = out + m * k;
-  for (int r = m - 1; r >= 0; --r) {
-    const double* p = raw + order[r] * k;
-    bool dominated = false;
-    // Kept points have a last coordinate >= p's, so only the first k - 1 are compared.
-    for (const double* q = kept_begin; q < out + m * k && !dominated; q += k) {
-      bool all = true;
-      for (int c = 0; c < last && all; ++c) all = q[c] >= p[c];
-      dominated = all;
-    }
-    if (!dominated) {
-      kept_begin -= k;
-      std::copy(p, p + k, kept_begin);
-    }
+// True when the first k coordinates of a are >= those of b.
+inline bool covers(const double* a, const double* b, int k) {
+  for (int c = 0; c < k; ++c) {
+    if (a[c] < b[c]) return false;
   }
-  m = static_cast<int>((out + m * k - kept_begin) / k);
+  return true;
+}
+
+// Drops the weakly dominated points (and all but one copy of a repeated point) of m
+// k-dimensional points sorted by the last coordinate ascending. Scanning from the largest
+// last coordinate, a point can only be dominated by a kept point with a larger or equal
+// one; points with an equal last coordinate (many, after limiting) are checked both ways.
+// Writes the kept points, still sorted, ending at out + m * k; returns the first kept point
+// and sets m to the number kept.
+double* filter_sorted(const double* in, int& m, int k, double* out) {
+  const int last = k - 1;
+  double* const end = out + m * k;
+  double* kept_begin = end;
+  double* block_end = end;  // [kept_begin, block_end): kept points of the current key
+  for (int r = m - 1; r >= 0; --r) {
+    const double* p = in + r * k;
+    if (r == m - 1 || p[last] != in[(r + 1) * k + last]) block_end = kept_begin;
+    // Dominated by a kept point of a larger key, or of the same key?
+    bool dominated = false;
+    for (const double* q = block_end; q < end && !dominated; q += k) {
+      dominated = covers(q, p, last);
+    }
+    for (const double* q = kept_begin; q < block_end && !dominated; q += k) {
+      dominated = covers(q, p, last);
+    }
+    if (dominated) continue;
+    // Points of the same key that p covers leave (order within a key does not matter).
+    for (double* q = kept_begin; q < block_end;) {
+      if (covers(p, q, last)) {
+        if (q != kept_begin) std::copy(kept_begin, kept_begin + k, q);
+        kept_begin += k;
+        q = std::max(q, kept_begin);
+      } else {
+        q += k;
+      }
+    }
+    kept_begin -= k;
+    std::copy(p, p + k, kept_begin);
+  }
+  m = static_cast<int>((end - kept_begin) / k);
   return kept_begin;
 }
 
+// Sorts the m k-dimensional points in ws.raw[k] by their last coordinate ascending, then
+// filters them as filter_sorted() does into ws.sorted[k].
+const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
+  const double* raw = ws.raw[static_cast<std::size_t>(k)].data();
+  double* sorted = ws.raw[0].data();
+  std::pair<double, int>* keys = ws.keys.data();
+  for (int j = 0; j < m; ++j) keys[j] = {raw[j * k + k - 1], j};
+  std::sort(keys, keys + m);
+  for (int j = 0; j < m; ++j) {
+    std::copy(raw + keys[j].second * k, raw + keys[j].second * k + k, sorted + j * k);
+  }
+  return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data());
+}
+
+// HV of a limit set: m k-dimensional points sorted by the last coordinate ascending, not yet
+// filtered. The 2-D, 3-D and 4-D sweeps ignore dominated points by themselves; higher
+// dimensions are filtered first so the recursion sees a non-dominated set.
+double hv_limited(double* x, int m, int k, HvWorkspace& ws) {
+  if (k >= 5 && m > 2) {
+    const double* kept = filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data());
+    return hv_sorted(kept, m, k, ws);
+  }
+  return hv_sorted(x, m, k, ws);
+}
+
 // Exclusive HV of the first k coordinates of p against the t points of `others` (stored with
-// stride `stride`, using their first k coordinates).
+// stride `stride`, using their first k coordinates, in any order).
 double exclusive(const double* p, const double* others, int t, int stride, int k,
                  HvWorkspace& ws) {
   const double volume = box_volume(p, k);
@@ -167,19 +296,80 @@ double exclusive(const double* p, const double* others, int t, int stride, int k
   return volume - hv_sorted(limited, m, k, ws);
 }
 
+// HV of m k-dimensional points (k >= 5) sorted by the last coordinate ascending, by slicing:
+// sweeping down in the last coordinate, each point's exclusive (k-1)-D volume against the
+// points above it. Those points are kept as a (k-1)-D non-dominated set sorted by coordinate
+// k-2, so one fused pass limits them to the new point (the limit set comes out sorted, as
+// the next level needs), detects a point that covers it, drops the points it covers, and
+// inserts it.
+double hv_slices(const double* x, int m, int k, HvWorkspace& ws) {
+  const int kk = k - 1;
+  const int key = kk - 1;
+  double* cur = ws.set_lo[static_cast<std::size_t>(k)].data();
+  double* nxt = ws.set_hi[static_cast<std::size_t>(k)].data();
+  double* limit = ws.raw[static_cast<std::size_t>(kk)].data();
+  int size = 0;
+  double volume = 0.0;
+  for (int i = m - 1; i >= 0; --i) {
+    const double* p = x + i * k;
+    int nl = 0;
+    int out = 0;
+    bool placed = false;
+    bool covered = false;
+    for (int r = 0; r < size; ++r) {
+      const double* q = cur + r * kk;
+      // Insert the new point before the first one with a larger key.
+      if (!placed && q[key] > p[key]) {
+        std::copy(p, p + kk, nxt + out * kk);
+        ++out;
+        placed = true;
+      }
+      bool ge = true;
+      bool le = true;
+      double* l = limit + nl * kk;
+      for (int c = 0; c < kk; ++c) {
+        ge = ge && q[c] >= p[c];
+        le = le && q[c] <= p[c];
+        l[c] = std::min(q[c], p[c]);
+      }
+      if (ge) {
+        covered = true;
+        break;
+      }
+      ++nl;
+      if (!le) {
+        std::copy(q, q + kk, nxt + out * kk);
+        ++out;
+      }
+    }
+    // A covered point has no exclusive volume and leaves the set as it was.
+    if (covered) continue;
+    if (!placed) {
+      std::copy(p, p + kk, nxt + out * kk);
+      ++out;
+    }
+    std::swap(cur, nxt);
+    size = out;
+    const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
+    volume += p[k - 1] * excl;
+  }
+  return volume;
+}
+
 // HV of m k-dimensional points sorted by their last coordinate ascending.
 double hv_sorted(const double* x, int m, int k, HvWorkspace& ws) {
   if (m == 0) return 0.0;
   if (m == 1) return box_volume(x, k);
+  // Two boxes: inclusion-exclusion.
+  if (m == 2) {
+    double both = std::min(x[0], x[k]);
+    for (int c = 1; c < k; ++c) both *= std::min(x[c], x[k + c]);
+    return box_volume(x, k) + box_volume(x + k, k) - both;
+  }
   if (k == 2) return hv2(x, m);
   if (k == 3) return hv3(x, m, ws);
-  // Slice by the last coordinate; sum in descending index order.
-  double volume = 0.0;
-  for (int i = m - 1; i >= 0; --i) {
-    const double* p = x + i * k;
-    volume += p[k - 1] * exclusive(p, p + k, m - 1 - i, k, k - 1, ws);
-  }
-  return volume;
+  if (k == 4) return hv4(x, m, ws);
+  return hv_slices(x, m, k, ws);
 }
 
 // Converts to the internal orientation: rows that strictly dominate ref, shifted by ref,
@@ -224,6 +414,73 @@ void check_hv_arguments(PointsRef points, const Eigen::Ref<const Eigen::VectorXd
 
 int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
+// The top level of hv_slices() for m d-dimensional points (d >= 5) sorted by the last
+// coordinate ascending, split over threads. Term i needs the (d-1)-D set of the points above
+// it; instead of building those sets in sequence, each point j gets the range of i for which
+// it belongs to the set: i < j, no point above j covers it (alive), and no point in (i, j)
+// strictly dominates it (death <= i). The terms are independent and summed in a fixed order,
+// so the result is the same for every thread count.
+double hv_top(const double* x, int m, int d, int nthreads) {
+  const int kk = d - 1;
+  const int key = kk - 1;
+  std::vector<char> alive(static_cast<std::size_t>(m));
+  std::vector<int> death(static_cast<std::size_t>(m));
+  std::vector<int> order;
+  std::vector<double> terms(static_cast<std::size_t>(m), 0.0);
+  nthreads = std::max(1, std::min(nthreads, m));
+#pragma omp parallel num_threads(nthreads)
+  {
+    // Alive: no later point covers j (ties go to the later one). Death: the nearest earlier
+    // point that covers j and differs from it.
+#pragma omp for schedule(dynamic, 16)
+    for (int j = 0; j < m; ++j) {
+      const double* pj = x + j * d;
+      bool is_alive = true;
+      for (int l = j + 1; l < m && is_alive; ++l) is_alive = !covers(x + l * d, pj, kk);
+      int dies = -1;
+      for (int l = j - 1; l >= 0; --l) {
+        const double* pl = x + l * d;
+        if (covers(pl, pj, kk) && !covers(pj, pl, kk)) {
+          dies = l;
+          break;
+        }
+      }
+      alive[static_cast<std::size_t>(j)] = is_alive ? 1 : 0;
+      death[static_cast<std::size_t>(j)] = dies;
+    }
+    // The alive points ordered by coordinate d-2, so every limit set comes out sorted.
+#pragma omp single
+    {
+      for (int j = 0; j < m; ++j) {
+        if (alive[static_cast<std::size_t>(j)]) order.push_back(j);
+      }
+      std::stable_sort(order.begin(), order.end(),
+                       [x, d, key](int a, int b) { return x[a * d + key] < x[b * d + key]; });
+    }
+    // The terms: a covered point (not alive) has none.
+    HvWorkspace ws(m, d);
+    double* limit = ws.raw[static_cast<std::size_t>(kk)].data();
+#pragma omp for schedule(dynamic, 1)
+    for (int i = 0; i < m; ++i) {
+      if (!alive[static_cast<std::size_t>(i)]) continue;
+      const double* p = x + i * d;
+      int nl = 0;
+      for (const int j : order) {
+        if (j <= i || death[static_cast<std::size_t>(j)] > i) continue;
+        const double* q = x + j * d;
+        double* l = limit + nl * kk;
+        for (int c = 0; c < kk; ++c) l[c] = std::min(q[c], p[c]);
+        ++nl;
+      }
+      const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
+      terms[static_cast<std::size_t>(i)] = p[d - 1] * excl;
+    }
+  }
+  double volume = 0.0;
+  for (int i = m - 1; i >= 0; --i) volume += terms[static_cast<std::size_t>(i)];
+  return volume;
+}
+
 }  // namespace
 }  // namespace detail
 
@@ -235,27 +492,12 @@ double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int 
   if (m == 0) return 0.0;
   // One objective: the longest segment.
   if (d == 1) return x[static_cast<std::size_t>(m - 1)];
-  // Low dimensions and tiny sets need no parallel split.
-  if (d <= 3 || m <= 2) {
+  // Up to four objectives (or a tiny set) the serial sweeps are fast enough.
+  if (d <= 4 || m <= 2) {
     detail::HvWorkspace ws(m, d);
     return detail::hv_sorted(x.data(), m, d, ws);
   }
-  // Top level: the m slice terms are independent; compute them in parallel, sum in order.
-  std::vector<double> terms(static_cast<std::size_t>(m));
-  const int nthreads = std::min(detail::resolve_threads(threads), m);
-#pragma omp parallel num_threads(nthreads)
-  {
-    detail::HvWorkspace ws(m, d);
-#pragma omp for schedule(dynamic, 1)
-    for (int i = 0; i < m; ++i) {
-      const double* p = x.data() + static_cast<std::size_t>(i) * d;
-      terms[static_cast<std::size_t>(i)] =
-          p[d - 1] * detail::exclusive(p, p + d, m - 1 - i, d, d - 1, ws);
-    }
-  }
-  double volume = 0.0;
-  for (int i = m - 1; i >= 0; --i) volume += terms[static_cast<std::size_t>(i)];
-  return volume;
+  return detail::hv_top(x.data(), m, d, detail::resolve_threads(threads));
 }
 
 void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref,

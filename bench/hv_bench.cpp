@@ -1,0 +1,140 @@
+// Benchmark of pcrl's exact hypervolume on the standard test fronts.
+//
+// For d = 3..6 and n = 50, 100, 200, 500, 1000 it generates seeded fronts (linear: points
+// on the simplex; spherical: points on the positive orthant of the unit sphere; random:
+// a random mutually non-dominated set), all as minimization fronts in [0, 1]^d with the
+// reference point 1.1 in every coordinate, and prints the median time per call of
+// pcrl::hypervolume with one thread and with two. pcrl maximizes, so it is called on the
+// negated points and reference. bench/hv_compare.py times the other libraries on the same
+// kinds of fronts in one process.
+//
+// Usage: hv_bench [--quick] [--dims 6] [--fronts linear,spherical,random] [--n 50,100]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "pcrl/hypervolume.hpp"
+#include "pcrl/pareto.hpp"
+
+namespace {
+
+// A minimization front of n points in [0, 1]^d of the named kind, from a fixed seed.
+pcrl::PointMatrix make_front(const std::string& kind, int n, int d, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  pcrl::PointMatrix x(n, d);
+  if (kind == "linear") {
+    // Uniform on the simplex: normalized exponentials.
+    std::exponential_distribution<double> e(1.0);
+    for (int i = 0; i < n; ++i) {
+      for (int c = 0; c < d; ++c) x(i, c) = e(rng);
+      x.row(i) /= x.row(i).sum();
+    }
+  } else if (kind == "spherical") {
+    // Uniform on the positive orthant of the sphere: normalized absolute Gaussians.
+    std::normal_distribution<double> g(0.0, 1.0);
+    for (int i = 0; i < n; ++i) {
+      for (int c = 0; c < d; ++c) x(i, c) = std::abs(g(rng));
+      x.row(i) /= x.row(i).norm();
+    }
+  } else {
+    // Random non-dominated: uniform points, keeping the non-dominated ones until n remain.
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    pcrl::PointMatrix pool(0, d);
+    while (pool.rows() < n) {
+      pcrl::PointMatrix more(pool.rows() + 4 * n, d);
+      more.topRows(pool.rows()) = pool;
+      for (Eigen::Index i = pool.rows(); i < more.rows(); ++i) {
+        for (int c = 0; c < d; ++c) more(i, c) = u(rng);
+      }
+      // pcrl maximizes: minimization non-dominance is non-dominance of the negated points.
+      const pcrl::PointMatrix negated = -more;
+      const pcrl::IndexVector keep = pcrl::non_dominated(negated);
+      pool.resize(keep.size(), d);
+      for (Eigen::Index r = 0; r < keep.size(); ++r) pool.row(r) = more.row(keep[r]);
+    }
+    x = pool.topRows(n);
+  }
+  return x;
+}
+
+// Median of the per-call times (seconds) of `reps` calls, after one warm-up call.
+template <typename F>
+double median_time(F&& f, int reps) {
+  f();
+  std::vector<double> t;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+// Splits "a,b,c" into its parts.
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string part;
+  while (std::getline(ss, part, ',')) out.push_back(part);
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Command line: which dimensions, fronts and sizes.
+  std::vector<int> dims = {3, 4, 5, 6};
+  std::vector<std::string> fronts = {"linear", "spherical", "random"};
+  std::vector<int> sizes = {50, 100, 200, 500, 1000};
+  double budget = 1.0;  // seconds of timed calls per case, roughly
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    if (arg == "--quick") {
+      budget = 0.3;
+    } else if (arg == "--dims" && a + 1 < argc) {
+      dims.clear();
+      for (const auto& s : split(argv[++a])) dims.push_back(std::atoi(s.c_str()));
+    } else if (arg == "--fronts" && a + 1 < argc) {
+      fronts = split(argv[++a]);
+    } else if (arg == "--n" && a + 1 < argc) {
+      sizes.clear();
+      for (const auto& s : split(argv[++a])) sizes.push_back(std::atoi(s.c_str()));
+    } else {
+      std::fprintf(stderr, "usage: %s [--quick] [--dims 3,4] [--fronts linear] [--n 50,100]\n",
+                   argv[0]);
+      return 2;
+    }
+  }
+  std::printf("%-10s %2s %5s %14s %14s %8s %22s\n", "front", "d", "n", "pcrl 1 thr ms",
+              "pcrl 2 thr ms", "speedup", "HV");
+  for (const auto& kind : fronts) {
+    for (const int d : dims) {
+      for (const int n : sizes) {
+        const pcrl::PointMatrix x = make_front(kind, n, d, 12345u + 17u * d + n);
+        const pcrl::PointMatrix neg = -x;
+        const Eigen::VectorXd ref = Eigen::VectorXd::Constant(d, -1.1);
+        // A few calls for slow cases, more for fast ones.
+        double hv = 0.0;
+        const auto t0 = std::chrono::steady_clock::now();
+        hv = pcrl::hypervolume(neg, ref, 1);
+        const double once = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const int reps = std::max(3, std::min(200, static_cast<int>(budget / std::max(once, 1e-6))));
+        const double t1 = median_time([&] { hv = pcrl::hypervolume(neg, ref, 1); }, reps);
+        double hv2 = 0.0;
+        const double t2 = median_time([&] { hv2 = pcrl::hypervolume(neg, ref, 2); }, reps);
+        if (hv2 != hv) std::printf("MISMATCH between 1 and 2 threads: %.17g vs %.17g\n", hv, hv2);
+        std::printf("%-10s %2d %5d %14.3f %14.3f %8.2f %22.15g\n", kind.c_str(), d, n, t1 * 1e3,
+                    t2 * 1e3, t1 / t2, hv);
+        std::fflush(stdout);
+      }
+    }
+  }
+  return 0;
+}
