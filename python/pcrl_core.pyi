@@ -335,7 +335,7 @@ def toy_optimize(
     lam: float = 100.0,
     *,
     lam_start: float = 0.0,
-    noise_std: float = 0.1,
+    noise_std: float = 0.05,
     eps: float = 1e-4,
     c: float = 0.5,
     record_every: int = 100,

@@ -7,6 +7,8 @@
 #include <random>
 
 #include "pcrl/check.hpp"
+#include "pcrl/directions.hpp"
+#include "pcrl/simplex.hpp"
 
 namespace pcrl::toy {
 namespace detail {
@@ -74,6 +76,33 @@ inline void eval_losses_and_jacobian(double x1, double x2, double* l, double* ja
   jac[2] = q.f1 * q.dg2[0] + q.f2 * q.dh2[0];
   jac[3] = q.df1 * q.g2 + q.f1 * q.dg2[1] + q.df2 * q.h2 + q.f2 * q.dh2[1];
 }
+
+/// Standard normal draws from std::mt19937_64 by Box-Muller, the same on every platform
+/// (std::normal_distribution is implementation-defined).
+class NormalStream {
+ public:
+  explicit NormalStream(std::uint64_t seed) : rng_(seed) {}
+  /// Returns the next N(0, 1) draw.
+  double next() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    // Two uniforms in (0, 1] and [0, 1) from the top 53 bits of two draws.
+    const double u1 = (static_cast<double>(rng_() >> 11) + 1.0) * 0x1.0p-53;
+    const double u2 = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    const double a = 2.0 * 3.14159265358979323846 * u2;
+    spare_ = r * std::sin(a);
+    has_spare_ = true;
+    return r * std::cos(a);
+  }
+
+ private:
+  std::mt19937_64 rng_;
+  double spare_ = 0.0;
+  bool has_spare_ = false;
+};
 
 /// Checks that x holds finite numbers.
 inline void check_point(const Eigen::Ref<const Eigen::Vector2d>& x, const char* name) {
@@ -176,6 +205,105 @@ ParetoSet pareto_set(int n, double tol) {
     set.losses.row(k) << l[0], l[1];
   }
   return set;
+}
+
+const std::vector<std::string>& methods() {
+  static const std::vector<std::string> names = {"preco", "mgda", "sdmgrad", "cagrad", "ls", "epo"};
+  return names;
+}
+
+int num_records(int iterations, int record_every) {
+  PCRL_CHECK(iterations > 0, "iterations: expected a positive count, got ", iterations);
+  PCRL_CHECK(record_every > 0, "record_every: expected a positive count, got ", record_every);
+  return iterations / record_every + 1 + (iterations % record_every != 0 ? 1 : 0);
+}
+
+void optimize(const std::string& method, const Eigen::Ref<const Eigen::Vector2d>& start,
+              const Eigen::Ref<const Eigen::Vector2d>& p, const OptimizeOptions& options,
+              Eigen::Ref<Points> trajectory, Eigen::Ref<Eigen::VectorXi> steps) {
+  // Validate everything before the loop starts.
+  bool known = false;
+  for (const auto& name : methods()) known = known || name == method;
+  PCRL_CHECK(known, "method: expected one of preco, mgda, sdmgrad, cagrad, ls, epo, got '", method, "'");
+  const Method kind = method_from_name(method);
+  detail::check_point(start, "start");
+  check_preference(p, "p");
+  const int records = num_records(options.iterations, options.record_every);
+  PCRL_CHECK(trajectory.rows() == records, "trajectory: expected ", records, " rows, got ", trajectory.rows());
+  PCRL_CHECK(steps.size() == records, "steps: expected ", records, " entries, got ", steps.size());
+  PCRL_CHECK(options.lr > 0.0 && std::isfinite(options.lr), "lr: expected a positive finite number, got ",
+             options.lr);
+  PCRL_CHECK(options.beta1 >= 0.0 && options.beta1 < 1.0, "beta1: expected a number in [0, 1), got ", options.beta1);
+  PCRL_CHECK(options.beta2 >= 0.0 && options.beta2 < 1.0, "beta2: expected a number in [0, 1), got ", options.beta2);
+  PCRL_CHECK(options.adam_eps > 0.0 && std::isfinite(options.adam_eps),
+             "adam_eps: expected a positive finite number, got ", options.adam_eps);
+  PCRL_CHECK(options.noise_std >= 0.0 && std::isfinite(options.noise_std),
+             "noise_std: expected a finite number >= 0, got ", options.noise_std);
+  PCRL_CHECK(options.lam_start >= 0.0 && std::isfinite(options.lam_start),
+             "lam_start: expected a finite number >= 0, got ", options.lam_start);
+  PCRL_CHECK(options.lam_end >= 0.0 && std::isfinite(options.lam_end),
+             "lam_end: expected a finite number >= 0, got ", options.lam_end);
+  PCRL_CHECK(options.epo_eps >= 0.0 && std::isfinite(options.epo_eps),
+             "epo_eps: expected a finite number >= 0, got ", options.epo_eps);
+  PCRL_CHECK(options.cagrad_c >= 0.0 && std::isfinite(options.cagrad_c),
+             "cagrad_c: expected a finite number >= 0, got ", options.cagrad_c);
+
+  DirectionParams params;
+  params.eps = options.epo_eps;
+  params.c = options.cagrad_c;
+  detail::NormalStream noise(options.seed);
+  Eigen::Vector2d x = start, m = Eigen::Vector2d::Zero(), s = Eigen::Vector2d::Zero();
+  Eigen::Vector2d pref = p, v, c, grad;
+  Eigen::Matrix<double, 2, 2, Eigen::RowMajor> J, G;
+  double l[2], jac[4];
+  double beta1_t = 1.0, beta2_t = 1.0;
+  int row = 0;
+  trajectory.row(row) = x.transpose();
+  steps[row++] = 0;
+  const int n = options.iterations;
+
+  for (int t = 1; t <= n; ++t) {
+    // Noisy Jacobian of v = -L and the exact values at the current x.
+    detail::eval_losses_and_jacobian(x[0], x[1], l, jac);
+    v << -l[0], -l[1];
+    for (int k = 0; k < 4; ++k) {
+      const double e = options.noise_std > 0.0 ? options.noise_std * noise.next() : 0.0;
+      J.data()[k] = -jac[k] + e;
+    }
+    // lambda rises linearly from lam_start (step 1) to lam_end (step n).
+    const double frac = n > 1 ? static_cast<double>(t - 1) / (n - 1) : 1.0;
+    params.lam = options.lam_start + (options.lam_end - options.lam_start) * frac;
+    // The method's coefficients from the 2 x 2 Gram matrix; d = J^T c ascends v.
+    G.noalias() = J * J.transpose();
+    direction_coeffs(kind, G, pref, v, params, c);
+    grad.noalias() = -(J.transpose() * c);
+    // Adam on x with gradient -d.
+    m = options.beta1 * m + (1.0 - options.beta1) * grad;
+    s = options.beta2 * s + (1.0 - options.beta2) * grad.cwiseProduct(grad);
+    beta1_t *= options.beta1;
+    beta2_t *= options.beta2;
+    const Eigen::Vector2d m_hat = m / (1.0 - beta1_t);
+    const Eigen::Vector2d s_hat = s / (1.0 - beta2_t);
+    x.array() -= options.lr * m_hat.array() / (s_hat.array().sqrt() + options.adam_eps);
+    // Keep every record_every-th iterate and the last one.
+    if (t % options.record_every == 0 || t == n) {
+      trajectory.row(row) = x.transpose();
+      steps[row++] = t;
+    }
+  }
+  PCRL_ASSERT(row == records);
+  PCRL_CHECK(x.allFinite(), "optimize: the iterate became non-finite (method '", method, "'); lower lr");
+}
+
+Trajectory optimize(const std::string& method, const Eigen::Ref<const Eigen::Vector2d>& start,
+                    const Eigen::Ref<const Eigen::Vector2d>& p, const OptimizeOptions& options) {
+  const int records = num_records(options.iterations, options.record_every);
+  Trajectory out;
+  out.steps.resize(records);
+  out.x.resize(records, 2);
+  optimize(method, start, p, options, out.x, out.steps);
+  out.losses = losses_batch(out.x);
+  return out;
 }
 
 }  // namespace pcrl::toy

@@ -142,3 +142,107 @@ TEST_CASE("toy Pareto set is Pareto stationary and mutually non-dominated", "[to
     CHECK(set.losses(k, 1) > set.losses(k - 1, 1));
   }
 }
+
+TEST_CASE("toy optimize records the start, every record_every-th step and the last", "[toy]") {
+  pcrl::toy::OptimizeOptions opt;
+  opt.iterations = 1050;
+  opt.record_every = 100;
+  CHECK(pcrl::toy::num_records(1050, 100) == 12);
+  CHECK(pcrl::toy::num_records(1000, 100) == 11);
+  CHECK(pcrl::toy::num_records(1, 100) == 2);
+  const auto traj = pcrl::toy::optimize("preco", Eigen::Vector2d(-8.5, 5.0), Eigen::Vector2d(0.4, 0.6), opt);
+  REQUIRE(traj.steps.size() == 12);
+  CHECK(traj.steps[0] == 0);
+  CHECK(traj.steps[10] == 1000);
+  CHECK(traj.steps[11] == 1050);
+  CHECK(traj.x(0, 0) == -8.5);
+  CHECK(traj.x(0, 1) == 5.0);
+  CHECK(traj.losses.rows() == 12);
+  CHECK(traj.losses.row(11).transpose().isApprox(pcrl::toy::losses(traj.x.row(11).transpose())));
+}
+
+TEST_CASE("toy optimize is deterministic by seed", "[toy]") {
+  for (const auto& method : pcrl::toy::methods()) {
+    pcrl::toy::OptimizeOptions opt;
+    opt.iterations = 2000;
+    opt.seed = 11;
+    const Eigen::Vector2d start(9.0, 9.0), p(0.4, 0.6);
+    const auto a = pcrl::toy::optimize(method, start, p, opt);
+    const auto b = pcrl::toy::optimize(method, start, p, opt);
+    opt.seed = 12;
+    const auto c = pcrl::toy::optimize(method, start, p, opt);
+    INFO("method " << method);
+    CHECK(a.x == b.x);
+    CHECK(a.x != c.x);
+  }
+}
+
+TEST_CASE("toy optimize without noise and lambda = 0 follows MGDA to a Pareto-stationary point", "[toy]") {
+  // From (-8.5, 5) the exact MGDA flow reaches the front below the axis.
+  pcrl::toy::OptimizeOptions opt;
+  opt.noise_std = 0.0;
+  opt.lam_end = 0.0;
+  const auto traj = pcrl::toy::optimize("mgda", Eigen::Vector2d(-8.5, 5.0), Eigen::Vector2d(0.5, 0.5), opt);
+  const Eigen::Vector2d x = traj.x.bottomRows(1).transpose();
+  INFO("final x " << x.transpose());
+  CHECK(x[1] < -8.0);
+  CHECK(x[1] > -9.0);
+  CHECK(x[0] > -7.0);
+  CHECK(x[0] < 7.0);
+}
+
+TEST_CASE("toy PreCo ends where the ray of p meets the front", "[toy]") {
+  // The front point on the ray: L2 / L1 = p2 / p1 (v = -L), located on pcrl::toy::pareto_set.
+  const auto set = pcrl::toy::pareto_set(2001);
+  for (const Eigen::Vector2d p : {Eigen::Vector2d(0.4, 0.6), Eigen::Vector2d(0.9, 0.1)}) {
+    int best = 0;
+    for (int k = 0; k < set.losses.rows(); ++k) {
+      const double r = set.losses(k, 1) / set.losses(k, 0), rb = set.losses(best, 1) / set.losses(best, 0);
+      if (std::abs(r - p[1] / p[0]) < std::abs(rb - p[1] / p[0])) best = k;
+    }
+    const Eigen::Vector2d target = set.losses.row(best).transpose();
+    for (const auto& start : pcrl::toy::initial_points()) {
+      const auto traj = pcrl::toy::optimize("preco", start, p, pcrl::toy::OptimizeOptions());
+      const Eigen::Vector2d end = traj.losses.bottomRows(1).transpose();
+      INFO("p " << p.transpose() << " start " << start.transpose() << " end L " << end.transpose() << " target L "
+                << target.transpose());
+      CHECK((end - target).norm() < 0.25);
+    }
+  }
+}
+
+TEST_CASE("toy optimize rejects bad arguments", "[toy]") {
+  const Eigen::Vector2d start(-8.5, 5.0), p(0.4, 0.6);
+  pcrl::toy::OptimizeOptions opt;
+  opt.iterations = 10;
+  CHECK_THROWS_AS(pcrl::toy::optimize("adam", start, p, opt), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, Eigen::Vector2d(0.5, 0.6), opt), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, Eigen::Vector2d(-0.5, 1.5), opt), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", Eigen::Vector2d(NAN, 0.0), p, opt), std::invalid_argument);
+  for (int bad : {0, -3}) {
+    pcrl::toy::OptimizeOptions o = opt;
+    o.iterations = bad;
+    CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, p, o), std::invalid_argument);
+  }
+  pcrl::toy::OptimizeOptions o = opt;
+  o.lr = 0.0;
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, p, o), std::invalid_argument);
+  o = opt;
+  o.record_every = 0;
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, p, o), std::invalid_argument);
+  o = opt;
+  o.noise_std = -1.0;
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, p, o), std::invalid_argument);
+  o = opt;
+  o.lam_end = -1.0;
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, p, o), std::invalid_argument);
+  // Wrong output sizes for the allocation-free overload.
+  Points traj(3, 2);
+  Eigen::VectorXi steps(3);
+  CHECK_THROWS_AS(pcrl::toy::optimize("preco", start, p, opt, traj, steps), std::invalid_argument);
+  try {
+    pcrl::toy::optimize("adam", start, p, opt);
+  } catch (const std::invalid_argument& e) {
+    CHECK(std::string(e.what()).find("method") != std::string::npos);
+  }
+}

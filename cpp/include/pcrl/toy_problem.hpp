@@ -59,7 +59,7 @@ void loss_jacobian(const Eigen::Ref<const Eigen::Vector2d>& x, Eigen::Ref<Jacobi
 /// Returns the Jacobian of the losses at x: row i is the gradient of L_i.
 Jacobian loss_jacobian(const Eigen::Ref<const Eigen::Vector2d>& x);
 
-/// The Pareto set of the problem, traced by the left end x1 in [-7, 7] of the front.
+/// The Pareto set of the problem, a curve over x1 in [-7, 7] just below x2 = -8.
 struct ParetoSet {
   /// Pareto-optimal points (n, 2), x1 increasing from -7 to 7.
   Points x;
@@ -85,14 +85,21 @@ struct OptimizeOptions {
   /// Adam's denominator offset.
   double adam_eps = 1e-8;
   /// Standard deviation of the zero-mean Gaussian noise added to each entry of each
-  /// objective gradient at every step (0 turns the noise off).
-  double noise_std = 1.0;
+  /// objective gradient at every step (0 turns the noise off). App. G gives no value;
+  /// pcrl's 0.05 keeps the problem noisy without drowning the tiny x2-gradients of the
+  /// saturated upper half-plane (|dL/dx2| ~ 1e-3 near x2 = 9), where larger noise leaves
+  /// every method random-walking for the whole run.
+  double noise_std = 0.05;
   /// Seed of the noise stream (std::mt19937_64 with Box-Muller, portable across platforms).
   std::uint64_t seed = 0;
-  /// Weight lambda of PreCo's similarity gradient and SDMGrad's LS gradient at step 0.
+  /// Weight lambda of PreCo's similarity gradient and SDMGrad's LS gradient at step 1.
+  /// Both methods share the schedule, so SDMGrad is the ablation of PreCo's similarity term
+  /// (App. B.1).
   double lam_start = 0.0;
-  /// Weight lambda at the last step; lambda rises linearly from lam_start in between.
-  double lam_end = 5.0;
+  /// Weight lambda at the last step; lambda rises linearly from lam_start in between, so
+  /// PreCo first reaches the front and then moves along it to the ray of p (App. G, Fig. 13;
+  /// the residual distance to the ray shrinks like 1 / lambda).
+  double lam_end = 100.0;
   /// EPO's similarity threshold epsilon (App. B.2, eq. 16-17).
   double epo_eps = 1e-4;
   /// CAGrad's constraint constant c in (0, 1) (App. B.2, eq. 19).
