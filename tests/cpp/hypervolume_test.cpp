@@ -1,0 +1,273 @@
+// Tests of pcrl's exact hypervolume (cpp/src/hypervolume.cpp): hand-checked golden values,
+// closed forms, an independent inclusion-exclusion oracle, invariances, thread determinism,
+// contributions and bad input.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <stdexcept>
+#include <vector>
+
+#include "pcrl/hypervolume.hpp"
+#include "pcrl/pareto.hpp"
+
+namespace {
+
+using pcrl::PointMatrix;
+using Eigen::VectorXd;
+
+// Builds a row-major matrix from rows written inline.
+PointMatrix rows(std::initializer_list<std::initializer_list<double>> r) {
+  PointMatrix m(static_cast<Eigen::Index>(r.size()), static_cast<Eigen::Index>(r.begin()->size()));
+  Eigen::Index i = 0;
+  for (const auto& row : r) {
+    Eigen::Index c = 0;
+    for (const double v : row) m(i, c++) = v;
+    ++i;
+  }
+  return m;
+}
+
+// Independent oracle: inclusion-exclusion over all non-empty subsets of the points that
+// strictly dominate ref (only for small n).
+double hv_inclusion_exclusion(const PointMatrix& p, const VectorXd& ref) {
+  std::vector<Eigen::Index> in;
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    if ((p.row(i).transpose().array() > ref.array()).all()) in.push_back(i);
+  }
+  const int n = static_cast<int>(in.size());
+  double total = 0.0;
+  for (unsigned mask = 1; mask < (1u << n); ++mask) {
+    VectorXd corner = VectorXd::Constant(p.cols(), std::numeric_limits<double>::infinity());
+    int bits = 0;
+    for (int b = 0; b < n; ++b) {
+      if (mask & (1u << b)) {
+        corner = corner.cwiseMin(p.row(in[static_cast<std::size_t>(b)]).transpose());
+        ++bits;
+      }
+    }
+    const double vol = (corner - ref).prod();
+    total += (bits % 2 == 1) ? vol : -vol;
+  }
+  return total;
+}
+
+// Random points in [0, 1)^d, coarsely rounded when `ties` so duplicates and ties appear.
+PointMatrix random_points(std::mt19937_64& rng, int n, int d, bool ties) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  PointMatrix p(n, d);
+  for (int i = 0; i < n; ++i) {
+    for (int c = 0; c < d; ++c) p(i, c) = ties ? std::round(u(rng) * 4.0) / 4.0 : u(rng);
+  }
+  return p;
+}
+
+// Points on the positive part of the simplex (a mutually non-dominated set).
+PointMatrix simplex_points(std::mt19937_64& rng, int n, int d) {
+  std::exponential_distribution<double> e(1.0);
+  PointMatrix p(n, d);
+  for (int i = 0; i < n; ++i) {
+    for (int c = 0; c < d; ++c) p(i, c) = e(rng);
+    p.row(i) /= p.row(i).sum();
+  }
+  return p;
+}
+
+// Relative difference, guarded for zero.
+double rel(double a, double b) { return std::abs(a - b) / std::max(std::abs(b), 1e-300); }
+
+}  // namespace
+
+TEST_CASE("hypervolume: hand-checked golden values", "[hypervolume]") {
+  // The 2-D staircase of the issue: 3 + 2 + 1.
+  CHECK(pcrl::hypervolume(rows({{1, 3}, {2, 2}, {3, 1}}), VectorXd::Zero(2)) == 6.0);
+  // Two 3-D boxes 2x1x1 and 1x2x1 overlapping in a unit cube: 2 + 2 - 1.
+  CHECK(pcrl::hypervolume(rows({{2, 1, 1}, {1, 2, 1}}), VectorXd::Zero(3)) == 3.0);
+  // Three such boxes, one per axis: 3 * 2 - 3 * 1 + 1.
+  CHECK(pcrl::hypervolume(rows({{2, 1, 1}, {1, 2, 1}, {1, 1, 2}}), VectorXd::Zero(3)) == 4.0);
+  // The same three boxes in 4-D with a unit fourth side, and a 4-D/5-D/6-D cross.
+  CHECK(pcrl::hypervolume(rows({{2, 1, 1, 1}, {1, 2, 1, 1}, {1, 1, 2, 1}}), VectorXd::Zero(4)) ==
+        4.0);
+  for (int d = 4; d <= 6; ++d) {
+    // d boxes, each 2 long on its own axis and 1 elsewhere: d * 2 - (d - 1) overlap.
+    PointMatrix cross = PointMatrix::Ones(d, d) + PointMatrix::Identity(d, d);
+    CHECK(pcrl::hypervolume(cross, VectorXd::Zero(d)) == Approx(static_cast<double>(d + 1)));
+  }
+  // A non-zero reference point only shifts: the box [1, 3] x [1, 4] has area 6.
+  CHECK(pcrl::hypervolume(rows({{3, 4}}), VectorXd::Ones(2)) == 6.0);
+}
+
+TEST_CASE("hypervolume: one point is the product of its box, for every d", "[hypervolume]") {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(0.5, 2.0);
+  for (int d = 1; d <= 8; ++d) {
+    PointMatrix p(1, d);
+    VectorXd ref(d);
+    for (int c = 0; c < d; ++c) {
+      ref[c] = u(rng) - 1.0;
+      p(0, c) = ref[c] + u(rng);
+    }
+    INFO("d = " << d);
+    CHECK(pcrl::hypervolume(p, ref) == Approx((p.row(0).transpose() - ref).prod()).epsilon(1e-14));
+  }
+}
+
+TEST_CASE("hypervolume: 1-D and 2-D closed forms", "[hypervolume]") {
+  // 1-D: the longest segment above ref; points at or below ref count for nothing.
+  CHECK(pcrl::hypervolume(rows({{0.5}, {2.5}, {-1.0}, {2.5}}), VectorXd::Constant(1, 0.5)) ==
+        2.0);
+  CHECK(pcrl::hypervolume(rows({{-3.0}}), VectorXd::Constant(1, 0.0)) == 0.0);
+  // 2-D: for a staircase sorted by x ascending, sum (x_i - x_{i-1}) * y_i.
+  for (unsigned seed = 0; seed < 20; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const int n = 1 + static_cast<int>(seed % 15);
+    std::vector<double> xs(n), ys(n);
+    for (int i = 0; i < n; ++i) xs[i] = u(rng), ys[i] = u(rng);
+    std::sort(xs.begin(), xs.end());
+    std::sort(ys.begin(), ys.end(), std::greater<double>());
+    PointMatrix p(n, 2);
+    double expected = 0.0;
+    for (int i = 0; i < n; ++i) {
+      p(i, 0) = xs[i];
+      p(i, 1) = ys[i];
+      expected += (xs[i] - (i > 0 ? xs[i - 1] : 0.0)) * ys[i];
+    }
+    INFO("seed = " << seed);
+    CHECK(rel(pcrl::hypervolume(p, VectorXd::Zero(2)), expected) < 1e-14);
+  }
+}
+
+TEST_CASE("hypervolume: empty sets and points that do not strictly dominate ref",
+          "[hypervolume]") {
+  CHECK(pcrl::hypervolume(PointMatrix(0, 3), VectorXd::Zero(3)) == 0.0);
+  // Equal to ref in one coordinate: no volume.
+  CHECK(pcrl::hypervolume(rows({{1, 0, 1}, {0, 2, 2}}), VectorXd::Zero(3)) == 0.0);
+  // Mixed: only the first point counts.
+  CHECK(pcrl::hypervolume(rows({{1, 2, 3, 1}, {5, 5, -1, 5}}), VectorXd::Zero(4)) == 6.0);
+}
+
+TEST_CASE("hypervolume: agrees with inclusion-exclusion for d = 2..7", "[hypervolume]") {
+  for (int d = 2; d <= 7; ++d) {
+    for (unsigned seed = 0; seed < 40; ++seed) {
+      std::mt19937_64 rng(1000u * d + seed);
+      const int n = 1 + static_cast<int>(seed % 11);
+      const PointMatrix p = random_points(rng, n, d, seed % 2 == 0);
+      const VectorXd ref = VectorXd::Constant(d, seed % 3 == 0 ? 0.1 : 0.0);
+      INFO("d = " << d << ", seed = " << seed << ", n = " << n);
+      const double expected = hv_inclusion_exclusion(p, ref);
+      const double got = pcrl::hypervolume(p, ref);
+      if (expected == 0.0) {
+        CHECK(got == 0.0);
+      } else {
+        CHECK(rel(got, expected) < 1e-12);
+      }
+    }
+  }
+}
+
+TEST_CASE("hypervolume: HV(P) = HV(non_dominated(P)), order and duplicates do not matter",
+          "[hypervolume]") {
+  for (int d = 2; d <= 6; ++d) {
+    for (unsigned seed = 0; seed < 10; ++seed) {
+      std::mt19937_64 rng(77u * d + seed);
+      const int n = 20 + static_cast<int>(seed) * 7;
+      const PointMatrix p = random_points(rng, n, d, seed % 2 == 1);
+      const VectorXd ref = VectorXd::Zero(d);
+      const double hv = pcrl::hypervolume(p, ref);
+      INFO("d = " << d << ", seed = " << seed);
+      // The non-dominated subset.
+      const pcrl::IndexVector keep = pcrl::non_dominated(p);
+      PointMatrix nd(keep.size(), d);
+      for (Eigen::Index r = 0; r < keep.size(); ++r) nd.row(r) = p.row(keep[r]);
+      CHECK(rel(pcrl::hypervolume(nd, ref), hv) < 1e-12);
+      // A shuffled copy with every row repeated.
+      std::vector<Eigen::Index> perm(static_cast<std::size_t>(2 * n));
+      for (Eigen::Index i = 0; i < 2 * n; ++i) perm[static_cast<std::size_t>(i)] = i % n;
+      std::shuffle(perm.begin(), perm.end(), rng);
+      PointMatrix doubled(2 * n, d);
+      for (Eigen::Index i = 0; i < 2 * n; ++i) doubled.row(i) = p.row(perm[static_cast<std::size_t>(i)]);
+      CHECK(rel(pcrl::hypervolume(doubled, ref), hv) < 1e-12);
+    }
+  }
+}
+
+TEST_CASE("hypervolume: one and several threads agree bit for bit", "[hypervolume]") {
+  for (int d = 3; d <= 7; ++d) {
+    std::mt19937_64 rng(500u + d);
+    const PointMatrix p = simplex_points(rng, 120, d);
+    const VectorXd ref = VectorXd::Constant(d, -0.1);
+    const double one = pcrl::hypervolume(p, ref, 1);
+    INFO("d = " << d);
+    CHECK(pcrl::hypervolume(p, ref, 2) == one);
+    CHECK(pcrl::hypervolume(p, ref, 3) == one);
+    const VectorXd c1 = pcrl::hv_contributions(p.topRows(40), ref, 1);
+    const VectorXd c2 = pcrl::hv_contributions(p.topRows(40), ref, 2);
+    CHECK((c1.array() == c2.array()).all());
+  }
+}
+
+TEST_CASE("hv_contributions: HV(P) - HV(P without i), zero for duplicates and dominated",
+          "[hypervolume]") {
+  // Hand case: the 2-D staircase; each step owns a unit square.
+  const VectorXd c = pcrl::hv_contributions(rows({{1, 3}, {2, 2}, {3, 1}}), VectorXd::Zero(2));
+  CHECK(c[0] == 1.0);
+  CHECK(c[1] == 1.0);
+  CHECK(c[2] == 1.0);
+  // A duplicate, a dominated point and one outside the reference box all get zero.
+  const VectorXd z = pcrl::hv_contributions(rows({{2, 2}, {2, 2}, {1, 1}, {5, -1}, {3, 1}}),
+                                            VectorXd::Zero(2));
+  CHECK(z[0] == 0.0);
+  CHECK(z[1] == 0.0);
+  CHECK(z[2] == 0.0);
+  CHECK(z[3] == 0.0);
+  CHECK(z[4] == 1.0);
+  // 1-D: only the strict maximum contributes, by its lead over the runner-up.
+  const VectorXd one = pcrl::hv_contributions(rows({{1.0}, {3.0}, {2.5}}), VectorXd::Zero(1));
+  CHECK(one[1] == 0.5);
+  CHECK(one[0] == 0.0);
+  // Random sets against the definition.
+  for (int d = 2; d <= 6; ++d) {
+    for (unsigned seed = 0; seed < 4; ++seed) {
+      std::mt19937_64 rng(31u * d + seed);
+      const int n = 12;
+      const PointMatrix p = random_points(rng, n, d, seed % 2 == 1);
+      const VectorXd ref = VectorXd::Zero(d);
+      const double hv = pcrl::hypervolume(p, ref);
+      const VectorXd got = pcrl::hv_contributions(p, ref);
+      for (int i = 0; i < n; ++i) {
+        PointMatrix rest(n - 1, d);
+        for (int j = 0, r = 0; j < n; ++j) {
+          if (j != i) rest.row(r++) = p.row(j);
+        }
+        INFO("d = " << d << ", seed = " << seed << ", i = " << i);
+        CHECK(got[i] == Approx(hv - pcrl::hypervolume(rest, ref)).margin(1e-12));
+      }
+    }
+  }
+}
+
+TEST_CASE("hypervolume: bad input throws std::invalid_argument", "[hypervolume]") {
+  const PointMatrix good = rows({{1, 2}, {2, 1}});
+  PointMatrix nan = good;
+  nan(1, 0) = std::numeric_limits<double>::quiet_NaN();
+  PointMatrix inf = good;
+  inf(0, 1) = std::numeric_limits<double>::infinity();
+  CHECK_THROWS_AS(pcrl::hypervolume(nan, VectorXd::Zero(2)), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hypervolume(inf, VectorXd::Zero(2)), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hypervolume(good, VectorXd::Constant(2, std::nan(""))),
+                  std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hypervolume(good, VectorXd::Zero(3)), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hypervolume(PointMatrix(2, 0), VectorXd::Zero(0)),
+                  std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hypervolume(good, VectorXd::Zero(2), -1), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hv_contributions(nan, VectorXd::Zero(2)), std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hv_contributions(good, VectorXd::Zero(1)), std::invalid_argument);
+  VectorXd wrong(3);
+  CHECK_THROWS_AS(pcrl::hv_contributions(good, VectorXd::Zero(2), wrong), std::invalid_argument);
+  // The message names the argument.
+  CHECK_THROWS_WITH(pcrl::hypervolume(good, VectorXd::Zero(3)), Catch::Contains("ref"));
+  CHECK_THROWS_WITH(pcrl::hypervolume(nan, VectorXd::Zero(2)), Catch::Contains("points"));
+}
