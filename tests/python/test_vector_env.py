@@ -247,3 +247,24 @@ def test_envs_out_of_phase_give_partial_final_obs_masks():
         assert_batch_equal(ours, theirs, f"seed 99 step {t}")
         if t < depth:
             assert ours[2].sum() == sum(1 for r in rows if r == depth - 1 - t), f"step {t}"
+
+
+def test_final_obs_array_format_matches_object_format():
+    seed = 8
+    rng = np.random.default_rng(seed)
+    a = make_vec("pcrl/fruit-tree-v0", num_envs=10, seed=seed, depth=5)
+    b = make_vec("pcrl/fruit-tree-v0", num_envs=10, seed=seed, depth=5, final_obs="array")
+    ended_steps = 0
+    for t in range(20):
+        actions = rng.integers(0, 2, size=10)
+        (_, _, _, _, ia), (_, _, _, _, ib) = a.step(actions), b.step(actions)
+        assert set(ia) == set(ib), f"seed {seed} step {t}"
+        if ia:
+            ended_steps += 1
+            assert ib["final_obs"].shape == (10, 2) and ib["final_obs"].dtype == np.int32
+            assert np.array_equal(ia["_final_obs"], ib["_final_obs"])
+            for i in np.flatnonzero(ia["_final_obs"]):
+                assert np.array_equal(ia["final_obs"][i], ib["final_obs"][i]), f"seed {seed} step {t} env {i}"
+    assert ended_steps == 4
+    with pytest.raises(ValueError, match="final_obs: expected 'object' or 'array'"):
+        make_vec("pcrl/fruit-tree-v0", num_envs=2, final_obs="list")

@@ -34,6 +34,11 @@ class NativeVectorEnv(VectorEnv):
         copy: return fresh arrays from ``reset``/``step`` (default). With ``copy=False`` the
             observations, rewards and flags are read-only views of the native buffers that
             the next step overwrites.
+        final_obs: ``"object"`` (default) gives Gymnasium's ``info["final_obs"]``, an object
+            array holding one observation per ended env and ``None`` elsewhere. ``"array"``
+            gives one (N, obs_dim) array instead, whose rows are valid where
+            ``info["_final_obs"]`` is true: the same indexing, without building N small arrays
+            (the cheaper choice for large batches).
         **options: the native env's options (``depth``, ``reward_dim``, ...).
 
     Rewards are float32 arrays of shape (N, reward_dim); ``reward_space`` is the single
@@ -43,7 +48,7 @@ class NativeVectorEnv(VectorEnv):
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(self, env_id: str, num_envs: int, seed: int = 0, *, threads: int | None = None,
-                 copy: bool = True, **options: Any) -> None:
+                 copy: bool = True, final_obs: str = "object", **options: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -51,6 +56,9 @@ class NativeVectorEnv(VectorEnv):
         self._native_id = native_id(env_id)
         self._options = dict(options)
         self._copy = bool(copy)
+        if final_obs not in ("object", "array"):
+            raise ValueError(f"final_obs: expected 'object' or 'array', got {final_obs!r}")
+        self._final_obs_format = final_obs
         self._core = pcrl_core.VectorEnv(self._native_id, int(num_envs), int(seed), threads=threads, **options)
         self._setup()
 
@@ -111,11 +119,17 @@ class NativeVectorEnv(VectorEnv):
         if not done.any():
             return {}
         mask = done.copy()
-        ended = np.flatnonzero(mask)
-        rows = self._final_obs[ended].astype(self._obs_dtype)
-        final_obs = np.full(self.num_envs, None, dtype=object)
-        # One row view per ended env, built without a Python-level loop.
-        final_obs[ended] = np.fromiter(rows, dtype=object, count=len(ended))
+        if self._final_obs_format == "array":
+            final_obs = self._final_obs.astype(self._obs_dtype)
+        elif mask.all():
+            # Every env ended (Fruit-Tree's lock-step episodes): one row view per env.
+            final_obs = np.fromiter(self._final_obs.astype(self._obs_dtype), dtype=object, count=self.num_envs)
+        else:
+            ended = np.flatnonzero(mask)
+            rows = self._final_obs[ended].astype(self._obs_dtype)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            # One row view per ended env, built without a Python-level loop.
+            final_obs[ended] = np.fromiter(rows, dtype=object, count=len(ended))
         return {"final_obs": final_obs, "_final_obs": mask, "final_info": {}, "_final_info": mask.copy()}
 
     # ---- native access ----
@@ -158,6 +172,7 @@ class NativeVectorEnv(VectorEnv):
 
     def __getstate__(self) -> dict[str, Any]:
         return {"core": self._core, "id": self._native_id, "options": self._options, "copy": self._copy,
+                "final_obs": self._final_obs_format,
                 "np_random": getattr(self, "_np_random", None), "np_random_seed": getattr(self, "_np_random_seed", None)}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -165,6 +180,7 @@ class NativeVectorEnv(VectorEnv):
         self._native_id = state["id"]
         self._options = state["options"]
         self._copy = state["copy"]
+        self._final_obs_format = state.get("final_obs", "object")
         self._setup()
         if state["np_random"] is not None:
             self._np_random = state["np_random"]
