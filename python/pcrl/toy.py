@@ -376,7 +376,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:
         parser.error(str(err))
     elapsed = time.perf_counter() - start
-    front_x, front_losses = pcrl_core.toy_pareto_set(1001)
+    front_x, front_losses = pcrl_core.toy_pareto_set(4001)
     document = summarize(records, config, front_x, front_losses)
     document["optimize_seconds"] = elapsed
     _atomic_write(out / "toy.json", (json.dumps(document, indent=2) + "\n").encode("utf-8"))

@@ -164,13 +164,15 @@ def test_preco_reaches_the_psi_optimal_front_point(p, dense_front) -> None:
     target = psi_optimum(p, front_l)
     # The ray of p meets the front there: L2 / L1 = p2 / p1.
     assert target[1] / target[0] == pytest.approx(p[1] / p[0], rel=2e-2)
+    # Every initial point of App. G, several noise seeds, the default (App. G) settings.
     for start in pcrl_core.toy_initial_points():
-        traj = pcrl_core.toy_optimize("preco", start, np.array(p), seed=0)
-        final = traj["losses"][-1]
-        msg = f"p = {p}, start = {start}, final L = {final}, target L = {target}"
-        assert distance_to_curve(final, front_l) < 0.05, msg
-        assert np.linalg.norm(final - target) < 0.25, msg
-        assert np_psi(np.asarray(p), -final[None, :])[0] > -0.05, msg
+        for seed in range(4):
+            traj = pcrl_core.toy_optimize("preco", start, np.array(p), seed=seed)
+            final = traj["losses"][-1]
+            msg = f"seed {seed}, p = {p}, start = {start}, final L = {final}, target L = {target}"
+            assert distance_to_curve(final, front_l) < 0.05, msg
+            assert np.linalg.norm(final - target) < 0.25, msg
+            assert np_psi(np.asarray(p), -final[None, :])[0] > -0.05, msg
 
 
 def test_ls_does_not_follow_the_ray(dense_front) -> None:
