@@ -300,23 +300,27 @@ void bind_moo(py::module_& m) {
       "SDMGrad (eq. 14-15): d = J^T (w* + lam p), w* = argmin_w ||J^T (w + lam p)||.");
   m.def(
       "epo_direction",
-      [](py::handle J, py::handle p, py::object v, double eps, bool return_coeffs) {
+      [](py::handle J, py::handle p, py::object v, py::object eps, bool return_coeffs) {
         require(v, "epo_direction", "'v': the value estimate v (m entries); EPO's mode switch depends on it");
+        require(eps, "epo_direction", "'eps': the alignment threshold on 1 - CS(p, v)");
         DirectionParams params;
-        params.eps = eps;
+        params.eps = py::float_(eps).cast<double>();
         return run_direction(Method::epo, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
       },
-      py::arg("J"), py::arg("p"), py::arg("v"), py::arg("eps"), py::kw_only(), py::arg("return_coeffs") = false,
+      py::arg("J"), py::arg("p"), py::arg("v") = py::none(), py::arg("eps") = py::none(), py::kw_only(),
+      py::arg("return_coeffs") = false,
       "EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else the MGDA direction.");
   m.def(
       "cagrad_direction",
-      [](py::handle J, py::handle p, py::object v, double c, bool return_coeffs) {
+      [](py::handle J, py::handle p, py::object v, py::object c, bool return_coeffs) {
         require(v, "cagrad_direction", "'v': the value estimate v (m entries); the similarity gradient depends on it");
+        require(c, "cagrad_direction", "'c': the ball radius factor (the paper uses 0 < c < 1)");
         DirectionParams params;
-        params.c = c;
+        params.c = py::float_(c).cast<double>();
         return run_direction(Method::cagrad, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
       },
-      py::arg("J"), py::arg("p"), py::arg("v"), py::arg("c"), py::kw_only(), py::arg("return_coeffs") = false,
+      py::arg("J"), py::arg("p"), py::arg("v") = py::none(), py::arg("c") = py::none(), py::kw_only(),
+      py::arg("return_coeffs") = false,
       "CAGrad-style (eq. 19): argmax_d min_i g_i.d subject to ||d - g_s|| <= c ||g_s||, g_s = J^T psi_grad(p, v),\n"
       "solved through its dual on the simplex.");
   m.def(

@@ -1,0 +1,326 @@
+"""Tests of pcrl_core.gram and the direction functions (single batch and grouped)."""
+
+import threading
+
+import numpy as np
+import pytest
+import quadprog
+import scipy.optimize
+import torch
+
+import pcrl_core as pc
+
+METHODS = ["preco", "ls", "mgda", "sdmgrad", "epo", "cagrad"]
+
+
+def ref_psi_grad(p, v):
+    s = p > 0
+    return np.max(v[s] / p[s]) * p - v
+
+
+def qp_weights(G, u, lam):
+    """Independent min-norm weights (quadprog; a tiny ridge keeps G positive definite)."""
+    m = len(G)
+    C = np.hstack([np.ones((m, 1)), np.eye(m)])
+    b = np.concatenate([[1.0], np.zeros(m)])
+    ridge = 1e-13 * max(1.0, np.trace(G))
+    return quadprog.solve_qp(2 * G + ridge * np.eye(m), -2 * lam * G @ u, C, b, meq=1)[0]
+
+
+def ref_coeffs(method, J, p, v, lam=1.0, eps=1e-4, c=0.5):
+    """A straightforward numpy reference of every method's coefficients."""
+    G = J @ J.T
+    m = len(G)
+    if method == "ls":
+        return p.copy()
+    if method == "mgda":
+        return qp_weights(G, np.zeros(m), 0.0)
+    if method == "preco":
+        u = ref_psi_grad(p, v)
+        return qp_weights(G, u, lam) + lam * u
+    if method == "sdmgrad":
+        return qp_weights(G, p, lam) + lam * p
+    if method == "epo":
+        cs = p @ v / (np.linalg.norm(p) * np.linalg.norm(v))
+        return ref_psi_grad(p, v) if 1 - cs > eps else qp_weights(G, np.zeros(m), 0.0)
+    if method == "cagrad":
+        # The CAGrad dual, min_w w^T G u + rho ||J^T w||, by SLSQP, then c = u + rho / ||J^T w|| w.
+        u = ref_psi_grad(p, v)
+        rho = c * np.sqrt(u @ G @ u)
+        obj = lambda w: w @ G @ u + rho * np.sqrt(max(w @ G @ w, 1e-300))
+        res = scipy.optimize.minimize(obj, np.full(m, 1 / m), bounds=[(0, 1)] * m, method="SLSQP",
+                                      constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1}],
+                                      options={"ftol": 1e-15, "maxiter": 2000})
+        w = res.x
+        return u + rho / np.sqrt(w @ G @ w) * w
+    raise AssertionError(method)
+
+
+def call(method, J, p, v, lam=1.0, eps=1e-4, c=0.5, **kw):
+    if method == "preco":
+        return pc.preco_direction(J, p, lam, v, **kw)
+    if method == "ls":
+        return pc.ls_direction(J, p, **kw)
+    if method == "mgda":
+        return pc.mgda_direction(J, **kw)
+    if method == "sdmgrad":
+        return pc.sdmgrad_direction(J, p, lam, **kw)
+    if method == "epo":
+        return pc.epo_direction(J, p, v, eps, **kw)
+    return pc.cagrad_direction(J, p, v, c, **kw)
+
+
+def instance(seed, m=None, B=None):
+    rng = np.random.default_rng(seed)
+    m = m or 2 + seed % 5
+    B = B or 20 + seed % 50
+    J = rng.normal(size=(m, B)) + 1.0 * rng.normal(size=(1, B))
+    return J, rng.dirichlet(np.ones(m)), rng.normal(0, 2, m)
+
+
+# ---- gram ----
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("B", [1, 9, 256, 10_000, 300_000])
+def test_gram_matches_numpy(dtype, B):
+    J = np.random.default_rng(B).normal(size=(4, B)).astype(dtype)
+    G = pc.gram(J)
+    assert G.dtype == np.float64 and G.shape == (4, 4)
+    Jd = J.astype(np.float64)
+    np.testing.assert_allclose(G, Jd @ Jd.T, rtol=1e-12, atol=1e-12 * B)
+
+
+def test_gram_non_contiguous_and_tensor_inputs():
+    J = np.random.default_rng(0).normal(size=(3, 400))
+    ref = J @ J.T
+    np.testing.assert_allclose(pc.gram(J[:, ::2]), J[:, ::2] @ J[:, ::2].T, rtol=1e-12)
+    np.testing.assert_allclose(pc.gram(np.asfortranarray(J)), ref, rtol=1e-12)
+    np.testing.assert_allclose(pc.gram(torch.tensor(J)), ref, rtol=1e-12)
+    np.testing.assert_allclose(pc.gram(torch.tensor(J, dtype=torch.float32)), pc.gram(J.astype(np.float32)), rtol=0)
+    np.testing.assert_allclose(pc.gram(np.arange(6).reshape(2, 3)), [[5, 14], [14, 50]])
+
+
+# ---- directions: each method against the numpy reference ----
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("seed", range(15))
+def test_directions_match_numpy_reference(method, seed):
+    J, p, v = instance(seed)
+    d, c = call(method, J, p, v, lam=0.3 * (seed % 5), return_coeffs=True)
+    assert d.dtype == np.float64 and d.shape == (J.shape[1],) and c.shape == (J.shape[0],)
+    np.testing.assert_allclose(d, J.T @ c, rtol=1e-12, atol=1e-12 * (1 + np.abs(c).sum()), err_msg=f"seed {seed}")
+    c_ref = ref_coeffs(method, J, p, v, lam=0.3 * (seed % 5))
+    # Compare the directions (unique even when the weights are not); CAGrad's SLSQP reference is less exact.
+    tol = 1e-5 if method == "cagrad" else 1e-7
+    np.testing.assert_allclose(d, J.T @ c_ref, atol=tol * (1 + np.abs(J.T @ c_ref).max()), err_msg=f"seed {seed}")
+    np.testing.assert_array_equal(call(method, J, p, v, lam=0.3 * (seed % 5)), d)
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_mgda_is_a_common_ascent_direction(seed):
+    J, _, _ = instance(seed)
+    d = pc.mgda_direction(J)
+    # At the min-norm point, g_i . d >= ||d||^2 for every objective.
+    assert (J @ d).min() >= d @ d - 1e-10 * np.max(np.sum(J * J, axis=1)), f"seed {seed}"
+    if d @ d > 1e-8:
+        assert (J @ d).min() > 0, f"seed {seed}"
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_preco_lam0_is_mgda_and_ls_coeffs_are_p(seed):
+    J, p, v = instance(seed)
+    d0, c0 = pc.preco_direction(J, p, 0.0, v, return_coeffs=True)
+    dm, cm = pc.mgda_direction(J, return_coeffs=True)
+    np.testing.assert_array_equal(c0, cm)
+    np.testing.assert_array_equal(d0, dm)
+    d, c = pc.ls_direction(J, p, return_coeffs=True)
+    np.testing.assert_array_equal(c, p)
+    np.testing.assert_allclose(d, J.T @ p, rtol=1e-13, atol=1e-14)
+
+
+def test_epo_switches_on_cosine_threshold():
+    J, p, _ = instance(3, m=3)
+    v = np.array([3.0, 1.0, 0.2])
+    gap = 1 - p @ v / (np.linalg.norm(p) * np.linalg.norm(v))
+    _, c_far = pc.epo_direction(J, p, v, 0.99 * gap, return_coeffs=True)
+    np.testing.assert_allclose(c_far, ref_psi_grad(p, v), rtol=1e-14)
+    _, c_near = pc.epo_direction(J, p, v, 1.01 * gap, return_coeffs=True)
+    np.testing.assert_array_equal(c_near, pc.mgda_direction(J, return_coeffs=True)[1])
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_cagrad_strong_duality(seed):
+    J, p, v = instance(seed)
+    cb = 0.1 + 0.08 * (seed % 10)
+    d, c = pc.cagrad_direction(J, p, v, cb, return_coeffs=True)
+    u = ref_psi_grad(p, v)
+    gs = J.T @ u
+    radius = cb * np.linalg.norm(gs)
+    assert np.linalg.norm(d - gs) <= radius * (1 + 1e-9) + 1e-12, f"seed {seed}"
+    w = (c - u) / (c - u).sum()
+    gw = J.T @ w
+    primal, dual = (J @ d).min(), gw @ gs + radius * np.linalg.norm(gw)
+    assert abs(primal - dual) <= 1e-8 * (1 + np.abs(J).max() ** 2 * J.shape[1]), f"seed {seed}"
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_float32_in_float32_out(method):
+    J, p, v = instance(4, m=4, B=2000)
+    J32 = J.astype(np.float32)
+    d32, c32 = call(method, J32, p, v, return_coeffs=True)
+    assert d32.dtype == np.float32 and c32.dtype == np.float64
+    d64, c64 = call(method, J32.astype(np.float64), p, v, return_coeffs=True)
+    np.testing.assert_allclose(c32, c64, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(d32, d64, rtol=1e-5, atol=1e-5)
+
+
+def test_inputs_tensors_lists_and_layouts():
+    J, p, v = instance(5, m=3, B=300)
+    ref = pc.preco_direction(J, p, 1.0, v)
+    np.testing.assert_array_equal(pc.preco_direction(torch.tensor(J), torch.tensor(p), 1.0, torch.tensor(v)), ref)
+    np.testing.assert_array_equal(pc.preco_direction(J, list(p), 1, list(v)), ref)
+    np.testing.assert_array_equal(pc.preco_direction(np.asfortranarray(J), p, 1.0, v), ref)
+    Jbig = np.zeros((3, 600))
+    Jbig[:, ::2] = J
+    np.testing.assert_allclose(pc.preco_direction(Jbig[:, ::2], p, 1.0, v), ref, rtol=1e-15)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_no_input_is_mutated(method):
+    J, p, v = instance(6)
+    J0, p0, v0 = J.copy(), p.copy(), v.copy()
+    call(method, J, p, v, return_coeffs=True)
+    pc.group_directions(method, J, np.zeros(J.shape[1], dtype=np.int64), p[None], v[None])
+    np.testing.assert_array_equal(J, J0)
+    np.testing.assert_array_equal(p, p0)
+    np.testing.assert_array_equal(v, v0)
+
+
+# ---- grouped batches ----
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("B,sorted_ids", [(64, True), (500, False), (200_000, True), (200_000, False)])
+def test_group_directions_equal_per_group_calls(method, B, sorted_ids):
+    rng = np.random.default_rng(B + sorted_ids)
+    m, ng = 3, 6
+    J = rng.normal(size=(m, B)) + 0.7 * rng.normal(size=(1, B))
+    groups = np.sort(rng.integers(0, ng - 1, B)) if sorted_ids else rng.integers(0, ng - 1, B)
+    P = rng.dirichlet(np.ones(m), ng)
+    V = rng.normal(0, 2, (ng, m))
+    d, C = pc.group_directions(method, J, groups, P, V, lam=0.7, eps=1e-3, c=0.4)
+    assert d.shape == (B,) and C.shape == (ng, m)
+    for g in range(ng - 1):
+        cols = groups == g
+        dg, cg = call(method, np.ascontiguousarray(J[:, cols]), P[g], V[g], lam=0.7, eps=1e-3, c=0.4,
+                      return_coeffs=True)
+        scale = 1 + np.abs(cg).max()
+        np.testing.assert_allclose(C[g], cg, rtol=0, atol=1e-12 * scale, err_msg=f"group {g}")
+        np.testing.assert_allclose(d[cols], dg, rtol=1e-12 * scale, atol=1e-12 * scale, err_msg=f"group {g}")
+
+
+def test_group_directions_float32_and_empty_values():
+    rng = np.random.default_rng(1)
+    J = rng.normal(size=(4, 1000)).astype(np.float32)
+    groups = rng.integers(0, 3, 1000)
+    P = rng.dirichlet(np.ones(4), 3)
+    d, C = pc.group_directions("sdmgrad", J, groups.astype(np.int32), P, None, lam=0.5)
+    assert d.dtype == np.float32
+    d64, C64 = pc.group_directions("sdmgrad", J.astype(np.float64), groups, P, np.zeros((3, 4)), lam=0.5)
+    np.testing.assert_allclose(C, C64, rtol=1e-10)
+    np.testing.assert_allclose(d, d64, rtol=1e-5, atol=1e-5)
+    d_ls, C_ls = pc.group_directions("ls", J, groups, P, None)
+    np.testing.assert_array_equal(C_ls, P)
+
+
+def test_gil_is_released_and_threads_agree():
+    J, p, v = instance(8, m=6, B=400_000)
+    ref = pc.preco_direction(J, p, 1.0, v)
+    out = [None] * 4
+
+    def work(i):
+        out[i] = pc.preco_direction(J, p, 1.0, v)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for o in out:
+        np.testing.assert_array_equal(o, ref)
+
+
+# ---- bad input ----
+
+
+def test_preco_without_v_says_v_is_required():
+    J, p, _ = instance(0, m=3)
+    with pytest.raises(TypeError, match=r"missing required argument 'v'.*value estimate"):
+        pc.preco_direction(J, p, 1.0)
+    with pytest.raises(TypeError, match="missing required argument 'v'"):
+        pc.epo_direction(J, p, eps=1e-3)
+    with pytest.raises(TypeError, match="missing required argument 'v'"):
+        pc.cagrad_direction(J, p, c=0.5)
+    with pytest.raises(TypeError, match="missing required argument 'V'"):
+        pc.group_directions("preco", J, np.zeros(J.shape[1], np.int64), p[None], None)
+
+
+GOOD_J = np.random.default_rng(0).normal(size=(3, 10))
+GOOD_P = np.array([0.2, 0.3, 0.5])
+GOOD_V = np.array([1.0, 2.0, 3.0])
+
+
+def with_nan(a, idx):
+    a = np.array(a, dtype=float)
+    a[idx] = np.nan
+    return a
+
+
+BAD = [
+    (lambda: pc.preco_direction(GOOD_J[0], GOOD_P, 1.0, GOOD_V), "J: expected a 2-D array of shape (m, B)"),
+    (lambda: pc.preco_direction(GOOD_J[:1], GOOD_P[:1], 1.0, GOOD_V[:1]), "J: expected m >= 2 rows"),
+    (lambda: pc.mgda_direction(np.zeros((3, 0))), "J: expected B >= 1 columns"),
+    (lambda: pc.mgda_direction(with_nan(GOOD_J, (1, 4))), "J: expected finite entries, got nan at [1, 4]"),
+    (lambda: pc.gram(with_nan(GOOD_J, (2, 0)).astype(np.float32)), "J: expected finite entries, got nan at [2, 0]"),
+    (lambda: pc.gram(np.full((2, 3), np.inf)), "J: expected finite entries"),
+    (lambda: pc.gram(GOOD_J.astype(complex)), "J: expected a real-valued array"),
+    (lambda: pc.gram(GOOD_J > 0), "J: expected a real-valued array"),
+    (lambda: pc.gram(np.array([[object()] * 2] * 2)), "J: expected a real-valued array"),
+    (lambda: pc.preco_direction(GOOD_J, [0.2, 0.3, 0.6], 1.0, GOOD_V), "p: expected a preference on the simplex"),
+    (lambda: pc.preco_direction(GOOD_J, [0.5, 0.5], 1.0, GOOD_V), "p: expected 3 entries"),
+    (lambda: pc.ls_direction(GOOD_J, [1.2, -0.1, -0.1]), "p: expected a preference"),
+    (lambda: pc.preco_direction(GOOD_J, GOOD_P, -1.0, GOOD_V), "lam: expected a finite weight >= 0"),
+    (lambda: pc.preco_direction(GOOD_J, GOOD_P, float("nan"), GOOD_V), "lam: expected"),
+    (lambda: pc.sdmgrad_direction(GOOD_J, GOOD_P, -0.5), "lam: expected"),
+    (lambda: pc.preco_direction(GOOD_J, GOOD_P, 1.0, [1.0, 2.0]), "v: expected 3 value estimates"),
+    (lambda: pc.preco_direction(GOOD_J, GOOD_P, 1.0, with_nan(GOOD_V, 0)), "v: expected finite"),
+    (lambda: pc.epo_direction(GOOD_J, GOOD_P, GOOD_V, -1e-3), "eps: expected"),
+    (lambda: pc.cagrad_direction(GOOD_J, GOOD_P, GOOD_V, -0.1), "c: expected"),
+    (lambda: pc.group_directions("adam", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None]),
+     'method: expected one of "preco"'),
+    (lambda: pc.group_directions("ls", GOOD_J, np.zeros(9, np.int64), GOOD_P[None], None), "groups: expected shape (10,)"),
+    (lambda: pc.group_directions("ls", GOOD_J, np.zeros(10), GOOD_P[None], None), "groups: expected an integer array"),
+    (lambda: pc.group_directions("ls", GOOD_J, np.arange(10), GOOD_P[None], None),
+     "groups: expected group ids in [0, 1), got 1 at column 1"),
+    (lambda: pc.group_directions("ls", GOOD_J, -np.ones(10, np.int64), GOOD_P[None], None), "got -1 at column 0"),
+    (lambda: pc.group_directions("ls", GOOD_J, np.zeros(10, np.int64), GOOD_P[None, :2], None), "P: expected shape (G, 3)"),
+    (lambda: pc.group_directions("ls", GOOD_J, np.zeros(10, np.int64), np.array([[0.5, 0.6, 0.0]]), None),
+     "P[0]: expected a preference on the simplex"),
+    (lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], np.ones((2, 3))),
+     "V: expected shape (1, 3)"),
+    (lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], with_nan(GOOD_V[None], (0, 1))),
+     "V[0]: expected finite"),
+    (lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None], lam=-1.0),
+     "lam: expected"),
+    (lambda: pc.preco_direction(torch.ones(3, 4, requires_grad=True), GOOD_P, 1.0, GOOD_V), "J: expected an array-like"),
+]
+
+
+@pytest.mark.parametrize("index", range(len(BAD)))
+def test_bad_input_raises_value_error(index):
+    func, message = BAD[index]
+    with pytest.raises(ValueError) as info:
+        func()
+    assert message in str(info.value)
