@@ -120,6 +120,29 @@ def group_directions(
 
 
 # ---- hypervolume and Pareto utilities (bind_hypervolume.cpp) ----
+# Objectives are maximized: a point counts only where it strictly dominates ref.
+# points: (n, d) float64, C-contiguous for zero copy (other layouts/dtypes are converted).
+
+def hypervolume(points: npt.ArrayLike, ref: npt.ArrayLike, *, threads: int | None = None) -> float:
+    """Exact hypervolume of the rows of points (n, d) w.r.t. ref (d,); n = 0 gives 0.0.
+
+    Bitwise the same for every thread count (threads=None: OpenMP's default).
+    """
+
+def hv_contributions(
+    points: npt.ArrayLike, ref: npt.ArrayLike, *, threads: int | None = None
+) -> Array:
+    """(n,) exclusive contribution HV(P) - HV(P without row i) of each row (0 for duplicates)."""
+
+def non_dominated(points: npt.ArrayLike) -> npt.NDArray[np.int64]:
+    """Ascending int64 indices of the non-dominated rows (of identical rows, the first)."""
+
+def onr(fronts: list[npt.ArrayLike]) -> Array:
+    """(k,) overall non-dominated ratio (paper eq. 22) of each method's (n_j, d) front.
+
+    Identical points do not dominate each other; an empty front gives NaN.
+    """
+
 
 # ---- environments and the vector env (bind_envs.cpp) ----
 
