@@ -156,6 +156,27 @@ std::vector<double> rollout(Env& env, std::uint64_t seed, int steps, std::uint64
   return out;
 }
 
+// Continues an env's episode (and the following ones) through fixed actions; returns every
+// number it emitted, the reset observations included.
+std::vector<double> rollout_from_here(Env& env, int steps) {
+  const EnvSpec& s = env.spec();
+  std::vector<double> out, obs(s.obs_dim), action(s.action_dim);
+  std::vector<float> reward(s.reward_dim);
+  for (int t = 0; t < steps; ++t) {
+    for (int j = 0; j < s.action_dim; ++j) {
+      action[j] = s.action_kind == ActionKind::Discrete ? (t * 7) % 9 : std::cos(0.3 * t + j);
+    }
+    const StepResult r = env.step(action.data(), obs.data(), reward.data());
+    out.insert(out.end(), obs.begin(), obs.end());
+    out.insert(out.end(), reward.begin(), reward.end());
+    if (r.terminated || r.truncated || t % 25 == 24) {
+      env.reset(obs.data());
+      out.insert(out.end(), obs.begin(), obs.end());
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 TEST_CASE("pcrl's compiled models equal the reference models", "[mujoco][model]") {
@@ -452,4 +473,39 @@ TEST_CASE("numpy_sum follows numpy's pairwise order", "[mujoco][sum]") {
   double expected = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
   for (int i = 80; i < 84; ++i) expected += many[i];
   CHECK(detail::numpy_sum(many.data(), 84) == expected);
+}
+
+TEST_CASE("a snapshot restored into a fresh clone continues bit for bit", "[mujoco][snapshot]") {
+  std::vector<std::unique_ptr<Env>> envs;
+  envs.emplace_back(new MoReacher());
+  envs.emplace_back(new MoHopper(false));
+  envs.emplace_back(new MoAnt(true));
+  for (auto& env : envs) {
+    INFO("env " << env->spec().id);
+    REQUIRE(env->supports_snapshot());
+    const EnvSpec& s = env->spec();
+    std::vector<double> obs(s.obs_dim), action(s.action_dim, 0.0);
+    std::vector<float> reward(s.reward_dim);
+    env->seed(5);
+    env->reset(obs.data());
+    for (int t = 0; t < 7; ++t) {
+      action[0] = s.action_kind == ActionKind::Discrete ? (t * 5) % 9 : 0.3 * std::sin(t);
+      if (env->step(action.data(), obs.data(), reward.data()).terminated) env->reset(obs.data());
+    }
+    const std::vector<double> snap = env->snapshot();
+    std::unique_ptr<Env> copy = env->clone();
+    copy->restore(snap);
+    // Both continue through steps and resets identically.
+    const std::vector<double> a = rollout_from_here(*env, 60);
+    const std::vector<double> b = rollout_from_here(*copy, 60);
+    REQUIRE(a.size() == b.size());
+    CHECK(std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0);
+    // A snapshot of another model's size is rejected.
+    std::vector<double> bad = snap;
+    bad[1] += 1;
+    CHECK_THROWS_AS(copy->restore(bad), std::invalid_argument);
+    bad = snap;
+    bad.pop_back();
+    CHECK_THROWS_AS(copy->restore(bad), std::invalid_argument);
+  }
 }

@@ -366,3 +366,29 @@ def test_spaces_and_time_limits_through_gymnasium():
         if env.step(env.action_space.sample())[3]:
             break
     assert lengths == 250
+
+
+def test_pickling_mid_episode_continues_bit_for_bit():
+    """A pickled env (through gymnasium.make) resumes the episode and the reset stream exactly."""
+    import pickle
+
+    import gymnasium as gym
+
+    import pcrl.envs  # noqa: F401
+
+    for env_id in ("mo-reacher-v5", "mo-ant-v5"):
+        env = gym.make(f"pcrl/{env_id}")
+        env.reset(seed=4)
+        env.action_space.seed(4)
+        for _ in range(5):
+            env.step(env.action_space.sample())
+        copy = pickle.loads(pickle.dumps(env.unwrapped))
+        actions = [env.action_space.sample() for _ in range(30)]
+        for t, a in enumerate(actions):
+            o1, r1, te1, tr1, _ = env.unwrapped.step(a)
+            o2, r2, te2, tr2, _ = copy.step(a)
+            assert np.array_equal(o1, o2) and np.array_equal(r1, r2), f"{env_id} step {t}"
+            assert (te1, tr1) == (te2, tr2)
+            if te1:
+                break
+        assert np.array_equal(env.unwrapped.reset()[0], copy.reset()[0]), env_id

@@ -88,6 +88,12 @@ class ResetRng {
   }
   /// Returns a standard normal draw (Box-Muller, both values used in turn).
   double normal();
+  /// Appends the stream's full state to `out` as doubles (each 64-bit engine word as two
+  /// exact 32-bit halves).
+  void save(std::vector<double>& out) const;
+  /// Restores a state written by save() starting at out[pos]; returns the position after it.
+  /// Throws std::invalid_argument for a malformed state.
+  std::size_t load(const std::vector<double>& in, std::size_t pos);
 
  private:
   std::mt19937_64 engine_{0};
@@ -204,6 +210,16 @@ class MujocoEnv : public Env {
   /// Returns how often each MuJoCo warning kind (mjtWarning order) fired since the last
   /// reset or set_state.
   std::array<int, mjNWARNING> warning_counts() const;
+
+  /// Snapshots are supported: pickling mid-episode continues bit for bit.
+  bool supports_snapshot() const override { return true; }
+  /// Returns the dynamic state: episode position, time, qpos, qvel, act, ctrl, the solver
+  /// warm start, the body positions the next reward reads (xpos lags qpos by a substep),
+  /// and the reset stream.
+  std::vector<double> snapshot() const override;
+  /// Restores a snapshot() of an env with the same model sizes; throws
+  /// std::invalid_argument for one that does not fit.
+  void restore(const std::vector<double>& state) override;
 
  protected:
   /// Builds the env around a compiled model; `spec.max_episode_steps` is the time limit.

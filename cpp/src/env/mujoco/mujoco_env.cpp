@@ -96,6 +96,48 @@ double ResetRng::normal() {
   return r * std::cos(angle);
 }
 
+void ResetRng::save(std::vector<double>& out) const {
+  // The engine's words through its standard text form, split into exact 32-bit halves.
+  std::ostringstream os;
+  os << engine_;
+  std::istringstream is(os.str());
+  std::vector<std::uint64_t> words;
+  std::uint64_t w = 0;
+  while (is >> w) words.push_back(w);
+  out.push_back(has_spare_ ? 1.0 : 0.0);
+  out.push_back(spare_);
+  out.push_back(static_cast<double>(words.size()));
+  for (std::uint64_t word : words) {
+    out.push_back(static_cast<double>(word >> 32));
+    out.push_back(static_cast<double>(word & 0xffffffffu));
+  }
+}
+
+std::size_t ResetRng::load(const std::vector<double>& in, std::size_t pos) {
+  PCRL_CHECK(pos + 3 <= in.size(), "state: expected the reset stream at entry ", pos, ", got the end");
+  const bool has_spare = in[pos] != 0.0;
+  const double spare = in[pos + 1];
+  const double count = in[pos + 2];
+  PCRL_CHECK(count >= 1 && count == std::floor(count) && pos + 3 + 2 * static_cast<std::size_t>(count) == in.size(),
+             "state: expected ", (in.size() - pos - 3) / 2, " engine words, got a count of ", count);
+  std::ostringstream os;
+  for (std::size_t k = 0; k < static_cast<std::size_t>(count); ++k) {
+    const double hi = in[pos + 3 + 2 * k], lo = in[pos + 4 + 2 * k];
+    PCRL_CHECK(hi >= 0 && lo >= 0 && hi < 4294967296.0 && lo < 4294967296.0 && hi == std::floor(hi) &&
+                   lo == std::floor(lo),
+               "state: expected 32-bit engine halves, got ", hi, " and ", lo);
+    os << ((static_cast<std::uint64_t>(hi) << 32) | static_cast<std::uint64_t>(lo)) << ' ';
+  }
+  std::istringstream is(os.str());
+  std::mt19937_64 engine;
+  is >> engine;
+  PCRL_CHECK(!is.fail(), "state: the reset stream's engine words do not form a valid engine state");
+  engine_ = engine;
+  has_spare_ = has_spare;
+  spare_ = spare;
+  return in.size();
+}
+
 }  // namespace detail
 
 std::shared_ptr<const mjModel> load_model(const std::string& path) {
@@ -241,6 +283,73 @@ std::array<int, mjNWARNING> MujocoEnv::warning_counts() const {
   std::array<int, mjNWARNING> counts{};
   for (int i = 0; i < mjNWARNING; ++i) counts[i] = data_->warning[i].number;
   return counts;
+}
+
+namespace {
+
+// Layout tag of MujocoEnv snapshots.
+constexpr double kSnapshotVersion = 1.0;
+
+// Appends n doubles.
+void append(std::vector<double>& out, const double* data, int n) { out.insert(out.end(), data, data + n); }
+
+}  // namespace
+
+std::vector<double> MujocoEnv::snapshot() const {
+  const mjModel& m = *model_;
+  const mjData& d = *data_;
+  // Header: version, sizes, episode position, time.
+  std::vector<double> out = {kSnapshotVersion, double(m.nq), double(m.nv), double(m.na), double(m.nu),
+                             double(m.nbody), double(elapsed_), running_ ? 1.0 : 0.0, d.time};
+  // The physics state, the warm start and the body positions the next reward reads.
+  append(out, d.qpos, m.nq);
+  append(out, d.qvel, m.nv);
+  append(out, d.act, m.na);
+  append(out, d.ctrl, m.nu);
+  append(out, d.qacc_warmstart, m.nv);
+  append(out, d.xpos, 3 * m.nbody);
+  rng_.save(out);
+  return out;
+}
+
+void MujocoEnv::restore(const std::vector<double>& state) {
+  const mjModel& m = *model_;
+  // Check the header against this env's model.
+  const std::size_t header = 9;
+  PCRL_CHECK(state.size() > header && state[0] == kSnapshotVersion, "state: expected a MujocoEnv snapshot (version ",
+             kSnapshotVersion, "), got ", state.size(), " numbers");
+  PCRL_CHECK(state[1] == m.nq && state[2] == m.nv && state[3] == m.na && state[4] == m.nu && state[5] == m.nbody,
+             "state: expected a snapshot of a model with nq=", m.nq, ", nv=", m.nv, ", nu=", m.nu,
+             ", got nq=", state[1], ", nv=", state[2], ", nu=", state[4]);
+  const std::size_t body = header + m.nq + 2 * m.nv + m.na + m.nu + 3 * m.nbody;
+  PCRL_CHECK(state.size() > body, "state: expected more than ", body, " numbers, got ", state.size());
+  // Validate the stream before touching anything.
+  detail::ResetRng rng = rng_;
+  rng.load(state, body);
+  // The physics state, then mj_forward, then the saved warm start and body positions.
+  mjData* d = data_.get();
+  mj_resetData(model_.get(), d);
+  const double* p = state.data() + header;
+  d->time = state[8];
+  std::memcpy(d->qpos, p, sizeof(double) * m.nq);
+  p += m.nq;
+  std::memcpy(d->qvel, p, sizeof(double) * m.nv);
+  p += m.nv;
+  std::memcpy(d->act, p, sizeof(double) * m.na);
+  p += m.na;
+  std::memcpy(d->ctrl, p, sizeof(double) * m.nu);
+  p += m.nu;
+  const double* warmstart = p;
+  p += m.nv;
+  const double* xpos = p;
+  std::memcpy(d->qacc_warmstart, warmstart, sizeof(double) * m.nv);
+  forward();
+  std::memcpy(d->qacc_warmstart, warmstart, sizeof(double) * m.nv);
+  std::memcpy(d->xpos, xpos, sizeof(double) * 3 * m.nbody);
+  // The episode position and the reset stream.
+  elapsed_ = static_cast<int>(state[6]);
+  running_ = state[7] != 0.0;
+  rng_ = rng;
 }
 
 void MujocoEnv::simulate(const double* ctrl) {
