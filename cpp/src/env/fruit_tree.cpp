@@ -272,7 +272,10 @@ int integer_option(const EnvOptions& options, const char* name, int fallback) {
 // ---- construction ----
 
 FruitTreeEnv::FruitTreeEnv(int depth, int reward_dim)
-    : depth_(depth), spec_(make_spec(depth, reward_dim)), leaves_(detail::leaf_table(depth)) {}
+    : leaves_(detail::leaf_table(depth)),
+      depth_(depth),
+      reward_dim_(reward_dim),
+      spec_(make_spec(depth, reward_dim)) {}
 
 EnvSpec FruitTreeEnv::make_spec(int depth, int reward_dim) {
   PCRL_CHECK(depth == 5 || depth == 6 || depth == 7, "depth: expected 5, 6 or 7, got ", depth);
@@ -311,7 +314,7 @@ std::unique_ptr<Env> FruitTreeEnv::from_options(const EnvOptions& options) {
 }
 
 std::unique_ptr<Env> FruitTreeEnv::clone() const {
-  return std::make_unique<FruitTreeEnv>(depth_, spec_.reward_dim);
+  return std::make_unique<FruitTreeEnv>(depth_, reward_dim_);
 }
 
 // ---- the MDP ----
@@ -337,7 +340,7 @@ StepResult FruitTreeEnv::step(const double* action, double* obs, float* reward) 
   obs[0] = row_;
   obs[1] = col_;
   // Internal nodes give zeros; entering row d gives the leaf, cast to float32.
-  const int k = spec_.reward_dim;
+  const int k = reward_dim_;
   StepResult result;
   if (row_ == depth_) {
     const double* leaf = leaves_ + static_cast<std::ptrdiff_t>(col_) * kNutrients;

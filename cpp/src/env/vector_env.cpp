@@ -145,15 +145,19 @@ void VectorEnv::step(const double* actions) {
   }
   // One thread: a plain loop (an OpenMP region costs more than a small batch of steps).
   if (threads_ <= 1) {
-    for (int i = 0; i < n; ++i) step_one(i, actions + static_cast<std::ptrdiff_t>(i) * a_dim);
+    step_range(0, n, actions);
     return;
   }
-  // Step the envs; each touches only its own rows, so any split gives the same bits.
+  // Each thread steps one contiguous chunk; envs touch only their own rows, so any split
+  // gives the same bits.
   std::exception_ptr error;
-#pragma omp parallel for num_threads(threads_) schedule(static)
-  for (int i = 0; i < n; ++i) {
+  const int t = threads_;
+#pragma omp parallel for num_threads(t) schedule(static, 1)
+  for (int c = 0; c < t; ++c) {
+    const int begin = static_cast<int>(static_cast<long long>(n) * c / t);
+    const int end = static_cast<int>(static_cast<long long>(n) * (c + 1) / t);
     try {
-      step_one(i, actions + static_cast<std::ptrdiff_t>(i) * a_dim);
+      step_range(begin, end, actions);
     } catch (...) {
 #pragma omp critical(pcrl_vector_env_error)
       if (!error) error = std::current_exception();
@@ -162,32 +166,43 @@ void VectorEnv::step(const double* actions) {
   if (error) std::rethrow_exception(error);
 }
 
-void VectorEnv::step_one(int i, const double* action) {
-  Env& e = *envs_[static_cast<std::size_t>(i)];
+void VectorEnv::step_range(int begin, int end, const double* actions) {
   const Eigen::Index od = obs_.cols(), rd = rewards_.cols();
-  double* obs = obs_.data() + i * od;
-  float* reward = rewards_.data() + i * rd;
-  const StepResult r = e.step(action, obs, reward);
-  terminated_(i) = r.terminated;
-  truncated_(i) = r.truncated;
-  const bool ended = r.terminated || r.truncated;
-  done_(i) = ended;
-  // Episode statistics in float64 (the reward itself stays float32).
-  double* ret = episode_returns_.data() + i * rd;
-  for (Eigen::Index j = 0; j < rd; ++j) ret[j] += static_cast<double>(reward[j]);
-  episode_lengths_(i) += 1;
-  if (!ended) return;
-  // SAME_STEP autoreset: keep the final observation and statistics, then reset in place.
-  double* fin = final_obs_.data() + i * od;
-  for (Eigen::Index j = 0; j < od; ++j) fin[j] = obs[j];
-  double* fret = final_returns_.data() + i * rd;
-  for (Eigen::Index j = 0; j < rd; ++j) {
-    fret[j] = ret[j];
-    ret[j] = 0.0;
+  const int a_dim = static_cast<int>(envs_.front()->spec().action_dim);
+  // Blocks of envs small enough to stay in L1 between the two passes.
+  constexpr int kBlock = 256;
+  for (int b = begin; b < end; b += kBlock) {
+    const int e_end = std::min(end, b + kBlock);
+    // Pass 1: step the envs.
+    for (int i = b; i < e_end; ++i) {
+      const StepResult r = envs_[static_cast<std::size_t>(i)]->step(
+          actions + static_cast<std::ptrdiff_t>(i) * a_dim, obs_.data() + i * od, rewards_.data() + i * rd);
+      terminated_(i) = r.terminated;
+      truncated_(i) = r.truncated;
+      done_(i) = r.terminated || r.truncated;
+    }
+    // Pass 2: episode statistics in float64 and SAME_STEP autoreset. A separate pass, so
+    // the float32 rewards are read back long after they were stored.
+    for (int i = b; i < e_end; ++i) {
+      const float* reward = rewards_.data() + i * rd;
+      double* ret = episode_returns_.data() + i * rd;
+      for (Eigen::Index j = 0; j < rd; ++j) ret[j] += static_cast<double>(reward[j]);
+      episode_lengths_(i) += 1;
+      if (!done_(i)) continue;
+      // Keep the final observation and statistics, then reset in place.
+      double* obs = obs_.data() + i * od;
+      double* fin = final_obs_.data() + i * od;
+      for (Eigen::Index j = 0; j < od; ++j) fin[j] = obs[j];
+      double* fret = final_returns_.data() + i * rd;
+      for (Eigen::Index j = 0; j < rd; ++j) {
+        fret[j] = ret[j];
+        ret[j] = 0.0;
+      }
+      final_lengths_(i) = episode_lengths_(i);
+      episode_lengths_(i) = 0;
+      envs_[static_cast<std::size_t>(i)]->reset(obs);
+    }
   }
-  final_lengths_(i) = episode_lengths_(i);
-  episode_lengths_(i) = 0;
-  e.reset(obs);
 }
 
 }  // namespace pcrl::env

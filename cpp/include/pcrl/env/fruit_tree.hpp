@@ -59,7 +59,7 @@ class FruitTreeEnv final : public Env {
   /// Returns the tree depth d.
   int depth() const { return depth_; }
   /// Returns the number of objectives k.
-  int reward_dim() const { return spec_.reward_dim; }
+  int reward_dim() const { return reward_dim_; }
   /// Returns the current row (0 at the root, d at a leaf).
   int row() const { return row_; }
   /// Returns the current column inside the row.
@@ -80,12 +80,14 @@ class FruitTreeEnv final : public Env {
   FruitMatrix pareto_front(double gamma) const;
 
  private:
-  int depth_;
-  EnvSpec spec_;
+  // The members step() reads come first, so they share a cache line.
   const double* leaves_;  // the static table of this depth, 2^d rows of kNutrients
+  int depth_;
+  int reward_dim_;
   int row_ = 0;
   int col_ = 0;
   bool terminated_ = false;
+  EnvSpec spec_;
 };
 
 }  // namespace pcrl::env

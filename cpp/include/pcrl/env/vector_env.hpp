@@ -98,8 +98,8 @@ class VectorEnv {
                    std::int64_t episode_length);
 
  private:
-  // Steps env i (actions already checked).
-  void step_one(int i, const double* action);
+  // Steps envs [begin, end) (actions already checked), then autoresets the ones that ended.
+  void step_range(int begin, int end, const double* actions);
 
   std::string id_;
   EnvOptions options_;
