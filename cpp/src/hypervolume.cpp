@@ -137,7 +137,18 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
   double* sy = ws.stair_y.data();
   int size = 0;
   double volume = 0.0;
+  // The top block of points sharing the largest 4th coordinate only builds the set; its
+  // slab is that coordinate times the 3-D HV of the set, taken once.
+  const double top = x[4 * (m - 1) + 3];
+  int t = m - 1;
+  while (t > 0 && x[4 * (t - 1) + 3] == top) --t;
+  auto block_volume = [&]() {
+    double* asc = ws.raw[3].data();
+    for (int r = 0; r < size; ++r) std::copy(cur + 3 * r, cur + 3 * r + 3, asc + 3 * (size - 1 - r));
+    return top * hv3(asc, size, ws);
+  };
   for (int i = m - 1; i >= 0; --i) {
+    if (i == t - 1) volume += block_volume();
     const double* p = x + 4 * i;
     const double px = p[0], py = p[1], pz = p[2];
     const double full = px * py;
@@ -152,28 +163,30 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
       }
     }
     if (covered) continue;
-    // Pass 1: their clipped footprints form the starting staircase.
-    int s = 0;
-    double area = 0.0;
-    for (int r = 0; r < j; ++r) {
-      const double* q = cur + 3 * r;
-      area += stair_insert(sx, sy, s, std::min(q[0], px), std::min(q[1], py));
+    if (i < t) {
+      // Pass 1: their clipped footprints form the starting staircase.
+      int s = 0;
+      double area = 0.0;
+      for (int r = 0; r < j; ++r) {
+        const double* q = cur + 3 * r;
+        area += stair_insert(sx, sy, s, std::min(q[0], px), std::min(q[1], py));
+      }
+      // Pass 2 over the lower points: slabs between consecutive z values.
+      double contribution = 0.0;
+      double z_prev = pz;
+      bool saturated = false;
+      for (int r = j; r < size && !saturated; ++r) {
+        const double* q = cur + 3 * r;
+        contribution += (full - area) * (z_prev - q[2]);
+        z_prev = q[2];
+        const double qx = std::min(q[0], px);
+        const double qy = std::min(q[1], py);
+        area += stair_insert(sx, sy, s, qx, qy);
+        saturated = qx == px && qy == py;
+      }
+      if (!saturated) contribution += (full - area) * z_prev;
+      volume += p[3] * contribution;
     }
-    // Pass 2 over the lower points: slabs between consecutive z values.
-    double contribution = 0.0;
-    double z_prev = pz;
-    bool saturated = false;
-    for (int r = j; r < size && !saturated; ++r) {
-      const double* q = cur + 3 * r;
-      contribution += (full - area) * (z_prev - q[2]);
-      z_prev = q[2];
-      const double qx = std::min(q[0], px);
-      const double qy = std::min(q[1], py);
-      area += stair_insert(sx, sy, s, qx, qy);
-      saturated = qx == px && qy == py;
-    }
-    if (!saturated) contribution += (full - area) * z_prev;
-    volume += p[3] * contribution;
     // Rebuild the set: keep points the new one does not weakly dominate, insert it by z.
     int out = 0;
     bool placed = false;
@@ -195,6 +208,7 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
     std::swap(cur, nxt);
     size = out;
   }
+  if (t == 0) volume += block_volume();
   return volume;
 }
 
@@ -310,7 +324,13 @@ double hv_slices(const double* x, int m, int k, HvWorkspace& ws) {
   double* limit = ws.raw[static_cast<std::size_t>(kk)].data();
   int size = 0;
   double volume = 0.0;
+  // The top block of points sharing the largest last coordinate only builds the set; its
+  // slab is that coordinate times the (k-1)-D HV of the set, taken once.
+  const double top = x[k * (m - 1) + k - 1];
+  int t = m - 1;
+  while (t > 0 && x[k * (t - 1) + k - 1] == top) --t;
   for (int i = m - 1; i >= 0; --i) {
+    if (i == t - 1) volume += top * hv_sorted(cur, size, kk, ws);
     const double* p = x + i * k;
     int nl = 0;
     int out = 0;
@@ -350,9 +370,12 @@ double hv_slices(const double* x, int m, int k, HvWorkspace& ws) {
     }
     std::swap(cur, nxt);
     size = out;
-    const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
-    volume += p[k - 1] * excl;
+    if (i < t) {
+      const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
+      volume += p[k - 1] * excl;
+    }
   }
+  if (t == 0) volume += top * hv_sorted(cur, size, kk, ws);
   return volume;
 }
 
