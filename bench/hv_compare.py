@@ -1,0 +1,125 @@
+"""Compare pcrl's exact hypervolume with moocore, pygmo and hvwfg in one process.
+
+The fronts are the standard test fronts as minimization fronts in [0, 1]^d (linear: points
+on the simplex; spherical: points on the positive orthant of the unit sphere; random: a
+random mutually non-dominated set), seeded, with the reference point 1.1 in every
+coordinate. pcrl maximizes, so it gets the negated points and reference; the others
+minimize and get the front as is. Every library computes every case in the same run; the
+values must agree to 1e-9 relative, and the table gives median times per call and the
+ratio of the fastest other library's time to pcrl's (one thread).
+
+Usage:
+    PYTHONPATH=build-hv:python python bench/hv_compare.py [--dims 6] [--n 50,100,200,500,1000]
+        [--fronts linear] [--budget 1.0] [--libs pcrl,moocore,pygmo,hvwfg]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+# One BLAS thread: idle BLAS workers spinning would steal the cores being timed.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numpy as np  # noqa: E402
+
+import pcrl_core  # noqa: E402
+
+
+def make_front(kind: str, n: int, d: int, seed: int) -> np.ndarray:
+    """A seeded minimization front of n points in [0, 1]^d."""
+    rng = np.random.default_rng(seed)
+    if kind == "linear":
+        x = rng.exponential(size=(n, d))
+        return x / x.sum(axis=1, keepdims=True)
+    if kind == "spherical":
+        x = np.abs(rng.normal(size=(n, d)))
+        return x / np.linalg.norm(x, axis=1, keepdims=True)
+    # Random non-dominated: uniform points, keep the non-dominated ones until n remain.
+    pool = np.zeros((0, d))
+    while len(pool) < n:
+        pool = np.concatenate([pool, rng.random((4 * n, d))])
+        pool = pool[pcrl_core.non_dominated(-pool)]
+    return np.ascontiguousarray(pool[:n])
+
+
+def libraries(names: list[str]) -> dict:
+    """Callables hv(front, ref) for the requested libraries that import."""
+    libs = {}
+    if "pcrl" in names:
+        libs["pcrl"] = lambda x, r: pcrl_core.hypervolume(-x, -r, threads=1)
+        libs["pcrl-2thr"] = lambda x, r: pcrl_core.hypervolume(-x, -r, threads=2)
+    if "moocore" in names:
+        import moocore
+
+        libs["moocore"] = lambda x, r: float(moocore.hypervolume(x, ref=r))
+    if "pygmo" in names:
+        import pygmo
+
+        libs["pygmo"] = lambda x, r: float(pygmo.hypervolume(x).compute(r))
+    if "hvwfg" in names:
+        try:
+            import hvwfg
+
+            libs["hvwfg"] = lambda x, r: float(hvwfg.wfg(x, r))
+        except ImportError:
+            print("hvwfg is not installed (pip install hvwfg); skipping it")
+    return libs
+
+
+def time_call(fn, x, ref, budget: float) -> tuple[float, float]:
+    """(value, median seconds per call): one call to gauge, then repeats within the budget."""
+    t0 = time.perf_counter()
+    value = fn(x, ref)
+    once = time.perf_counter() - t0
+    reps = int(min(50, max(0, budget / max(once, 1e-9) - 1)))
+    times = [once]
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn(x, ref)
+        times.append(time.perf_counter() - t0)
+    return value, statistics.median(times)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dims", default="6", help="comma-separated d values")
+    parser.add_argument("--n", default="50,100,200,500,1000", help="comma-separated sizes")
+    parser.add_argument("--fronts", default="linear", help="linear,spherical,random")
+    parser.add_argument("--budget", type=float, default=1.0, help="seconds per library and case")
+    parser.add_argument("--libs", default="pcrl,moocore,pygmo,hvwfg")
+    args = parser.parse_args(argv)
+    libs = libraries(args.libs.split(","))
+    names = list(libs)
+    others = [k for k in names if not k.startswith("pcrl")]
+    header = f"{'front':9} {'d':>2} {'n':>5} " + " ".join(f"{k + ' ms':>12}" for k in names)
+    header += f" {'best other':>10} {'x (1 thr)':>9} {'x (2 thr)':>9}"
+    print(header)
+    bad = 0
+    for kind in args.fronts.split(","):
+        for d in map(int, args.dims.split(",")):
+            for n in map(int, args.n.split(",")):
+                x = make_front(kind, n, d, seed=1000 * d + n)
+                ref = np.full(d, 1.1)
+                values, times = {}, {}
+                for k in names:
+                    values[k], times[k] = time_call(libs[k], x, ref, args.budget)
+                base = values[names[0]]
+                for k in names:
+                    if abs(values[k] - base) > 1e-9 * abs(base):
+                        print(f"DISAGREE {kind} d={d} n={n}: {k}={values[k]!r} vs {names[0]}={base!r}")
+                        bad += 1
+                row = f"{kind:9} {d:>2} {n:>5} " + " ".join(f"{times[k] * 1e3:12.3f}" for k in names)
+                if others and "pcrl" in times:
+                    best = min(others, key=lambda k: times[k])
+                    row += f" {best:>10} {times[best] / times['pcrl']:9.2f}"
+                    row += f" {times[best] / times['pcrl-2thr']:9.2f}"
+                print(row, flush=True)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
