@@ -235,6 +235,9 @@ TEST_CASE("registry builds fruit-tree and rejects unknown or duplicate ids", "[r
   const auto env = pcrl::env::make_env("fruit-tree-v0", o);
   CHECK(env->spec().obs_high[0] == 31.0);
   CHECK(dynamic_cast<FruitTreeEnv*>(env.get()) != nullptr);
+  // The Gymnasium namespace prefix is accepted.
+  CHECK(pcrl::env::make_env("pcrl/fruit-tree-v0", o)->spec().obs_high[0] == 31.0);
+  CHECK_THROWS_AS(pcrl::env::make_env("other/fruit-tree-v0"), std::invalid_argument);
   CHECK_THROWS_AS(pcrl::env::make_env("no-such-env"), std::invalid_argument);
   CHECK_THROWS_WITH(pcrl::env::make_env("no-such-env"), Catch::Contains("fruit-tree-v0"));
   CHECK_THROWS_AS(pcrl::env::register_env("fruit-tree-v0", &FruitTreeEnv::from_options), std::logic_error);

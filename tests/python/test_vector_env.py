@@ -219,6 +219,12 @@ def test_bad_inputs_give_clear_errors():
         make_vec("pcrl/nope-v0", num_envs=2)
     with pytest.raises(ValueError, match="options"):
         venv.reset(options={"a": 1})
+    with pytest.raises(ValueError, match="render_mode"):
+        make_vec("pcrl/fruit-tree-v0", num_envs=2, render_mode="human")
+    with pytest.raises(TypeError, match="option depth"):
+        make_vec("pcrl/fruit-tree-v0", num_envs=2, depth=None)
+    # The native batch accepts the Gymnasium id too.
+    assert pcrl_core.VectorEnv("pcrl/fruit-tree-v0", 2, 0, depth=7).spec.obs_high.tolist() == [127, 127]
 
 
 def test_envs_out_of_phase_give_partial_final_obs_masks():

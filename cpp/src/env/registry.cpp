@@ -62,11 +62,13 @@ void register_env(const std::string& id, EnvFactory factory) {
 
 std::unique_ptr<Env> make_env(const std::string& id, const EnvOptions& options) {
   detail::ensure_shipped_envs();
+  // The Gymnasium namespace is optional: "pcrl/fruit-tree-v0" names "fruit-tree-v0".
+  const std::string key = id.rfind("pcrl/", 0) == 0 ? id.substr(5) : id;
   EnvFactory factory;
   {
     std::lock_guard<std::mutex> lock(detail::registry_mutex());
     const auto& table = detail::factory_table();
-    const auto it = table.find(id);
+    const auto it = table.find(key);
     if (it == table.end()) {
       std::ostringstream known;
       for (const auto& entry : table) known << (known.tellp() > 0 ? ", " : "") << entry.first;

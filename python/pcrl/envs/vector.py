@@ -48,7 +48,10 @@ class NativeVectorEnv(VectorEnv):
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(self, env_id: str, num_envs: int, seed: int = 0, *, threads: int | None = None,
-                 copy: bool = True, final_obs: str = "object", **options: Any) -> None:
+                 copy: bool = True, final_obs: str = "object", render_mode: str | None = None,
+                 **options: Any) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode: expected None (pcrl's native envs do not render), got {render_mode!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:

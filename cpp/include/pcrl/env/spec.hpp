@@ -106,8 +106,8 @@ using EnvFactory = std::function<std::unique_ptr<Env>(const EnvOptions&)>;
 /// id throws std::logic_error.
 void register_env(const std::string& id, EnvFactory factory);
 
-/// Builds the env registered under `id`; an unknown id throws std::invalid_argument
-/// listing the known ids.
+/// Builds the env registered under `id` (a leading "pcrl/" is ignored); an unknown id
+/// throws std::invalid_argument listing the known ids.
 std::unique_ptr<Env> make_env(const std::string& id, const EnvOptions& options = {});
 
 /// The registered ids, sorted.
