@@ -90,7 +90,7 @@ double ResetRng::normal() {
   while (u1 <= 0.0) u1 = uniform(0.0, 1.0);
   const double u2 = uniform(0.0, 1.0);
   const double r = std::sqrt(-2.0 * std::log(u1));
-  const double angle = 2.0 * M_PI * u2;
+  const double angle = 2.0 * mjPI * u2;
   spare_ = r * std::sin(angle);
   has_spare_ = true;
   return r * std::cos(angle);
@@ -206,6 +206,7 @@ MujocoOptions parse_mujoco_options(const std::string& id, const EnvOptions& opti
 
 MujocoEnv::MujocoEnv(EnvSpec spec, std::shared_ptr<const mjModel> model, int frame_skip)
     : spec_(std::move(spec)), model_(std::move(model)), frame_skip_(frame_skip) {
+  detail::install_mujoco_handlers();
   PCRL_CHECK(model_ != nullptr, "model: expected a compiled mjModel, got null");
   PCRL_CHECK(frame_skip_ >= 1, "frame_skip: expected >= 1, got ", frame_skip_);
   // mj_makeData may raise an allocation error: trap it.
