@@ -8,7 +8,6 @@ are registered when this module is imported (``import pcrl`` imports it).
 
 from __future__ import annotations
 
-import importlib.util
 from typing import Any
 
 import gymnasium as gym
@@ -46,7 +45,7 @@ def register_native(env_id: str, entry_point: Any, *, max_episode_steps: int | N
 
 register_native("fruit-tree-v0", "pcrl.envs.fruit_tree:FruitTreeEnv")
 
-if pcrl_core.WITH_MUJOCO and importlib.util.find_spec("pcrl.envs.mujoco") is not None:
+if pcrl_core.WITH_MUJOCO:
     from pcrl.envs import mujoco as _mujoco
 
     _mujoco.register()
