@@ -40,10 +40,7 @@ EnvOptions to_options(const py::dict& kwargs) {
       options.numbers[name] = value.cast<bool>() ? 1.0 : 0.0;
     } else if (py::isinstance<py::int_>(value) || py::isinstance<py::float_>(value) ||
                py::hasattr(value, "__index__") || py::hasattr(value, "__float__")) {
-      if (py::isinstance<py::str>(value)) {
-        options.strings[name] = value.cast<std::string>();
-        continue;
-      }
+      // Python and numpy scalars.
       options.numbers[name] = py::float_(py::reinterpret_borrow<py::object>(value)).cast<double>();
     } else if (py::isinstance<py::str>(value) || py::isinstance(value, pathlike)) {
       options.strings[name] = py::str(fspath(value)).cast<std::string>();
