@@ -509,3 +509,22 @@ TEST_CASE("a snapshot restored into a fresh clone continues bit for bit", "[mujo
     CHECK_THROWS_AS(copy->restore(bad), std::invalid_argument);
   }
 }
+
+TEST_CASE("the Eigen overloads check sizes and agree with the pointer forms", "[mujoco][state]") {
+  MoHopper env(true);
+  std::vector<double> obs(11);
+  env.reset(obs.data());
+  Eigen::VectorXd qpos = Eigen::VectorXd::Zero(6), qvel = Eigen::VectorXd::Constant(6, 0.01);
+  qpos[1] = 1.25;
+  env.set_state(qpos, qvel);
+  const Eigen::VectorXd s = env.state_vector();
+  CHECK(s.head(6) == qpos);
+  CHECK(s.tail(6) == qvel);
+  std::vector<double> direct(11);
+  env.observe(direct.data());
+  const Eigen::VectorXd o = env.observe();
+  CHECK(std::equal(direct.begin(), direct.end(), o.data()));
+  CHECK(o[0] == 1.25);
+  CHECK_THROWS_AS(env.set_state(Eigen::VectorXd::Zero(5), qvel), std::invalid_argument);
+  CHECK_THROWS_AS(env.set_state(qpos, Eigen::VectorXd::Zero(7)), std::invalid_argument);
+}

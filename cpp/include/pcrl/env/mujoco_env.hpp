@@ -38,6 +38,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "pcrl/env/spec.hpp"
 
 namespace pcrl::env {
@@ -184,10 +186,17 @@ class MujocoEnv : public Env {
   /// state afterwards depends on (qpos, qvel) only; the episode's step count is kept.
   /// Throws std::invalid_argument for a non-finite entry.
   void set_state(const double* qpos, const double* qvel);
+  /// Sets the physics state as set_state(const double*, const double*) does, checking that
+  /// qpos has nq entries and qvel nv (std::invalid_argument otherwise).
+  void set_state(Eigen::Ref<const Eigen::VectorXd> qpos, Eigen::Ref<const Eigen::VectorXd> qvel);
   /// Writes [qpos, qvel] (nq + nv doubles).
   void state_vector(double* out) const;
+  /// Returns [qpos, qvel] as a new vector.
+  Eigen::VectorXd state_vector() const;
   /// Writes the observation of the current state (spec().obs_dim doubles).
   void observe(double* obs) const { write_observation(obs); }
+  /// Returns the observation of the current state as a new vector.
+  Eigen::VectorXd observe() const;
 
   /// Returns the number of generalized coordinates.
   int nq() const { return model_->nq; }

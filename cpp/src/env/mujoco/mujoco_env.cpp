@@ -275,6 +275,26 @@ void MujocoEnv::set_state(const double* qpos, const double* qvel) {
   running_ = true;
 }
 
+void MujocoEnv::set_state(Eigen::Ref<const Eigen::VectorXd> qpos, Eigen::Ref<const Eigen::VectorXd> qvel) {
+  PCRL_CHECK(qpos.size() == model_->nq, "qpos: expected ", model_->nq, " entries, got ", qpos.size());
+  PCRL_CHECK(qvel.size() == model_->nv, "qvel: expected ", model_->nv, " entries, got ", qvel.size());
+  // Contiguous copies: a Ref may carry an inner stride.
+  const Eigen::VectorXd p = qpos, v = qvel;
+  set_state(p.data(), v.data());
+}
+
+Eigen::VectorXd MujocoEnv::state_vector() const {
+  Eigen::VectorXd out(model_->nq + model_->nv);
+  state_vector(out.data());
+  return out;
+}
+
+Eigen::VectorXd MujocoEnv::observe() const {
+  Eigen::VectorXd out(spec_.obs_dim);
+  write_observation(out.data());
+  return out;
+}
+
 void MujocoEnv::state_vector(double* out) const {
   std::memcpy(out, data_->qpos, sizeof(double) * model_->nq);
   std::memcpy(out + model_->nq, data_->qvel, sizeof(double) * model_->nv);
