@@ -238,10 +238,7 @@ double* filter_sorted(const double* in, int& m, int k, double* out) {
     if (r == m - 1 || p[last] != in[(r + 1) * k + last]) block_end = kept_begin;
     // Dominated by a kept point of a larger key, or of the same key?
     bool dominated = false;
-    for (const double* q = block_end; q < end && !dominated; q += k) {
-      dominated = covers(q, p, last);
-    }
-    for (const double* q = kept_begin; q < block_end && !dominated; q += k) {
+    for (const double* q = kept_begin; q < end && !dominated; q += k) {
       dominated = covers(q, p, last);
     }
     if (dominated) continue;
@@ -263,7 +260,8 @@ double* filter_sorted(const double* in, int& m, int k, double* out) {
 }
 
 // Sorts the m k-dimensional points in ws.raw[k] by their last coordinate ascending, then
-// filters them as filter_sorted() does into ws.sorted[k].
+// (for k >= 5; the sweeps below skip dominated points themselves) filters them as
+// filter_sorted() does into ws.sorted[k].
 const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
   const double* raw = ws.raw[static_cast<std::size_t>(k)].data();
   double* sorted = ws.raw[0].data();
@@ -273,6 +271,7 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
   for (int j = 0; j < m; ++j) {
     std::copy(raw + keys[j].second * k, raw + keys[j].second * k + k, sorted + j * k);
   }
+  if (k < 5) return sorted;
   return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data());
 }
 
@@ -396,7 +395,7 @@ double hv_sorted(const double* x, int m, int k, HvWorkspace& ws) {
 }
 
 // Converts to the internal orientation: rows that strictly dominate ref, shifted by ref,
-// sorted by the last coordinate ascending, weakly dominated rows dropped. Returns the
+// sorted by the last coordinate ascending, weakly dominated rows dropped for d >= 5. Returns the
 // dense row-major result.
 std::vector<double> prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref,
                             int& m) {
@@ -414,7 +413,7 @@ std::vector<double> prepare(PointsRef points, const Eigen::Ref<const Eigen::Vect
     }
     if (inside) ++m;
   }
-  // Sort and filter with the same routine the recursion uses.
+  // Sort (and filter) with the same routine the recursion uses.
   const double* kept = sort_and_filter(m, d, ws);
   return std::vector<double>(kept, kept + m * d);
 }
