@@ -11,6 +11,7 @@
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -527,4 +528,65 @@ TEST_CASE("the Eigen overloads check sizes and agree with the pointer forms", "[
   CHECK(o[0] == 1.25);
   CHECK_THROWS_AS(env.set_state(Eigen::VectorXd::Zero(5), qvel), std::invalid_argument);
   CHECK_THROWS_AS(env.set_state(qpos, Eigen::VectorXd::Zero(7)), std::invalid_argument);
+}
+
+TEST_CASE("a MuJoCo error inside mj_step becomes MujocoError and the env recovers on reset", "[mujoco][errors]") {
+  // Hopper variants with a shrinking MuJoCo stack: some compile but overflow once the foot
+  // touches the floor (contacts need stack), which MuJoCo reports through mju_error.
+  std::ifstream in(std::string(PCRL_SOURCE_MODEL_DIR) + "/mo_hopper.xml");
+  const std::string xml((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string option = "<option timestep=\"0.002\" integrator=\"RK4\"/>";
+  REQUIRE(xml.find(option) != std::string::npos);
+  int trapped = 0;
+  for (int nstack = 200; nstack <= 400 && trapped == 0; nstack += 10) {
+    std::string variant = xml;
+    variant.replace(variant.find(option), option.size(), option + "<size nstack=\"" + std::to_string(nstack) + "\"/>");
+    EnvOptions o;
+    o.strings["model_path"] = write_temp("nstack.xml", variant);
+    o.numbers["max_episode_steps"] = 0;
+    std::unique_ptr<MoHopper> env;
+    try {
+      env.reset(new MoHopper(true, o));
+    } catch (const MujocoError& e) {
+      continue;  // too small even to compile: reported by mj_loadXML
+    }
+    std::vector<double> obs(11);
+    std::vector<float> reward(3);
+    const double push[3] = {1.0, -1.0, 1.0};
+    try {
+      env->reset(obs.data());
+      for (int t = 0; t < 300; ++t) {
+        if (env->step(push, obs.data(), reward.data()).terminated) env->reset(obs.data());
+      }
+    } catch (const MujocoError& e) {
+      ++trapped;
+      INFO("nstack " << nstack << ": " << e.what());
+      CHECK(std::string(e.what()).find("Stack") != std::string::npos);
+      // Stepping again needs a reset; after it the env works.
+      CHECK_THROWS_AS(env->step(push, obs.data(), reward.data()), std::logic_error);
+      env->reset(obs.data());
+      CHECK(std::isfinite(obs[0]));
+    }
+  }
+  CHECK(trapped == 1);
+}
+
+TEST_CASE("error traps are per thread", "[mujoco][errors]") {
+  // Two threads raising errors under their own traps each get their own message back.
+  detail::install_mujoco_handlers();
+  std::vector<std::string> got(2);
+  std::vector<int> failures(2, 0);
+  auto work = [&](int k) {
+    for (int i = 0; i < 2000; ++i) {
+      std::string message;
+      const bool ok = detail::call_trapped(
+          [](void* p) { mju_error(*static_cast<int*>(p) == 0 ? "thread zero" : "thread one"); }, &k, &message);
+      if (ok || message != (k == 0 ? "thread zero" : "thread one")) ++failures[k];
+    }
+  };
+  std::thread a(work, 0), b(work, 1);
+  a.join();
+  b.join();
+  CHECK(failures[0] == 0);
+  CHECK(failures[1] == 0);
 }

@@ -392,3 +392,32 @@ def test_pickling_mid_episode_continues_bit_for_bit():
             if te1:
                 break
         assert np.array_equal(env.unwrapped.reset()[0], copy.reset()[0]), env_id
+
+
+def test_mujoco_error_while_stepping_is_a_runtime_error(tmp_path):
+    """A MuJoCo error inside mj_step (stack overflow) raises RuntimeError; reset recovers."""
+    xml = pcrl_core.mujoco_model_file("mo_hopper.xml")
+    text = Path(xml).read_text()
+    option = '<option timestep="0.002" integrator="RK4"/>'
+    assert option in text
+    trapped = []
+    for nstack in range(200, 401, 10):
+        path = tmp_path / f"hopper_{nstack}.xml"
+        path.write_text(text.replace(option, option + f'<size nstack="{nstack}"/>'))
+        try:
+            env = pcrl_core.make_env("mo-hopper-v5", model_path=str(path), max_episode_steps=0)
+        except RuntimeError:
+            continue  # too small to compile
+        env.reset()
+        try:
+            for _ in range(300):
+                if env.step(np.array([1.0, -1.0, 1.0]))[2]:
+                    env.reset()
+        except RuntimeError as err:
+            trapped.append(nstack)
+            assert "Stack overflow" in str(err)
+            with pytest.raises(RuntimeError, match="reset"):
+                env.step(np.zeros(3))
+            assert np.isfinite(env.reset()).all()
+            break
+    assert len(trapped) == 1
