@@ -11,6 +11,10 @@ limit of its own. Built directly (``MOReacherEnv(max_episode_steps=250)``) or ba
 (``pcrl.envs.make_vec("pcrl/mo-hopper-v5", num_envs=16, max_episode_steps=...)``), the
 native env truncates itself. ``model_path=`` loads another MJCF file of the same robot.
 
+The physics is Debian's MuJoCo 2.2.2, which steps these models bit-identically to the
+mujoco 2.3.1-2.3.3 Python wheels; against mujoco 4.x the reference itself drifts (the
+reacher still matches, hopper and ant only statistically).
+
 The reset noise comes from pcrl's own random stream (``std::mt19937_64`` seeded by
 ``reset(seed=...)``), not numpy's: to reproduce a reference trajectory, set the state with
 ``env.unwrapped.set_state(qpos, qvel)`` after ``reset``.
