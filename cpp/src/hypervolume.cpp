@@ -76,7 +76,7 @@ double hv2(const double* x, int m) {
 
 // Inserts (px, py) into a 2-D staircase of s points (x ascending, y descending, mutually
 // non-dominated) and returns the area the union of boxes [0, q] gains.
-double stair_insert(double* sx, double* sy, int& s, double px, double py) {
+inline double stair_insert(double* sx, double* sy, int& s, double px, double py) {
   // First point with x >= px; if it also has y >= py, the new point adds nothing.
   const int pos = static_cast<int>(std::lower_bound(sx, sx + s, px) - sx);
   if (pos < s && sy[pos] >= py) return 0.0;
@@ -164,13 +164,25 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
     }
     if (covered) continue;
     if (i < t) {
-      // Pass 1: their clipped footprints form the starting staircase.
+      // Pass 1: their clipped footprints form the starting staircase. A footprint clipped
+      // at x = px (or y = py) matters only through the largest such y (or x): those two are
+      // inserted once, at the end.
       int s = 0;
       double area = 0.0;
+      double right_y = 0.0;
+      double top_x = 0.0;
       for (int r = 0; r < j; ++r) {
         const double* q = cur + 3 * r;
-        area += stair_insert(sx, sy, s, std::min(q[0], px), std::min(q[1], py));
+        if (q[0] >= px) {
+          right_y = std::max(right_y, q[1]);
+        } else if (q[1] >= py) {
+          top_x = std::max(top_x, q[0]);
+        } else {
+          area += stair_insert(sx, sy, s, q[0], q[1]);
+        }
       }
+      if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
+      if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
       // Pass 2 over the lower points: slabs between consecutive z values.
       double contribution = 0.0;
       double z_prev = pz;
@@ -227,8 +239,10 @@ inline bool covers(const double* a, const double* b, int k) {
 // last coordinate, a point can only be dominated by a kept point with a larger or equal
 // one; points with an equal last coordinate (many, after limiting) are checked both ways.
 // Writes the kept points, still sorted, ending at out + m * k; returns the first kept point
-// and sets m to the number kept.
-double* filter_sorted(const double* in, int& m, int k, double* out) {
+// and sets m to the number kept. K > 0 fixes k at compile time (the hot 5-D case).
+template <int K>
+double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out) {
+  const int k = K > 0 ? K : k_runtime;
   const int last = k - 1;
   double* const end = out + m * k;
   double* kept_begin = end;
@@ -236,20 +250,29 @@ double* filter_sorted(const double* in, int& m, int k, double* out) {
   for (int r = m - 1; r >= 0; --r) {
     const double* p = in + r * k;
     if (r == m - 1 || p[last] != in[(r + 1) * k + last]) block_end = kept_begin;
-    // Dominated by a kept point of a larger key, or of the same key?
+    // Dominated by a kept point of a larger key, or of the same key? Checked in groups of
+    // four without early exit inside a group, which the compiler turns into straight code.
     bool dominated = false;
-    for (const double* q = kept_begin; q < end && !dominated; q += k) {
-      dominated = covers(q, p, last);
+    const double* q = kept_begin;
+    for (; q + 4 * k <= end && !dominated; q += 4 * k) {
+      bool any = false;
+      for (int g = 0; g < 4; ++g) {
+        bool all = true;
+        for (int c = 0; c < last; ++c) all &= q[g * k + c] >= p[c];
+        any |= all;
+      }
+      dominated = any;
     }
+    for (; q < end && !dominated; q += k) dominated = covers(q, p, last);
     if (dominated) continue;
     // Points of the same key that p covers leave (order within a key does not matter).
-    for (double* q = kept_begin; q < block_end;) {
-      if (covers(p, q, last)) {
-        if (q != kept_begin) std::copy(kept_begin, kept_begin + k, q);
+    for (double* t = kept_begin; t < block_end;) {
+      if (covers(p, t, last)) {
+        if (t != kept_begin) std::copy(kept_begin, kept_begin + k, t);
         kept_begin += k;
-        q = std::max(q, kept_begin);
+        t = std::max(t, kept_begin);
       } else {
-        q += k;
+        t += k;
       }
     }
     kept_begin -= k;
@@ -257,6 +280,13 @@ double* filter_sorted(const double* in, int& m, int k, double* out) {
   }
   m = static_cast<int>((end - kept_begin) / k);
   return kept_begin;
+}
+
+// Dispatches filter_sorted_impl() on the dimension.
+double* filter_sorted(const double* in, int& m, int k, double* out) {
+  if (k == 5) return filter_sorted_impl<5>(in, m, k, out);
+  if (k == 6) return filter_sorted_impl<6>(in, m, k, out);
+  return filter_sorted_impl<0>(in, m, k, out);
 }
 
 // Sorts the m k-dimensional points in ws.raw[k] by their last coordinate ascending, then
@@ -315,7 +345,9 @@ double exclusive(const double* p, const double* others, int t, int stride, int k
 // k-2, so one fused pass limits them to the new point (the limit set comes out sorted, as
 // the next level needs), detects a point that covers it, drops the points it covers, and
 // inserts it.
-double hv_slices(const double* x, int m, int k, HvWorkspace& ws) {
+template <int K>
+double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
+  const int k = K > 0 ? K : k_runtime;
   const int kk = k - 1;
   const int key = kk - 1;
   double* cur = ws.set_lo[static_cast<std::size_t>(k)].data();
@@ -376,6 +408,13 @@ double hv_slices(const double* x, int m, int k, HvWorkspace& ws) {
   }
   if (t == 0) volume += top * hv_sorted(cur, size, kk, ws);
   return volume;
+}
+
+// Dispatches hv_slices_impl() on the dimension (5 and 6 fixed at compile time).
+double hv_slices(const double* x, int m, int k, HvWorkspace& ws) {
+  if (k == 5) return hv_slices_impl<5>(x, m, k, ws);
+  if (k == 6) return hv_slices_impl<6>(x, m, k, ws);
+  return hv_slices_impl<0>(x, m, k, ws);
 }
 
 // HV of m k-dimensional points sorted by their last coordinate ascending.
