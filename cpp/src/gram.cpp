@@ -15,13 +15,21 @@ namespace {
 
 // Lanes of the independent partial sums (the compiler maps them to SIMD registers).
 constexpr Eigen::Index kLanes = 8;
-// Doubles of the stack buffer a float32 block is widened into (32 KiB).
-constexpr Eigen::Index kWideBuffer = 4096;
-// Columns per block of the double kernel: m rows of it stay in L1 while all pairs are formed.
-constexpr Eigen::Index kBlockColumns = 512;
+// Doubles of the stack buffer a float32 block is widened into (16 KiB, half a typical L1).
+constexpr Eigen::Index kWideBuffer = 2048;
+// Columns per block of the double kernel: the m rows of a block take about 16 KiB, so they stay
+// in L1 (also with a busy hyper-thread sibling) while all m(m+1)/2 pairs are formed.
+constexpr Eigen::Index kBlockBytes = 16384;
+// A multiple of every block width, so threaded chunks split at block boundaries.
+constexpr Eigen::Index kBlockColumns = 2048;
+// Columns per chunk of the threaded passes (a multiple of kBlockColumns). Partial Gram sums are
+// kept per chunk and added in chunk order, so G does not depend on the number of threads.
+constexpr Eigen::Index kChunkColumns = Eigen::Index(1) << 15;
+
+#define PCRL_INLINE inline __attribute__((always_inline))
 
 // Dot product of two double runs of length n with kLanes partial sums.
-inline double dot_lanes(const double* a, const double* b, Eigen::Index n) {
+PCRL_INLINE double dot_lanes(const double* a, const double* b, Eigen::Index n) {
   double lane[kLanes] = {0, 0, 0, 0, 0, 0, 0, 0};
   Eigen::Index t = 0;
   for (; t + kLanes <= n; t += kLanes) {
@@ -33,32 +41,28 @@ inline double dot_lanes(const double* a, const double* b, Eigen::Index n) {
 }
 
 // Adds the upper triangle of the products of m double rows (row r at rows + r * stride), n columns.
-inline void pairs_accumulate(const double* rows, Eigen::Index stride, Eigen::Index m, Eigen::Index n,
-                             double* acc) {
+PCRL_INLINE void pairs_accumulate(const double* rows, Eigen::Index stride, Eigen::Index m, Eigen::Index n,
+                                  double* acc) {
   for (Eigen::Index i = 0; i < m; ++i) {
     const double* a = rows + i * stride;
     for (Eigen::Index j = i; j < m; ++j) acc[i * m + j] += dot_lanes(a, rows + j * stride, n);
   }
 }
 
-// The fused Gram pass over columns [begin, end) of one thread's share.
-template <typename T>
-void gram_range(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
-                double* acc);
-
-template <>
-void gram_range<double>(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin,
-                        Eigen::Index end, double* acc) {
-  // Blocks of columns; all m(m+1)/2 products of a block while it is in cache.
-  for (Eigen::Index b = begin; b < end; b += kBlockColumns) {
-    const Eigen::Index n = std::min(kBlockColumns, end - b);
+// The fused Gram pass over columns [begin, end): blocks of columns, all m(m+1)/2 products of a
+// block while it is in cache.
+PCRL_INLINE void gram_body(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
+                           double* acc) {
+  const Eigen::Index width = std::max<Eigen::Index>(kLanes, std::min<Eigen::Index>(kBlockColumns, kBlockBytes / (8 * m)) / kLanes * kLanes);
+  for (Eigen::Index b = begin; b < end; b += width) {
+    const Eigen::Index n = std::min(width, end - b);
     pairs_accumulate(J + b, stride, m, n, acc);
   }
 }
 
-template <>
-void gram_range<float>(const float* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin,
-                       Eigen::Index end, double* acc) {
+// The float32 pass: each block is widened to double once, then every pair is formed from the copy.
+PCRL_INLINE void gram_body(const float* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
+                           double* acc) {
   const Eigen::Index width = (kWideBuffer / m) / kLanes * kLanes;
   if (width < kLanes) {
     // Very many objectives: widen on the fly, pair by pair.
@@ -72,7 +76,6 @@ void gram_range<float>(const float* J, Eigen::Index stride, Eigen::Index m, Eige
     }
     return;
   }
-  // Widen each block to double once, then form every pair from the widened copy.
   double wide[kWideBuffer];
   for (Eigen::Index b = begin; b < end; b += width) {
     const Eigen::Index n = std::min(width, end - b);
@@ -85,15 +88,14 @@ void gram_range<float>(const float* J, Eigen::Index stride, Eigen::Index m, Eige
   }
 }
 
-// d[b] = sum_i c_i J[i, b] over [begin, end), accumulated in double blocks.
+// d[b] = sum_i c_i J[i, b] over [begin, end), accumulated in double blocks in row order.
 template <typename T>
-void combine_block_range(const T* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
-                         Eigen::Index end, T* d) {
+PCRL_INLINE void combine_body(const T* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
+                              Eigen::Index end, T* d) {
   constexpr Eigen::Index kChunk = 1024;
   double buf[kChunk];
   for (Eigen::Index b = begin; b < end; b += kChunk) {
     const Eigen::Index n = std::min(kChunk, end - b);
-    // First row sets the running sum, later rows add to it, in row order.
     const T* r0 = J + b;
     const double c0 = c[0];
     for (Eigen::Index t = 0; t < n; ++t) buf[t] = c0 * static_cast<double>(r0[t]);
@@ -104,6 +106,62 @@ void combine_block_range(const T* J, Eigen::Index stride, Eigen::Index m, const 
     }
     for (Eigen::Index t = 0; t < n; ++t) d[b + t] = static_cast<T>(buf[t]);
   }
+}
+
+// The kernels compiled for AVX2 (chosen at run time when the CPU has it) and for the baseline
+// target. Neither contracts a * b + c into FMA (GCC does not vectorise explicit FMA in these
+// loops, and plain multiply-add keeps both builds bit-identical).
+__attribute__((target("avx2"))) void gram_d_avx2(const double* J, Eigen::Index s, Eigen::Index m,
+                                                     Eigen::Index b, Eigen::Index e, double* acc) {
+  gram_body(J, s, m, b, e, acc);
+}
+void gram_d_base(const double* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
+  gram_body(J, s, m, b, e, acc);
+}
+__attribute__((target("avx2"))) void gram_f_avx2(const float* J, Eigen::Index s, Eigen::Index m, Eigen::Index b,
+                                                     Eigen::Index e, double* acc) {
+  gram_body(J, s, m, b, e, acc);
+}
+void gram_f_base(const float* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
+  gram_body(J, s, m, b, e, acc);
+}
+__attribute__((target("avx2"))) void combine_d_avx2(const double* J, Eigen::Index s, Eigen::Index m, const double* c,
+                                                    Eigen::Index b, Eigen::Index e, double* d) {
+  combine_body<double>(J, s, m, c, b, e, d);
+}
+void combine_d_base(const double* J, Eigen::Index s, Eigen::Index m, const double* c, Eigen::Index b, Eigen::Index e,
+                    double* d) {
+  combine_body<double>(J, s, m, c, b, e, d);
+}
+__attribute__((target("avx2"))) void combine_f_avx2(const float* J, Eigen::Index s, Eigen::Index m, const double* c,
+                                                    Eigen::Index b, Eigen::Index e, float* d) {
+  combine_body<float>(J, s, m, c, b, e, d);
+}
+void combine_f_base(const float* J, Eigen::Index s, Eigen::Index m, const double* c, Eigen::Index b, Eigen::Index e,
+                    float* d) {
+  combine_body<float>(J, s, m, c, b, e, d);
+}
+
+// Whether the running CPU has AVX2 (asked once).
+bool has_avx2() {
+  static const bool yes = __builtin_cpu_supports("avx2");
+  return yes;
+}
+
+// Dispatch of one kernel call to the best build for this CPU.
+void gram_range(const double* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
+  has_avx2() ? gram_d_avx2(J, s, m, b, e, acc) : gram_d_base(J, s, m, b, e, acc);
+}
+void gram_range(const float* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
+  has_avx2() ? gram_f_avx2(J, s, m, b, e, acc) : gram_f_base(J, s, m, b, e, acc);
+}
+void combine_block_range(const double* J, Eigen::Index s, Eigen::Index m, const double* c, Eigen::Index b,
+                         Eigen::Index e, double* d) {
+  has_avx2() ? combine_d_avx2(J, s, m, c, b, e, d) : combine_d_base(J, s, m, c, b, e, d);
+}
+void combine_block_range(const float* J, Eigen::Index s, Eigen::Index m, const double* c, Eigen::Index b,
+                         Eigen::Index e, float* d) {
+  has_avx2() ? combine_f_avx2(J, s, m, c, b, e, d) : combine_f_base(J, s, m, c, b, e, d);
 }
 
 // Full G: serial for small batches, OpenMP with per-thread partial sums otherwise.
@@ -118,27 +176,20 @@ void gram_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index B, 
     acc = heap.data();
   }
   std::fill(acc, acc + m * m, 0.0);
-  if (m * B < kGramParallelMinElements || omp_get_max_threads() == 1) {
-    gram_range<T>(J, stride, m, 0, B, acc);
+  if (m * B < kGramParallelMinElements) {
+    gram_range(J, stride, m, 0, B, acc);
   } else {
-    const int threads = omp_get_max_threads();
-    std::vector<double> partial(static_cast<size_t>(threads * m * m), 0.0);
-    int used = 1;
-#pragma omp parallel num_threads(threads)
-    {
-      const int t = omp_get_thread_num();
-      const int nt = omp_get_num_threads();
-#pragma omp single
-      used = nt;
-      // Contiguous share of the columns, aligned to whole blocks.
-      const Eigen::Index per = ((B + nt - 1) / nt + kBlockColumns - 1) / kBlockColumns * kBlockColumns;
-      const Eigen::Index lo = std::min(B, per * t);
-      const Eigen::Index hi = std::min(B, lo + per);
-      gram_range<T>(J, stride, m, lo, hi, partial.data() + t * m * m);
+    // Fixed chunks handed out dynamically (a descheduled thread delays no one), partial sums
+    // per chunk, added in chunk order: the result is independent of the thread count.
+    const Eigen::Index chunks = (B + kChunkColumns - 1) / kChunkColumns;
+    std::vector<double> partial(static_cast<size_t>(chunks * m * m), 0.0);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (Eigen::Index k = 0; k < chunks; ++k) {
+      const Eigen::Index lo = k * kChunkColumns;
+      gram_range(J, stride, m, lo, std::min(B, lo + kChunkColumns), partial.data() + k * m * m);
     }
-    // Combine the partial sums in thread order (deterministic for a given thread count).
-    for (int t = 0; t < used; ++t)
-      for (Eigen::Index k = 0; k < m * m; ++k) acc[k] += partial[static_cast<size_t>(t * m * m + k)];
+    for (Eigen::Index k = 0; k < chunks; ++k)
+      for (Eigen::Index t = 0; t < m * m; ++t) acc[t] += partial[static_cast<size_t>(k * m * m + t)];
   }
   // Mirror the upper triangle and check finiteness.
   bool finite = true;
@@ -179,16 +230,16 @@ void combine_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index 
     cp = cheap.data();
   }
   T* out = d.data();
-  if (m * B < kGramParallelMinElements || omp_get_max_threads() == 1) {
-    combine_block_range<T>(J, stride, m, cp, 0, B, out);
+  if (m * B < kGramParallelMinElements) {
+    combine_block_range(J, stride, m, cp, 0, B, out);
     return;
   }
-  // Chunks of whole 4096-column pieces, statically shared among the threads.
-  const Eigen::Index chunks = (B + 4095) / 4096;
-#pragma omp parallel for schedule(static)
+  // Chunks handed out dynamically; each entry's sum is independent of the split.
+  const Eigen::Index chunks = (B + kChunkColumns - 1) / kChunkColumns;
+#pragma omp parallel for schedule(dynamic, 1)
   for (Eigen::Index k = 0; k < chunks; ++k) {
-    const Eigen::Index lo = k * 4096;
-    combine_block_range<T>(J, stride, m, cp, lo, std::min(B, lo + 4096), out);
+    const Eigen::Index lo = k * kChunkColumns;
+    combine_block_range(J, stride, m, cp, lo, std::min(B, lo + kChunkColumns), out);
   }
 }
 
@@ -196,22 +247,22 @@ void combine_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index 
 
 void gram_accumulate(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
                      double* acc) {
-  gram_range<double>(J, stride, m, begin, end, acc);
+  gram_range(J, stride, m, begin, end, acc);
 }
 
 void gram_accumulate(const float* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
                      double* acc) {
-  gram_range<float>(J, stride, m, begin, end, acc);
+  gram_range(J, stride, m, begin, end, acc);
 }
 
 void combine_range(const double* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
                    Eigen::Index end, double* d) {
-  combine_block_range<double>(J, stride, m, c, begin, end, d);
+  combine_block_range(J, stride, m, c, begin, end, d);
 }
 
 void combine_range(const float* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
                    Eigen::Index end, float* d) {
-  combine_block_range<float>(J, stride, m, c, begin, end, d);
+  combine_block_range(J, stride, m, c, begin, end, d);
 }
 
 template <typename T>

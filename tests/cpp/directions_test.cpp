@@ -212,7 +212,7 @@ TEST_CASE("float32 Jacobians give float32 directions close to the float64 ones",
 }
 
 TEST_CASE("group_directions equals per-group calls (serial and threaded)", "[directions]") {
-  for (Eigen::Index B : {37, 400, 120000}) {
+  for (Eigen::Index B : {37, 400, 120000, 2900000}) {
     for (bool sorted : {true, false}) {
       CAPTURE(B, sorted);
       std::mt19937_64 rng(static_cast<std::uint64_t>(B) + sorted);
@@ -239,9 +239,12 @@ TEST_CASE("group_directions equals per-group calls (serial and threaded)", "[dir
           const pcrl::Direction r = pcrl::direction(method, Jg, P.row(g).transpose(), V.row(g).transpose());
           const double cs = 1.0 + r.c.cwiseAbs().maxCoeff();
           CHECK((out.C.row(g).transpose() - r.c).cwiseAbs().maxCoeff() <= 1e-12 * cs);
-          for (size_t k = 0; k < cols.size(); ++k)
-            CHECK(std::abs(out.d[cols[k]] - r.d[static_cast<Eigen::Index>(k)]) <=
-                  1e-12 * cs * (1.0 + std::abs(r.d[static_cast<Eigen::Index>(k)])));
+          double worst = 0.0;
+          for (size_t k = 0; k < cols.size(); ++k) {
+            const double ref = r.d[static_cast<Eigen::Index>(k)];
+            worst = std::max(worst, std::abs(out.d[cols[k]] - ref) / (cs * (1.0 + std::abs(ref))));
+          }
+          CHECK(worst <= 1e-12);
         }
         // The empty group gets the coefficients of a zero Jacobian.
         Eigen::VectorXd c0(m);

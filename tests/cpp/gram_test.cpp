@@ -76,6 +76,24 @@ TEST_CASE("gram: agrees with a long-double reference over sizes, serial and thre
   }
 }
 
+TEST_CASE("gram and combine_rows: the threaded path agrees with Eigen", "[gram]") {
+  // m * B above kGramParallelMinElements, with a ragged last chunk.
+  const Eigen::Index B = pcrl::kGramParallelMinElements / 3 + 12345;
+  const pcrl::RowMatrixXd J = random_jacobian(3, B, 99);
+  const pcrl::RowMatrixXd ref = J * J.transpose();
+  const pcrl::RowMatrixXd G = pcrl::gram(J);
+  CHECK((G - ref).cwiseAbs().maxCoeff() <= 1e-11 * ref.diagonal().maxCoeff());
+  const pcrl::RowMatrixXf Jf = J.cast<float>();
+  const pcrl::RowMatrixXd Jfd = Jf.cast<double>();
+  CHECK((pcrl::gram(Jf) - Jfd * Jfd.transpose()).cwiseAbs().maxCoeff() <= 1e-11 * ref.diagonal().maxCoeff());
+  const Eigen::Vector3d c(0.5, -1.0, 2.0);
+  Eigen::VectorXd d(B);
+  pcrl::combine_rows(J, c, d);
+  CHECK((d - J.transpose() * c).cwiseAbs().maxCoeff() < 1e-13);
+  // Chunked partial sums added in chunk order: the same bits on every call, whatever the scheduling.
+  for (int t = 0; t < 3; ++t) CHECK(pcrl::gram(J) == G);
+}
+
 TEST_CASE("gram: strided rows (a block of a larger matrix) and an output block", "[gram]") {
   const pcrl::RowMatrixXd big = random_jacobian(5, 300, 42);
   const Eigen::Ref<const pcrl::RowMatrixXd> J = big.block(1, 10, 3, 200);

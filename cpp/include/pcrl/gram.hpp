@@ -7,8 +7,10 @@
 /// kept in cache) gives everything the tiny m x m problem needs. float32 Jacobians are
 /// accumulated in float64 (each product is formed in double), so G is float64 for both.
 /// OpenMP splits the columns across threads only when m * B is large enough to pay for
-/// the fork (kGramParallelMinElements); partial sums are combined in a fixed order, so
-/// the result is deterministic for a given thread count.
+/// the fork (kGramParallelMinElements): fixed chunks of columns handed out dynamically, with
+/// partial sums per chunk added in chunk order, so G depends on J only, not on the thread
+/// count. The kernels are built twice, for AVX2 and for the baseline target, and picked at
+/// run time; neither contracts products into FMA, so both give the same bits.
 
 #include <Eigen/Core>
 
@@ -16,8 +18,10 @@
 
 namespace pcrl {
 
-/// m * B from which gram, the direction passes and group_directions use OpenMP threads.
-constexpr Eigen::Index kGramParallelMinElements = Eigen::Index(1) << 18;
+/// m * B from which gram, the direction passes and group_directions use OpenMP threads
+/// (2^23 entries, e.g. B >= 1.4e6 for m = 6: below it a fork costs more than it saves on a
+/// loaded machine, where waking the worker threads can take milliseconds).
+constexpr Eigen::Index kGramParallelMinElements = Eigen::Index(1) << 23;
 
 /// Writes G = J J^T (m x m) into `G`; J must have m >= 2 rows and B >= 1 columns.
 /// Throws std::invalid_argument when J holds NaN or inf (detected from G, at no extra pass)

@@ -1,0 +1,115 @@
+"""Times pcrl_core.preco_direction against a straightforward numpy PreCo in the same run.
+
+The numpy version is what one would write without pcrl: G = J @ J.T, Frank-Wolfe with exact
+line search on min_w ||J^T (w + lam u)||^2 over the simplex (the usual MGDA settings: stop at a
+duality gap of 1e-8 relative or 250 iterations), then d = J.T @ c. Agreement is checked exactly
+as far as Frank-Wolfe's inexactness allows: d is the min-norm point of a convex set, so for the
+numpy point ||d_np - d||^2 <= ||d_np||^2 - ||d||^2 must hold, and pcrl's norm must not be larger.
+
+    python bench/moo_compare.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import pcrl_core as pc
+
+
+def psi_grad_numpy(p, v):
+    s = p > 0
+    return np.max(v[s] / p[s]) * p - v
+
+
+def frank_wolfe_numpy(G, b, tol=1e-8, max_iter=250):
+    """min w^T G w + 2 b^T w on the simplex: Frank-Wolfe with exact line search."""
+    m = len(G)
+    w = np.full(m, 1.0 / m)
+    scale = max(np.max(np.diag(G)), 1e-300)
+    for _ in range(max_iter):
+        q = G @ w + b
+        j = int(np.argmin(q))
+        gap = w @ q - q[j]
+        if gap <= tol * scale:
+            break
+        s = np.zeros(m)
+        s[j] = 1.0
+        dvec = s - w
+        curv = dvec @ G @ dvec
+        step = 1.0 if curv <= 0 else min(1.0, gap / curv)
+        w = w + step * dvec
+    return w
+
+
+def preco_numpy(J, p, lam, v):
+    Jd = J.astype(np.float64, copy=False)
+    G = Jd @ Jd.T
+    u = psi_grad_numpy(p, v)
+    w = frank_wolfe_numpy(G, lam * G @ u)
+    c = w + lam * u
+    return (Jd.T @ c).astype(J.dtype, copy=False), c
+
+
+def median_time(f, reps, inner):
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            f()
+        times.append((time.perf_counter() - t0) / inner)
+    return statistics.median(times)
+
+
+def inner_for(f, target):
+    t0 = time.perf_counter()
+    f()
+    one = time.perf_counter() - t0
+    return max(1, int(target / max(one, 1e-9)))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions and no B = 1e6")
+    args = ap.parse_args(argv)
+    sizes = [256, 10_000] if args.quick else [256, 10_000, 1_000_000]
+    reps, target = (5, 0.02) if args.quick else (9, 0.1)
+    print(f"{'dtype':7s} {'m':>2s} {'B':>8s}  {'pcrl_us':>10s}  {'numpy_us':>10s}  {'speedup':>7s}  {'max|dd|/max|d|':>14s}")
+    worst = 0.0
+    for m in (2, 4, 6):
+        for B in sizes:
+            for dtype in (np.float32, np.float64):
+                rng = np.random.default_rng(m * 100 + B)
+                J = (rng.normal(size=(m, B)) + rng.normal(size=(1, B))).astype(dtype)
+                p = rng.dirichlet(np.ones(m))
+                v = rng.normal(1.0, 1.0, m)
+                lam = 1.0
+                d_pc, c_pc = pc.preco_direction(J, p, lam, v, return_coeffs=True)
+                d_np, c_np = preco_numpy(J, p, lam, v)
+                assert d_pc.dtype == J.dtype
+                # Agreement in double from the coefficients (d = J^T c exactly in both).
+                Jd = J.astype(np.float64)
+                x_pc, x_np = Jd.T @ c_pc, Jd.T @ c_np
+                n_pc, n_np = x_pc @ x_pc, x_np @ x_np
+                slack = 1e-9 * max(n_np, np.max(np.sum(Jd * Jd, axis=1)))
+                assert n_pc <= n_np + slack, (m, B, dtype, n_pc, n_np)
+                assert np.sum((x_np - x_pc) ** 2) <= n_np - n_pc + slack, (m, B, dtype)
+                rtol = 1e-5 if dtype == np.float32 else 1e-12
+                assert np.max(np.abs(d_pc - x_pc)) <= rtol * (1 + np.max(np.abs(x_pc)))
+                err = float(np.max(np.abs(x_pc - x_np)) / np.max(np.abs(x_np)))
+                worst = max(worst, err)
+                f_pc = lambda: pc.preco_direction(J, p, lam, v)
+                f_np = lambda: preco_numpy(J, p, lam, v)
+                t_pc = median_time(f_pc, reps, inner_for(f_pc, target))
+                t_np = median_time(f_np, reps, inner_for(f_np, target))
+                name = "float32" if dtype == np.float32 else "float64"
+                print(f"{name:7s} {m:2d} {B:8d}  {t_pc * 1e6:10.2f}  {t_np * 1e6:10.2f}  {t_np / t_pc:7.1f}  {err:14.2e}",
+                      flush=True)
+    print(f"# all directions agree within Frank-Wolfe's accuracy (worst max|dd|/max|d| {worst:.2e})")
+
+
+if __name__ == "__main__":
+    main()
