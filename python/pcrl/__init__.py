@@ -13,3 +13,13 @@ __version__ = _core.__version__
 
 __all__ = sorted(name for name in dir(_core) if not name.startswith("_"))
 from pcrl import envs  # noqa: E402  (registers the pcrl/... Gymnasium ids)
+
+
+def load(run_dir):
+    """Loads the trained agent of a run directory; ``agent.act(obs, p)`` picks actions (imports torch)."""
+    from pcrl.agent import load as _l
+
+    return _l(run_dir)
+
+
+__all__ = sorted([*__all__, "load"])

@@ -96,15 +96,15 @@ def load(run_dir: str | os.PathLike) -> Agent:
         raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has neither {pio.MODEL_FILE} nor {pio.CHECKPOINT_FILE}")
     state = torch.load(path, weights_only=False)
     actor_state = state["actor"]
-    # Input and output sizes come from the saved first and last linear layers.
-    first = actor_state["body.0.weight"]
+    # The action count comes from the saved last linear layer.
     last_key = sorted((k for k in actor_state if k.endswith(".weight")), key=lambda k: int(k.split(".")[1]))[-1]
-    obs_dim = first.shape[1] - config.reward_dim
+    obs_dim = int(state["obs_dim"])
     num_actions = actor_state[last_key].shape[0]
     actor = Actor(obs_dim, config.reward_dim, num_actions, config.hidden_layers, config.hidden_units,
-                  obs_transform_for(config))
+                  obs_transform_for(config, obs_dim))
     actor.load_state_dict(actor_state)
-    critic = Critic(obs_dim, config.reward_dim, config.hidden_layers, config.hidden_units, obs_transform_for(config))
+    critic = Critic(obs_dim, config.reward_dim, config.hidden_layers, config.hidden_units,
+                    obs_transform_for(config, obs_dim))
     critic.load_state_dict(state["critic"])
     return Agent(config, actor, critic)
 

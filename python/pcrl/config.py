@@ -69,6 +69,10 @@ class TrainConfig:
     """Trust-region width epsilon of eq. 33: pi(a|s,p) is clipped to pi_old(a|s,p) +- epsilon."""
     entropy_coef: float = 0.001
     """Weight of the policy-entropy bonus in the actor objective."""
+    direction_normalization: str = "none"
+    """Shift/scale d to zero mean and unit deviation per preference group, per batch, or not at all (none)."""
+    critic_warmup_rounds: int = 0
+    """Rounds at the start in which only the critic learns, so the first actor updates have a baseline."""
     value_coef: float = 1.0
     """Weight of the critic's squared error (the critic has its own optimizer)."""
     max_grad_norm: float = 0.0
@@ -85,8 +89,8 @@ class TrainConfig:
     """capql-style: strength alpha of the entropy added to every objective's return (eq. 20-21)."""
     cos_weight: float = 1.0
     """pdmorl-style: weight of the cosine-similarity gradient added to the LS coefficients (scaled by |v|)."""
-    normalize_obs: bool = True
-    """Scale observations for the networks (Fruit-Tree: row/depth and the node's centre in [0, 1])."""
+    obs_features: str = "auto"
+    """Network input: auto (Fruit-Tree: fruit-tree-path, else identity), fruit-tree-path, fruit-tree or identity."""
     eval_episodes: int = 1
     """Evaluation episodes per test preference (1 suffices for a greedy policy on deterministic Fruit-Tree)."""
     eval_resolution: float = 0.1
@@ -136,6 +140,11 @@ class TrainConfig:
         need(self.update_epochs >= 1, "update_epochs", ">= 1")
         need(self.clip_eps > 0, "clip_eps", "> 0")
         need(self.entropy_coef >= 0, "entropy_coef", ">= 0")
+        need(self.obs_features in ("auto", "identity", "fruit-tree", "fruit-tree-path"), "obs_features",
+             "auto, identity, fruit-tree or fruit-tree-path")
+        need(self.direction_normalization in ("group", "batch", "none"), "direction_normalization",
+             "group, batch or none")
+        need(self.critic_warmup_rounds >= 0, "critic_warmup_rounds", ">= 0")
         need(self.value_coef > 0, "value_coef", "> 0")
         need(self.max_grad_norm >= 0, "max_grad_norm", ">= 0")
         need(self.lam_start >= 0, "lam_start", ">= 0")
@@ -265,6 +274,10 @@ def add_config_arguments(parser: Any, skip: tuple[str, ...] = ()) -> None:
         kwargs: dict[str, Any] = {"dest": f.name, "type": kind, "default": None, "help": help_text}
         if f.name == "method":
             kwargs["choices"] = METHODS
+        if f.name == "obs_features":
+            kwargs["choices"] = ("auto", "identity", "fruit-tree", "fruit-tree-path")
+        if f.name == "direction_normalization":
+            kwargs["choices"] = ("group", "batch", "none")
         parser.add_argument(flag, **kwargs)
 
 

@@ -106,7 +106,8 @@ def test_onr_across_runs():
     b = np.array([[2.0, 2.0], [4.0, 0.5]])
     # Union front: (3,3) and (4,0.5); a keeps 1 of 2, b keeps 1 of 2.
     assert ev.onr_across([a, b]) == pytest.approx([0.5, 0.5])
-    assert ev.onr_across([a, a * 2]) == pytest.approx([0.0, 1.0])
+    # Doubling a: (6, 6) dominates everything, (2, 2) is dominated by it.
+    assert ev.onr_across([a, a * 2]) == pytest.approx([0.0, 0.5])
 
 
 def _agent(reward_dim=3, obs_dim=2, num_actions=2) -> Agent:
@@ -165,3 +166,24 @@ def test_metrics_use_the_core():
     p, v = np.array([0.2, 0.8]), np.array([1.0, 3.0])
     m = ev.compute_metrics(p[None], v[None], np.zeros(2))
     assert m["eval/cosine_similarity"] == pytest.approx(pcrl_core.cosine_similarity(p, v))
+
+
+def test_pcrl_load_is_lazy_and_loads_a_run(tmp_path):
+    import subprocess
+    import sys
+
+    code = "import sys, pcrl; assert 'torch' not in sys.modules; assert 'load' in pcrl.__all__"
+    env = {**__import__("os").environ, "PYTHONPATH": __import__("os").pathsep.join(p for p in sys.path if p)}
+    assert subprocess.run([sys.executable, "-c", code], env=env, timeout=60).returncode == 0
+    import pcrl
+    from pcrl.algos.ppo import PPOTrainer
+
+    config = TrainConfig(reward_dim=3, num_preference_samples=2, episodes_per_preference=1, num_envs=2,
+                         timesteps_per_update=4, hidden_units=8, progress=False)
+    trainer = PPOTrainer(config, tmp_path)
+    trainer.train(progress=False)
+    trainer.close()
+    agent = pcrl.load(tmp_path)
+    obs = np.array([0, 0])
+    p = np.array([0.2, 0.3, 0.5])
+    assert agent.act(obs, p) == int(torch.softmax(trainer.actor(torch.zeros(1, 2), torch.as_tensor(p[None], dtype=torch.float32)), -1).argmax())

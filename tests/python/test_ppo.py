@@ -123,6 +123,17 @@ def test_fruit_tree_obs_transform_by_hand():
         ObsTransform("pixels")
 
 
+def test_fruit_tree_path_features_by_hand():
+    t = ObsTransform("fruit-tree-path", depth=6)
+    assert t.out_dim == 7
+    # Root: no action yet. (3, 5): 5 = 101b, so right, left, right. Leaf 58 = 111010b.
+    out = t(torch.tensor([[0.0, 0.0], [3.0, 5.0], [6.0, 58.0]]))
+    want = torch.tensor([[0.0, 0, 0, 0, 0, 0, 0],
+                         [0.5, 1, -1, 1, 0, 0, 0],
+                         [1.0, 1, 1, 1, -1, 1, -1]])
+    torch.testing.assert_close(out, want)
+
+
 def test_networks_shapes_and_preference_conditioning():
     torch.manual_seed(0)
     actor = Actor(2, 3, 2, hidden_layers=3, hidden_units=8, transform=ObsTransform("fruit-tree", 6))
@@ -163,7 +174,7 @@ def test_actor_objective_value_and_gradient():
     (ratio[:2] * d[:2] * logp[:2]).sum().div(4).backward()
     for got, want in zip(grads, (p.grad for p in actor.parameters())):
         torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
-    assert float(entropy) > 0
+    assert float(entropy.detach()) > 0
 
 
 def test_lambda_schedule_is_linear():
@@ -286,7 +297,7 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
     out = subprocess.run(_train_cmd(straight), capture_output=True, text=True, env=_env(), timeout=120)
     assert out.returncode == 0, out.stderr
     killed = tmp_path / "killed"
-    proc = subprocess.Popen(_train_cmd(killed), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env())
+    proc = subprocess.Popen(_train_cmd(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env())
     checkpoint = killed / "checkpoint.pt"
     deadline = time.time() + 60
     # Kill the run as soon as its first checkpoint exists (well before its 12 rounds end).

@@ -24,30 +24,49 @@ def mlp(in_dim: int, out_dim: int, hidden_layers: int, hidden_units: int) -> nn.
 
 
 class ObsTransform(nn.Module):
-    """Scales raw observations for the networks; no parameters, the same at train and test time.
+    """Turns raw observations into network inputs; no parameters, the same at train and test time.
 
-    ``kind="fruit-tree"``: the observation [row, col] becomes [row / depth, (col + 0.5) / 2^row],
-    the depth fraction and the centre of the node's interval in [0, 1] (a node's children
-    split its interval in two, so nearby nodes get nearby inputs).
+    ``kind="fruit-tree-path"`` (the Fruit-Tree default): the node [row, col] becomes its path
+    from the root, ``depth + 1`` numbers: row / depth, then for each level j < depth the
+    action taken there as -1 (left) / +1 (right), or 0 below the node's row. Action j is bit
+    (row - 1 - j) of col. Nearby-looking [row, col] pairs of different subtrees get clearly
+    different inputs, which a 2-number input cannot give a small MLP.
+    ``kind="fruit-tree"``: the 2 numbers [row / depth, (col + 0.5) / 2^row] (the depth fraction
+    and the centre of the node's interval in [0, 1]).
     ``kind="identity"``: the observation is passed through (MO-Reacher's cos/sin/0.1·velocity
     entries are already of order one).
     """
 
-    def __init__(self, kind: str = "identity", depth: int = 6):
+    KINDS = ("identity", "fruit-tree", "fruit-tree-path")
+
+    def __init__(self, kind: str = "identity", depth: int = 6, obs_dim: int = 2):
         super().__init__()
-        if kind not in ("identity", "fruit-tree"):
-            raise ValueError(f"kind: expected 'identity' or 'fruit-tree', got {kind!r}")
+        if kind not in self.KINDS:
+            raise ValueError(f"kind: expected one of {self.KINDS}, got {kind!r}")
         self.kind = kind
         self.depth = int(depth)
+        self.in_dim = int(obs_dim)
+        self.register_buffer("levels", torch.arange(self.depth, dtype=torch.float32), persistent=False)
+
+    @property
+    def out_dim(self) -> int:
+        """Length of the transformed observation."""
+        return {"identity": self.in_dim, "fruit-tree": 2, "fruit-tree-path": self.depth + 1}[self.kind]
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        """Returns the scaled observation batch (float32, same leading shape)."""
+        """Returns the transformed observation batch (float32, same leading shape)."""
         obs = obs.to(torch.float32)
         if self.kind == "identity":
             return obs
         row, col = obs[..., 0], obs[..., 1]
-        centre = (col + 0.5) / torch.exp2(row)
-        return torch.stack((row / self.depth, centre), dim=-1)
+        if self.kind == "fruit-tree":
+            centre = (col + 0.5) / torch.exp2(row)
+            return torch.stack((row / self.depth, centre), dim=-1)
+        # Level j's action is bit (row - 1 - j) of col, for the levels above the node.
+        shift = (row.unsqueeze(-1) - 1.0 - self.levels).clamp(min=0.0)
+        bits = torch.remainder(torch.floor(col.unsqueeze(-1) / torch.exp2(shift)), 2.0)
+        above = (self.levels < row.unsqueeze(-1)).to(torch.float32)
+        return torch.cat(((row / self.depth).unsqueeze(-1), above * (2.0 * bits - 1.0)), dim=-1)
 
 
 class Actor(nn.Module):
@@ -56,8 +75,8 @@ class Actor(nn.Module):
     def __init__(self, obs_dim: int, reward_dim: int, num_actions: int, hidden_layers: int = 3,
                  hidden_units: int = 256, transform: ObsTransform | None = None):
         super().__init__()
-        self.transform = transform if transform is not None else ObsTransform()
-        self.body = mlp(obs_dim + reward_dim, num_actions, hidden_layers, hidden_units)
+        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
+        self.body = mlp(self.transform.out_dim + reward_dim, num_actions, hidden_layers, hidden_units)
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the logits (..., num_actions) for observations and preferences."""
@@ -70,8 +89,8 @@ class Critic(nn.Module):
     def __init__(self, obs_dim: int, reward_dim: int, hidden_layers: int = 3, hidden_units: int = 256,
                  transform: ObsTransform | None = None):
         super().__init__()
-        self.transform = transform if transform is not None else ObsTransform()
-        self.body = mlp(obs_dim + reward_dim, reward_dim, hidden_layers, hidden_units)
+        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
+        self.body = mlp(self.transform.out_dim + reward_dim, reward_dim, hidden_layers, hidden_units)
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the value vectors (..., m)."""

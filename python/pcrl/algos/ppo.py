@@ -62,20 +62,21 @@ def derive_seed(seed: int, *keys: int) -> int:
     return int(state[0] & 0x7FFFFFFF)
 
 
-def obs_transform_for(config: TrainConfig) -> ObsTransform:
-    """The observation scaling of an env (see ObsTransform)."""
-    if config.normalize_obs and config.env == "fruit-tree":
-        return ObsTransform("fruit-tree", depth=config.depth)
-    return ObsTransform("identity")
+def obs_transform_for(config: TrainConfig, obs_dim: int) -> ObsTransform:
+    """The observation transform of a run (see ObsTransform and TrainConfig.obs_features)."""
+    kind = config.obs_features
+    if kind == "auto":
+        kind = "fruit-tree-path" if config.env == "fruit-tree" else "identity"
+    return ObsTransform(kind, depth=config.depth, obs_dim=obs_dim)
 
 
 def build_networks(config: TrainConfig, obs_dim: int, num_actions: int) -> tuple[Actor, Critic]:
     """The actor and the critic of a run, initialized from the run seed."""
     torch.manual_seed(config.seed)
     actor = Actor(obs_dim, config.reward_dim, num_actions, config.hidden_layers, config.hidden_units,
-                  obs_transform_for(config))
+                  obs_transform_for(config, obs_dim))
     critic = Critic(obs_dim, config.reward_dim, config.hidden_layers, config.hidden_units,
-                    obs_transform_for(config))
+                    obs_transform_for(config, obs_dim))
     return actor, critic
 
 
@@ -137,6 +138,26 @@ def update_direction(config: TrainConfig, batch: Batch, group_prefs: np.ndarray,
     return torch.as_tensor(d, dtype=torch.float32), J, groups
 
 
+def normalize_direction(d: torch.Tensor, groups: np.ndarray, mode: str) -> torch.Tensor:
+    """Shifts and scales d to zero mean and unit deviation, per preference group or per batch.
+
+    The shift acts as a baseline (a constant per preference leaves the expected policy
+    gradient unchanged) and the scale gives every preference of the batch the same weight,
+    whatever the magnitude of its lambda * grad Psi; the direction within a group is kept.
+    ``mode`` is "group", "batch" or "none".
+    """
+    if mode == "none":
+        return d
+    if mode == "batch":
+        return (d - d.mean()) / (d.std(correction=0) + 1e-8)
+    g = torch.as_tensor(groups, dtype=torch.int64)
+    count = torch.bincount(g).to(d.dtype)
+    mean = torch.zeros_like(count).index_add_(0, g, d) / count
+    centred = d - mean[g]
+    var = torch.zeros_like(count).index_add_(0, g, centred * centred) / count
+    return centred / (var[g].sqrt() + 1e-8)
+
+
 def actor_objective(actor: Actor, obs: torch.Tensor, prefs: torch.Tensor, actions: torch.Tensor,
                     probs_old: torch.Tensor, d: torch.Tensor, clip_eps: float, entropy_coef: float
                     ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -186,6 +207,8 @@ class PPOTrainer:
         return {
             "version": CHECKPOINT_VERSION,
             "config": self.config.to_dict(),
+            "obs_dim": self.obs_dim,
+            "num_actions": self.num_actions,
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "actor_opt": self.actor_opt.state_dict(),
@@ -241,7 +264,8 @@ class PPOTrainer:
         values = torch.where(done.unsqueeze(-1), return_sum / episodes_done.clamp(min=1).unsqueeze(-1), critic_v)
         return values.numpy().astype(np.float64)
 
-    def _update(self, prefs: torch.Tensor, values: np.ndarray, lam: float, gen: torch.Generator) -> dict[str, float]:
+    def _update(self, prefs: torch.Tensor, values: np.ndarray, lam: float, gen: torch.Generator,
+                train_actor: bool = True) -> dict[str, float]:
         """One PPO update from the buffer: direction from the core, then the epochs."""
         cfg = self.config
         batch = self.buffer.batch(self.critic, cfg.gamma, cfg.gae_lambda)
@@ -249,7 +273,8 @@ class PPOTrainer:
         size = batch.obs.shape[0]
         if size == 0:
             return {}
-        d, _, _ = update_direction(cfg, batch, prefs.numpy().astype(np.float64), values, lam)
+        d, _, groups = update_direction(cfg, batch, prefs.numpy().astype(np.float64), values, lam)
+        d = normalize_direction(d, groups, cfg.direction_normalization)
         minibatch = min(cfg.minibatch_size, size)
         stats = {"actor_objective": 0.0, "critic_loss": 0.0, "entropy": 0.0}
         count = 0
@@ -260,11 +285,12 @@ class PPOTrainer:
                 objective, entropy = actor_objective(self.actor, batch.obs[idx], batch.prefs[idx],
                                                      batch.actions[idx], batch.probs_old[idx], d[idx],
                                                      cfg.clip_eps, cfg.entropy_coef)
-                self.actor_opt.zero_grad(set_to_none=True)
-                (-objective).backward()
-                if cfg.max_grad_norm > 0:
-                    torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
-                self.actor_opt.step()
+                if train_actor:
+                    self.actor_opt.zero_grad(set_to_none=True)
+                    (-objective).backward()
+                    if cfg.max_grad_norm > 0:
+                        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
+                    self.actor_opt.step()
                 critic_loss = cfg.value_coef * ((self.critic(batch.obs[idx], batch.prefs[idx])
                                                  - batch.returns[idx]) ** 2).sum(-1).mean()
                 self.critic_opt.zero_grad(set_to_none=True)
@@ -272,9 +298,9 @@ class PPOTrainer:
                 if cfg.max_grad_norm > 0:
                     torch.nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
                 self.critic_opt.step()
-                stats["actor_objective"] += float(objective)
-                stats["critic_loss"] += float(critic_loss)
-                stats["entropy"] += float(entropy)
+                stats["actor_objective"] += float(objective.detach())
+                stats["critic_loss"] += float(critic_loss.detach())
+                stats["entropy"] += float(entropy.detach())
                 count += 1
         self.total_updates += 1
         stats = {k: v / count for k, v in stats.items()}
@@ -335,7 +361,7 @@ class PPOTrainer:
             round_over = not bool((episodes_done < cfg.episodes_per_preference).any())
             if self.buffer.size == self.steps_per_update or round_over:
                 values = self._group_values(prefs, start_obs, return_sum, episodes_done)
-                stats = self._update(prefs, values, lam, gen)
+                stats = self._update(prefs, values, lam, gen, train_actor=r >= cfg.critic_warmup_rounds)
                 for key, value in stats.items():
                     stats_sum[key] = stats_sum.get(key, 0.0) + value
                 updates += 1
@@ -404,6 +430,7 @@ __all__ = [
     "final_observations",
     "lam_at",
     "update_direction",
+    "normalize_direction",
     "actor_objective",
     "PPOTrainer",
 ]
