@@ -167,11 +167,11 @@ void combine_block_range(const float* J, Eigen::Index s, Eigen::Index m, const d
 // Full G: serial for small batches, OpenMP with per-thread partial sums otherwise.
 template <typename T>
 void gram_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index B, Eigen::Ref<RowMatrixXd> G) {
-  // Upper-triangle accumulator: on the stack for m <= 8, else on the heap.
-  double small[64];
+  // Upper-triangle accumulator: on the stack for m <= 16, else on the heap.
+  double small[256];
   std::vector<double> heap;
   double* acc = small;
-  if (m * m > 64) {
+  if (m * m > 256) {
     heap.assign(static_cast<size_t>(m * m), 0.0);
     acc = heap.data();
   }

@@ -1,6 +1,7 @@
 """Tests of pcrl_core.gram and the direction functions (single batch and grouped)."""
 
 import threading
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -99,6 +100,29 @@ def test_gram_non_contiguous_and_tensor_inputs():
     np.testing.assert_allclose(pc.gram(torch.tensor(J)), ref, rtol=1e-12)
     np.testing.assert_allclose(pc.gram(torch.tensor(J, dtype=torch.float32)), pc.gram(J.astype(np.float32)), rtol=0)
     np.testing.assert_allclose(pc.gram(np.arange(6).reshape(2, 3)), [[5, 14], [14, 50]])
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_contiguous_jacobians_are_not_copied(dtype):
+    # numpy reports its buffers to tracemalloc: a copy of J would show up as J-sized peak memory.
+    J = np.random.default_rng(0).normal(size=(4, 500_000)).astype(dtype)
+    p, v = np.full(4, 0.25), np.ones(4)
+    groups = np.zeros(J.shape[1], np.int64)
+    pc.preco_direction(J, p, 1.0, v)
+    tracemalloc.start()
+    try:
+        pc.gram(J)
+        pc.mgda_direction(J)
+        pc.group_directions("preco", J, groups, p[None], v[None])
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        pc.gram(np.asfortranarray(J))
+        _, peak_copy = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    # Outputs (d: B entries, a quarter of J) are allowed; a copy of J is not.
+    assert peak < 0.5 * J.nbytes, peak
+    assert peak_copy >= J.nbytes, "the Fortran-order J should have been converted (sanity check of the probe)"
 
 
 # ---- directions: each method against the numpy reference ----
