@@ -369,12 +369,26 @@ MinNormStats direction_coeffs(Method method, const Eigen::Ref<const RowMatrixXd>
   PCRL_CHECK(c.size() == m, "c: expected ", m, " entries, got ", c.size());
   detail::check_params(method, params);
   detail::check_pv(method, m, p, v, "p", "v");
-  const RowMatrixXd Gc = G;
-  const Eigen::VectorXd pc = method == Method::mgda ? Eigen::VectorXd::Zero(m) : Eigen::VectorXd(p);
-  const Eigen::VectorXd vc = method_uses_values(method) ? Eigen::VectorXd(v) : Eigen::VectorXd::Zero(m);
-  Eigen::VectorXd out(m);
-  const MinNormStats st = detail::coeffs_unchecked(method, Gc.data(), m, pc.data(), vc.data(), params, out.data());
-  c = out;
+  // Contiguous copies of G, p and v: on the stack for m <= 16 (the toy and small-batch loops
+  // call this per step), on the heap beyond.
+  double stack[detail::kStackM * detail::kStackM + 3 * detail::kStackM];
+  std::vector<double> heap;
+  double* buf = stack;
+  if (m > detail::kStackM) {
+    heap.resize(static_cast<size_t>(m * m + 3 * m));
+    buf = heap.data();
+  }
+  double* gp = buf;
+  double* pp = gp + m * m;
+  double* vp = pp + m;
+  double* cp = vp + m;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    for (Eigen::Index j = 0; j < m; ++j) gp[i * m + j] = G(i, j);
+    pp[i] = method == Method::mgda ? 0.0 : p[i];
+    vp[i] = method_uses_values(method) ? v[i] : 0.0;
+  }
+  const MinNormStats st = detail::coeffs_unchecked(method, gp, m, pp, vp, params, cp);
+  for (Eigen::Index i = 0; i < m; ++i) c[i] = cp[i];
   return st;
 }
 

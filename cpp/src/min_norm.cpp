@@ -23,7 +23,6 @@ struct Scratch {
   double* alpha;  // affine minimiser over the active set, indexed like S
   double* L;      // Cholesky factor of the reduced system, (m-1) x (m-1)
   double* rhs;    // reduced right-hand side, then its solution
-  double* wS;     // current weights of the active set
   Eigen::Index* S;
 };
 
@@ -269,15 +268,14 @@ MinNormStats min_norm_unchecked(const double* G, Eigen::Index m, const double* u
   } else if (m == 2) {
     st = closed_form_two(G, b, scale, w, opt);
   } else if (m <= kStackM) {
-    double q[kStackM], alpha[kStackM], L[kStackM * kStackM], rhs[kStackM], wS[kStackM];
+    double q[kStackM], alpha[kStackM], L[kStackM * kStackM], rhs[kStackM];
     Eigen::Index S[kStackM];
-    Scratch s{q, alpha, L, rhs, wS, S};
+    Scratch s{q, alpha, L, rhs, S};
     st = wolfe(m, G, b, scale, w, opt, s);
   } else {
-    std::vector<double> buf(static_cast<size_t>(4 * m + m * m));
+    std::vector<double> buf(static_cast<size_t>(3 * m + m * m));
     std::vector<Eigen::Index> S(static_cast<size_t>(m));
-    Scratch s{buf.data(), buf.data() + m, buf.data() + 2 * m, buf.data() + 2 * m + m * m,
-              buf.data() + 3 * m + m * m, S.data()};
+    Scratch s{buf.data(), buf.data() + m, buf.data() + 2 * m, buf.data() + 2 * m + m * m, S.data()};
     st = wolfe(m, G, b, scale, w, opt, s);
   }
   // f(w) = w^T G w + 2 lam w^T G u, from G directly.
