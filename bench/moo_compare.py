@@ -109,6 +109,33 @@ def main(argv=None):
                 print(f"{name:7s} {m:2d} {B:8d}  {t_pc * 1e6:10.2f}  {t_np * 1e6:10.2f}  {t_np / t_pc:7.1f}  {err:14.2e}",
                       flush=True)
     print(f"# all directions agree within Frank-Wolfe's accuracy (worst max|dd|/max|d| {worst:.2e})")
+    grouped(reps, target, args.quick)
+
+
+def grouped(reps, target, quick):
+    """The PPO loop's call: one batch mixing G preferences, fused versus a Python loop of per-group calls."""
+    print()
+    print(f"{'m':>2s} {'G':>4s} {'B':>8s}  {'fused_us':>10s}  {'loop_us':>10s}  {'speedup':>7s}")
+    cases = [(4, 8, 2048), (4, 64, 16384)] if quick else [(4, 8, 2048), (4, 64, 16384), (6, 100, 1_000_000)]
+    for m, ng, B in cases:
+        rng = np.random.default_rng(B)
+        J = rng.normal(size=(m, B)) + rng.normal(size=(1, B))
+        groups = np.sort(rng.integers(0, ng, B))
+        P = rng.dirichlet(np.ones(m), ng)
+        V = rng.normal(1.0, 1.0, (ng, m))
+        cols = [np.flatnonzero(groups == g) for g in range(ng)]
+
+        def loop():
+            d = np.empty(B)
+            for g in range(ng):
+                d[cols[g]] = pc.preco_direction(np.ascontiguousarray(J[:, cols[g]]), P[g], 1.0, V[g])
+            return d
+
+        fused = lambda: pc.group_directions("preco", J, groups, P, V, lam=1.0)[0]
+        np.testing.assert_allclose(fused(), loop(), rtol=1e-12, atol=1e-12)
+        t_f = median_time(fused, reps, inner_for(fused, target))
+        t_l = median_time(loop, reps, inner_for(loop, target))
+        print(f"{m:2d} {ng:4d} {B:8d}  {t_f * 1e6:10.1f}  {t_l * 1e6:10.1f}  {t_l / t_f:7.1f}", flush=True)
 
 
 if __name__ == "__main__":

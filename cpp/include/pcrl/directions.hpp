@@ -14,6 +14,7 @@
 /// - epo     (eq. 16-17): c = u (similarity gradient) while 1 - CS(p, v) > eps, else the MGDA
 ///                        weights. The switch tests the cosine similarity CS, one of the two
 ///                        choices eq. 16-17 allow; the direction in the first mode uses Psi (eq. 44).
+///                        v = 0 has CS = 0, so it is in the first mode, where u = 0 gives d = 0.
 /// - cagrad  (eq. 19):    d = argmax_d min_i g_i^T d s.t. ||d - g_s|| <= c_ball ||g_s||, solved
 ///                        through its dual on the simplex, min_w w^T G u + rho ||J^T w|| with
 ///                        rho = c_ball ||g_s||; then c = u + (rho / ||J^T w*||) w*. (eq. 19 has no
