@@ -590,3 +590,41 @@ TEST_CASE("error traps are per thread", "[mujoco][errors]") {
   CHECK(failures[0] == 0);
   CHECK(failures[1] == 0);
 }
+
+TEST_CASE("reset_state simulates bitwise like mj_resetData, even over a poisoned buffer", "[mujoco][reset]") {
+  for (const char* name : {"mo_reacher.xml", "mo_hopper.xml", "mo_ant.xml"}) {
+    INFO("model " << name);
+    const auto model = pcrl_model(name);
+    const mjModel* m = model.get();
+    detail::DataPtr a(mj_makeData(m)), b(mj_makeData(m));
+    // Fill b's whole buffer with 0xFF bytes (NaNs): anything read before written shows.
+    mj_resetDataDebug(m, b.get(), 0xFF);
+    std::mt19937_64 gen(42);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int differences = 0;
+    for (int episode = 0; episode < 4; ++episode) {
+      // Same start: a by mj_resetData, b by reset_state; then the same noisy state.
+      mj_resetData(m, a.get());
+      detail::reset_state(m, b.get());
+      for (int i = 0; i < m->nv; ++i) a->qvel[i] = b->qvel[i] = 0.2 * u(gen);
+      mj_forward(m, a.get());
+      mj_forward(m, b.get());
+      // The contact forces an observation reads right after a reset are zero in both.
+      differences += std::memcmp(a->cfrc_ext, b->cfrc_ext, sizeof(double) * 6 * m->nbody) != 0;
+      for (int t = 0; t < 150; ++t) {
+        for (int i = 0; i < m->nu; ++i) a->ctrl[i] = b->ctrl[i] = u(gen);
+        mj_step(m, a.get());
+        mj_step(m, b.get());
+        mj_rnePostConstraint(m, a.get());
+        mj_rnePostConstraint(m, b.get());
+        differences += std::memcmp(a->qpos, b->qpos, sizeof(double) * m->nq) != 0;
+        differences += std::memcmp(a->qvel, b->qvel, sizeof(double) * m->nv) != 0;
+        differences += std::memcmp(a->xpos, b->xpos, sizeof(double) * 3 * m->nbody) != 0;
+        differences += std::memcmp(a->cfrc_ext, b->cfrc_ext, sizeof(double) * 6 * m->nbody) != 0;
+        differences += std::memcmp(a->qacc_warmstart, b->qacc_warmstart, sizeof(double) * m->nv) != 0;
+      }
+      CHECK(std::isfinite(a->qpos[0]));
+    }
+    CHECK(differences == 0);
+  }
+}

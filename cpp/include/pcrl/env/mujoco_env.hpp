@@ -75,6 +75,15 @@ void install_mujoco_handlers();
 /// create C++ objects with non-trivial destructors (a trapped error longjmps out of it).
 bool call_trapped(void (*fn)(void*), void* ctx, std::string* message);
 
+/// Resets an mjData the way mj_resetData does, except that it does not clear the whole
+/// buffer: the header (stack pointer, statistics, diagnostics, constraint counts, time,
+/// energy), every array mj_forward reads without writing (qpos = qpos0, qvel, act, ctrl,
+/// applied forces, qacc, the warm start, act_dot, user and sensor data, mocap poses) and
+/// the outputs of mj_rnePostConstraint (cacc, cfrc_int, cfrc_ext) get mj_resetData's values. The rest of the buffer is recomputed by mj_forward before it is
+/// read (MuJoCo's mj_resetDataDebug exists to check exactly that), so the simulation is
+/// bitwise the same; clearing MuJoCo 2.2's default 3 MB buffer would cost ~200 us a reset.
+void reset_state(const mjModel* m, mjData* d);
+
 /// pcrl's reset random stream (see the file comment).
 class ResetRng {
  public:
@@ -173,16 +182,16 @@ class MujocoEnv : public Env {
   const EnvSpec& spec() const override { return spec_; }
   /// Re-seeds the reset stream.
   void seed(std::uint64_t seed) override { rng_.seed(seed); }
-  /// Starts an episode: mj_resetData, the env's initial-state noise, mj_forward; writes
-  /// the first observation.
+  /// Starts an episode: detail::reset_state (mj_resetData's effect), the env's
+  /// initial-state noise, mj_forward; writes the first observation.
   void reset(double* obs) override;
   /// Applies one action and advances the simulation by frame_skip physics steps.
   /// Throws std::logic_error before the first reset() or after the episode ended,
   /// std::invalid_argument for an invalid action and MujocoError when MuJoCo fails.
   StepResult step(const double* action, double* obs, float* reward) override;
 
-  /// Sets the physics state: mj_resetData (time, controls and solver warm start back to
-  /// their defaults), then qpos (nq doubles) and qvel (nv doubles), then mj_forward. The
+  /// Sets the physics state: detail::reset_state (time, controls and solver warm start back
+  /// to mj_resetData's defaults), then qpos (nq doubles) and qvel (nv doubles), then mj_forward. The
   /// state afterwards depends on (qpos, qvel) only; the episode's step count is kept.
   /// Throws std::invalid_argument for a non-finite entry.
   void set_state(const double* qpos, const double* qvel);

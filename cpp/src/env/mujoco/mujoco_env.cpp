@@ -80,6 +80,49 @@ bool call_trapped(void (*fn)(void*), void* ctx, std::string* message) {
   return false;
 }
 
+void reset_state(const mjModel* m, mjData* d) {
+  // Header: stack, usage statistics, diagnostics, constraint counts, time, energy.
+  d->pstack = 0;
+  d->maxuse_stack = 0;
+  d->maxuse_con = 0;
+  d->maxuse_efc = 0;
+  std::memset(d->warning, 0, sizeof(d->warning));
+  std::memset(d->timer, 0, sizeof(d->timer));
+  std::memset(d->solver, 0, sizeof(d->solver));
+  d->solver_iter = 0;
+  d->solver_nnz = 0;
+  d->solver_fwdinv[0] = d->solver_fwdinv[1] = 0.0;
+  d->ne = d->nf = d->nefc = d->ncon = 0;
+  d->time = 0.0;
+  d->energy[0] = d->energy[1] = 0.0;
+  // The arrays mj_forward reads but does not write, as mj_resetData leaves them.
+  mju_copy(d->qpos, m->qpos0, m->nq);
+  mju_zero(d->qvel, m->nv);
+  mju_zero(d->act, m->na);
+  mju_zero(d->ctrl, m->nu);
+  mju_zero(d->qfrc_applied, m->nv);
+  mju_zero(d->xfrc_applied, 6 * m->nbody);
+  mju_zero(d->qacc, m->nv);
+  mju_zero(d->qacc_warmstart, m->nv);
+  mju_zero(d->act_dot, m->na);
+  mju_zero(d->userdata, m->nuserdata);
+  mju_zero(d->sensordata, m->nsensordata);
+  // mj_rnePostConstraint's outputs, which mj_forward leaves alone (MO-Ant observes cfrc_ext).
+  mju_zero(d->cacc, 6 * m->nbody);
+  mju_zero(d->cfrc_int, 6 * m->nbody);
+  mju_zero(d->cfrc_ext, 6 * m->nbody);
+  // Mocap bodies at their model poses.
+  mju_zero(d->mocap_pos, 3 * m->nmocap);
+  mju_zero(d->mocap_quat, 4 * m->nmocap);
+  for (int i = 0; i < m->nbody; ++i) {
+    const int id = m->body_mocapid[i];
+    if (id >= 0) {
+      mju_copy3(d->mocap_pos + 3 * id, m->body_pos + 3 * i);
+      mju_copy4(d->mocap_quat + 4 * id, m->body_quat + 4 * i);
+    }
+  }
+}
+
 double ResetRng::normal() {
   // Box-Muller: two uniforms give two independent normals; hand them out in turn.
   if (has_spare_) {
@@ -250,7 +293,7 @@ void MujocoEnv::forward() {
 
 void MujocoEnv::reset(double* obs) {
   // Back to the model defaults, then this env's noise around them.
-  mj_resetData(model_.get(), data_.get());
+  detail::reset_state(model_.get(), data_.get());
   sample_initial_state(data_->qpos, data_->qvel);
   forward();
   elapsed_ = 0;
@@ -267,7 +310,7 @@ void MujocoEnv::set_state(const double* qpos, const double* qvel) {
     PCRL_CHECK(std::isfinite(qvel[i]), "qvel: expected finite entries, got ", qvel[i], " at ", i);
   }
   // A state that depends on (qpos, qvel) only: reset the data first.
-  mj_resetData(model_.get(), data_.get());
+  detail::reset_state(model_.get(), data_.get());
   std::memcpy(data_->qpos, qpos, sizeof(double) * model_->nq);
   std::memcpy(data_->qvel, qvel, sizeof(double) * model_->nv);
   forward();
@@ -349,7 +392,7 @@ void MujocoEnv::restore(const std::vector<double>& state) {
   rng.load(state, body);
   // The physics state, then mj_forward, then the saved warm start and body positions.
   mjData* d = data_.get();
-  mj_resetData(model_.get(), d);
+  detail::reset_state(model_.get(), d);
   const double* p = state.data() + header;
   d->time = state[8];
   std::memcpy(d->qpos, p, sizeof(double) * m.nq);
