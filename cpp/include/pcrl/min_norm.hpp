@@ -6,8 +6,10 @@
 ///
 /// i.e. ||J^T w + lam J^T u||^2 up to a constant, from the Gram matrix G = J J^T alone
 /// (u = psi_grad for PreCo, u = p for SDMGrad, lam = 0 for MGDA). Because sum w = 1, it is
-/// the min-norm point of the convex hull of the shifted points h_i = g_i + lam J^T u, whose
-/// Gram matrix H = G + lam (G u 1^T + 1 u^T G) + lam^2 (u^T G u) 1 1^T is what the solver uses.
+/// the min-norm point of the convex hull of the shifted points h_i = g_i + lam J^T u, with
+/// Gram matrix H = G + lam (G u 1^T + 1 u^T G) + lam^2 (u^T G u) 1 1^T. The solver never forms
+/// H: vertex choices and affine steps only need differences between vertices, in which the
+/// lam-terms cancel, so it works on G and b = lam G u and keeps full accuracy for large lam.
 ///
 /// Solver: m = 2 has a closed form. For m >= 3, Frank-Wolfe with exact line search and
 /// fully corrective steps (Wolfe's min-norm-point method): each major iteration adds the
