@@ -181,6 +181,18 @@ TEST_CASE("min_norm: degenerate instances reach the optimum", "[min_norm]") {
     const pcrl::MinNormResult r = pcrl::min_norm(G);
     CHECK(kkt_residual(G, Eigen::VectorXd::Zero(4), 0.0, r.w) < 1e-9);
   }
+  SECTION("a dominant linear term (lam up to 1e8) keeps the KKT conditions") {
+    std::mt19937_64 rng(8);
+    for (double lam : {1e2, 1e5, 1e8}) {
+      CAPTURE(lam);
+      const pcrl::RowMatrixXd J = random_jacobian(5, 12, rng);
+      const pcrl::RowMatrixXd G = pcrl::gram(J);
+      const Eigen::VectorXd u = pcrl::sample_preferences(1, 5, 4).row(0).transpose();
+      const pcrl::MinNormResult r = pcrl::min_norm(G, u, lam);
+      CHECK(r.converged);
+      CHECK(kkt_residual(G, u, lam, r.w) < 1e-12);
+    }
+  }
   SECTION("many objectives (heap path, m = 20)") {
     std::mt19937_64 rng(6);
     const pcrl::RowMatrixXd J = random_jacobian(20, 40, rng);
