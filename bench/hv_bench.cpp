@@ -20,7 +20,6 @@
 #include <vector>
 
 #include "pcrl/hypervolume.hpp"
-#include "pcrl/pareto.hpp"
 
 namespace {
 
@@ -43,30 +42,33 @@ pcrl::PointMatrix make_front(const std::string& kind, int n, int d, unsigned see
       x.row(i) /= x.row(i).norm();
     }
   } else {
-    // Random non-dominated: uniform points, keeping the non-dominated ones until n remain.
+    // Random non-dominated: uniform positions in the first d - 1 coordinates, lifted onto a
+    // random strictly decreasing surface x_d = 1 - sum_j w_j y_j^e_j (w on the simplex, e in
+    // [0.3, 3], drawn from the seed), so no point dominates another.
     std::uniform_real_distribution<double> u(0.0, 1.0);
-    pcrl::PointMatrix pool(0, d);
-    while (pool.rows() < n) {
-      pcrl::PointMatrix more(pool.rows() + 4 * n, d);
-      more.topRows(pool.rows()) = pool;
-      for (Eigen::Index i = pool.rows(); i < more.rows(); ++i) {
-        for (int c = 0; c < d; ++c) more(i, c) = u(rng);
-      }
-      // pcrl maximizes: minimization non-dominance is non-dominance of the negated points.
-      const pcrl::PointMatrix negated = -more;
-      const pcrl::IndexVector keep = pcrl::non_dominated(negated);
-      pool.resize(keep.size(), d);
-      for (Eigen::Index r = 0; r < keep.size(); ++r) pool.row(r) = more.row(keep[r]);
+    std::vector<double> w(static_cast<std::size_t>(d - 1)), e(static_cast<std::size_t>(d - 1));
+    double total = 0.0;
+    for (int c = 0; c < d - 1; ++c) {
+      w[static_cast<std::size_t>(c)] = u(rng) + 0.1;
+      e[static_cast<std::size_t>(c)] = 0.3 + 2.7 * u(rng);
+      total += w[static_cast<std::size_t>(c)];
     }
-    x = pool.topRows(n);
+    for (int i = 0; i < n; ++i) {
+      double last = 1.0;
+      for (int c = 0; c < d - 1; ++c) {
+        x(i, c) = u(rng);
+        last -= w[static_cast<std::size_t>(c)] / total *
+                std::pow(x(i, c), e[static_cast<std::size_t>(c)]);
+      }
+      x(i, d - 1) = last;
+    }
   }
   return x;
 }
 
-// Median of the per-call times (seconds) of `reps` calls, after one warm-up call.
+// Median of the per-call times (seconds) of `reps` calls.
 template <typename F>
 double median_time(F&& f, int reps) {
-  f();
   std::vector<double> t;
   for (int r = 0; r < reps; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -93,11 +95,11 @@ int main(int argc, char** argv) {
   std::vector<int> dims = {3, 4, 5, 6};
   std::vector<std::string> fronts = {"linear", "spherical", "random"};
   std::vector<int> sizes = {50, 100, 200, 500, 1000};
-  double budget = 1.0;  // seconds of timed calls per case, roughly
+  double budget = 0.5;  // seconds of timed calls per case and thread count, roughly
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     if (arg == "--quick") {
-      budget = 0.3;
+      budget = 0.15;
     } else if (arg == "--dims" && a + 1 < argc) {
       dims.clear();
       for (const auto& s : split(argv[++a])) dims.push_back(std::atoi(s.c_str()));
@@ -125,7 +127,7 @@ int main(int argc, char** argv) {
         const auto t0 = std::chrono::steady_clock::now();
         hv = pcrl::hypervolume(neg, ref, 1);
         const double once = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        const int reps = std::max(3, std::min(200, static_cast<int>(budget / std::max(once, 1e-6))));
+        const int reps = std::max(1, std::min(200, static_cast<int>(budget / std::max(once, 1e-6))));
         const double t1 = median_time([&] { hv = pcrl::hypervolume(neg, ref, 1); }, reps);
         double hv2 = 0.0;
         const double t2 = median_time([&] { hv2 = pcrl::hypervolume(neg, ref, 2); }, reps);

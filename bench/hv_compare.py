@@ -2,9 +2,9 @@
 
 The fronts are the standard test fronts as minimization fronts in [0, 1]^d (linear: points
 on the simplex; spherical: points on the positive orthant of the unit sphere; random: a
-random mutually non-dominated set), seeded, with the reference point 1.1 in every
-coordinate. pcrl maximizes, so it gets the negated points and reference; the others
-minimize and get the front as is. Every library computes every case in the same run; the
+random mutually non-dominated set on a random decreasing surface), seeded, with the
+reference point 1.1 in every coordinate. pcrl maximizes, so it gets the negated points and
+reference; the others minimize and get the front as is. Every library computes every case in the same run; the
 values must agree to 1e-9 relative, and the table gives median times per call and the
 ratio of the fastest other library's time to pcrl's (one thread).
 
@@ -38,12 +38,14 @@ def make_front(kind: str, n: int, d: int, seed: int) -> np.ndarray:
     if kind == "spherical":
         x = np.abs(rng.normal(size=(n, d)))
         return x / np.linalg.norm(x, axis=1, keepdims=True)
-    # Random non-dominated: uniform points, keep the non-dominated ones until n remain.
-    pool = np.zeros((0, d))
-    while len(pool) < n:
-        pool = np.concatenate([pool, rng.random((4 * n, d))])
-        pool = pool[pcrl_core.non_dominated(-pool)]
-    return np.ascontiguousarray(pool[:n])
+    # Random non-dominated: uniform positions in the first d - 1 coordinates lifted onto a
+    # random strictly decreasing surface x_d = 1 - sum_j w_j y_j^e_j, so no point dominates
+    # another.
+    w = rng.random(d - 1) + 0.1
+    e = 0.3 + 2.7 * rng.random(d - 1)
+    y = rng.random((n, d - 1))
+    last = 1.0 - (w / w.sum() * y**e).sum(axis=1)
+    return np.ascontiguousarray(np.column_stack([y, last]))
 
 
 def libraries(names: list[str]) -> dict:
