@@ -4,9 +4,9 @@ The fronts are the standard test fronts as minimization fronts in [0, 1]^d (line
 on the simplex; spherical: points on the positive orthant of the unit sphere; random: a
 random mutually non-dominated set on a random decreasing surface), seeded, with the
 reference point 1.1 in every coordinate. pcrl maximizes, so it gets the negated points and
-reference; the others minimize and get the front as is. Every library computes every case in the same run; the
-values must agree to 1e-9 relative, and the table gives median times per call and the
-ratio of the fastest other library's time to pcrl's (one thread).
+reference; the others minimize and get the front as is. Every library computes every case
+in the same run; the values must agree to 1e-9 relative, and the table gives median times
+per call and the ratio of the fastest other library's time to pcrl's (one and two threads).
 
 Usage:
     PYTHONPATH=build-hv:python python bench/hv_compare.py [--dims 6] [--n 50,100,200,500,1000]
