@@ -34,6 +34,7 @@ struct HvWorkspace {
         stair_y(static_cast<std::size_t>(n) + 1),
         set_a(3 * (static_cast<std::size_t>(n) + 1)),
         set_b(3 * (static_cast<std::size_t>(n) + 1)),
+        links(static_cast<std::size_t>(n) + 1),
         set_lo(static_cast<std::size_t>(d + 1)),
         set_hi(static_cast<std::size_t>(d + 1)) {
     const std::size_t rows = static_cast<std::size_t>(n) + 1;
@@ -49,7 +50,8 @@ struct HvWorkspace {
   std::vector<std::vector<double>> sorted;    // the same, sorted and filtered
   std::vector<std::pair<double, int>> keys;   // (sort key, row) pairs
   std::vector<double> stair_x, stair_y;       // a 2-D staircase
-  std::vector<double> set_a, set_b;           // the 3-D set of the 4-D sweep (double buffer)
+  std::vector<double> set_a, set_b;           // the 3-D set of the 4-D sweep (list nodes)
+  std::vector<int> links;                     // its successor links
   std::vector<std::vector<double>> set_lo, set_hi;  // the sets of hv_slices, per dimension
 };
 
@@ -127,15 +129,16 @@ double hv3(const double* x, int m, HvWorkspace& ws) {
 
 // HV of m points in 4-D sorted by the 4th coordinate ascending. Sweeping down in the 4th
 // coordinate, each point's 3-D exclusive volume against the points above it is found by
-// one z-descending pass over the (3-D non-dominated) set of those points, with a 2-D
-// staircase clipped to the point's box; the same pass drops the points it dominates and
-// inserts it, keeping the set sorted by z descending. No sorting, no allocation.
+// one z-descending walk over the set of those points, with a 2-D staircase clipped to the
+// point's box. The set is a linked list sorted by z descending, so the same walk drops the
+// points the new one dominates and inserts it in place. No sorting, no allocation.
 double hv4(const double* x, int m, HvWorkspace& ws) {
-  double* cur = ws.set_a.data();
-  double* nxt = ws.set_b.data();
+  double* node = ws.set_a.data();  // (x, y, z) of list node i at 3 * i
+  int* next = ws.links.data();     // successor of node i, -1 at the end
+  int head = -1;
+  int used = 0;
   double* sx = ws.stair_x.data();
   double* sy = ws.stair_y.data();
-  int size = 0;
   double volume = 0.0;
   // The top block of points sharing the largest 4th coordinate only builds the set; its
   // slab is that coordinate times the 3-D HV of the set, taken once.
@@ -143,8 +146,14 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
   int t = m - 1;
   while (t > 0 && x[4 * (t - 1) + 3] == top) --t;
   auto block_volume = [&]() {
+    int size = 0;
+    for (int v = head; v != -1; v = next[v]) ++size;
     double* asc = ws.raw[3].data();
-    for (int r = 0; r < size; ++r) std::copy(cur + 3 * r, cur + 3 * r + 3, asc + 3 * (size - 1 - r));
+    int r = size;
+    for (int v = head; v != -1; v = next[v]) {
+      --r;
+      std::copy(node + 3 * v, node + 3 * v + 3, asc + 3 * r);
+    }
     return top * hv3(asc, size, ws);
   };
   for (int i = m - 1; i >= 0; --i) {
@@ -154,25 +163,28 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
     const double full = px * py;
     // The points with z >= pz cover the whole z-range [0, pz]; if one of them covers the
     // new point in x and y, it is weakly dominated in 3-D and adds nothing, now or later.
-    int j = 0;
+    int v = head;
     bool covered = false;
-    for (; j < size && cur[3 * j + 2] >= pz; ++j) {
-      if (cur[3 * j] >= px && cur[3 * j + 1] >= py) {
+    for (; v != -1 && node[3 * v + 2] >= pz; v = next[v]) {
+      if (node[3 * v] >= px && node[3 * v + 1] >= py) {
         covered = true;
         break;
       }
     }
     if (covered) continue;
-    if (i < t) {
-      // Pass 1: their clipped footprints form the starting staircase. A footprint clipped
-      // at x = px (or y = py) matters only through the largest such y (or x): those two are
-      // inserted once, at the end.
-      int s = 0;
-      double area = 0.0;
-      double right_y = 0.0;
-      double top_x = 0.0;
-      for (int r = 0; r < j; ++r) {
-        const double* q = cur + 3 * r;
+    const bool sweep = i < t;
+    int s = 0;
+    double area = 0.0;
+    // Pass 1: their clipped footprints form the starting staircase. A footprint clipped at
+    // x = px (or y = py) matters only through the largest such y (or x): those two are
+    // inserted once, at the end. Nodes with z == pz that the new point dominates (ties are
+    // common in limit sets) leave the list after they are counted.
+    int before = -1;  // the last node with z >= pz: the new point goes after it
+    double right_y = 0.0;
+    double top_x = 0.0;
+    for (int u = head; u != v; u = next[u]) {
+      const double* q = node + 3 * u;
+      if (sweep) {
         if (q[0] >= px) {
           right_y = std::max(right_y, q[1]);
         } else if (q[1] >= py) {
@@ -181,44 +193,59 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
           area += stair_insert(sx, sy, s, q[0], q[1]);
         }
       }
-      if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
-      if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
-      // Pass 2 over the lower points: slabs between consecutive z values.
-      double contribution = 0.0;
-      double z_prev = pz;
-      bool saturated = false;
-      for (int r = j; r < size && !saturated; ++r) {
-        const double* q = cur + 3 * r;
+      if (q[2] == pz && q[0] <= px && q[1] <= py) {
+        if (before == -1) {
+          head = next[u];
+        } else {
+          next[before] = next[u];
+        }
+      } else {
+        before = u;
+      }
+    }
+    if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
+    if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
+    // Pass 2 over the lower points, slab by slab, until one covers the box in x and y (no
+    // point below it can be dominated by the new one). Points the new one dominates leave.
+    double contribution = 0.0;
+    double z_prev = pz;
+    bool saturated = false;
+    int prev = before;
+    while (v != -1 && !saturated) {
+      const double* q = node + 3 * v;
+      const int after = next[v];
+      if (sweep) {
         contribution += (full - area) * (z_prev - q[2]);
         z_prev = q[2];
-        const double qx = std::min(q[0], px);
-        const double qy = std::min(q[1], py);
-        area += stair_insert(sx, sy, s, qx, qy);
-        saturated = qx == px && qy == py;
+        area += stair_insert(sx, sy, s, std::min(q[0], px), std::min(q[1], py));
       }
+      saturated = q[0] >= px && q[1] >= py;
+      if (q[0] <= px && q[1] <= py) {
+        // Unlink the dominated node.
+        if (prev == -1) {
+          head = after;
+        } else {
+          next[prev] = after;
+        }
+      } else {
+        prev = v;
+      }
+      v = after;
+    }
+    if (sweep) {
       if (!saturated) contribution += (full - area) * z_prev;
       volume += p[3] * contribution;
     }
-    // Rebuild the set: keep points the new one does not weakly dominate, insert it by z.
-    int out = 0;
-    bool placed = false;
-    for (int r = 0; r < size; ++r) {
-      const double* q = cur + 3 * r;
-      if (!placed && q[2] < pz) {
-        nxt[3 * out] = px, nxt[3 * out + 1] = py, nxt[3 * out + 2] = pz;
-        ++out;
-        placed = true;
-      }
-      if (q[0] <= px && q[1] <= py && q[2] <= pz) continue;
-      nxt[3 * out] = q[0], nxt[3 * out + 1] = q[1], nxt[3 * out + 2] = q[2];
-      ++out;
+    // Link the new point in after the last node with z >= pz.
+    const int fresh = used++;
+    node[3 * fresh] = px, node[3 * fresh + 1] = py, node[3 * fresh + 2] = pz;
+    if (before == -1) {
+      next[fresh] = head;
+      head = fresh;
+    } else {
+      next[fresh] = next[before];
+      next[before] = fresh;
     }
-    if (!placed) {
-      nxt[3 * out] = px, nxt[3 * out + 1] = py, nxt[3 * out + 2] = pz;
-      ++out;
-    }
-    std::swap(cur, nxt);
-    size = out;
   }
   if (t == 0) volume += block_volume();
   return volume;
