@@ -7,6 +7,10 @@ docstring (read with ``ast`` from this file's source), so the two never drift ap
 Presets follow the paper's hyper-parameter tables (App. D): ``fruit-tree`` is Table 13 and
 ``mo-reacher`` is Table 12. Where a table is silent (the λ schedule for Fruit-Tree, the
 number of parallel envs), the choice is pcrl's own and says so in the field's docstring.
+Two values differ from Table 13 on purpose: the entropy coefficient (0.3, not 0.001) and the
+per-preference normalization of d. With Table 13's values every method here collapses to
+one deterministic leaf within a few rounds (bench/RESULTS.md, issue 6); the exact table is
+kept as the preset ``fruit-tree-table13``.
 ``quick`` is a small Fruit-Tree budget that finishes in a few minutes on two cores.
 """
 
@@ -29,7 +33,7 @@ ENV_IDS = {"fruit-tree": "pcrl/fruit-tree-v0", "mo-reacher": "pcrl/mo-reacher-v5
 
 @dataclass
 class TrainConfig:
-    """Every setting of one PCRL-PPO run (defaults: the paper's Fruit-Tree table 13)."""
+    """Every setting of one PCRL-PPO run (defaults: the paper's Fruit-Tree table 13, two changes noted)."""
 
     env: str = "fruit-tree"
     """Environment short name: fruit-tree or mo-reacher."""
@@ -67,10 +71,10 @@ class TrainConfig:
     """PPO epochs over each batch."""
     clip_eps: float = 0.001
     """Trust-region width epsilon of eq. 33: pi(a|s,p) is clipped to pi_old(a|s,p) +- epsilon."""
-    entropy_coef: float = 0.001
-    """Weight of the policy-entropy bonus in the actor objective."""
-    direction_normalization: str = "none"
-    """Shift/scale d to zero mean and unit deviation per preference group, per batch, or not at all (none)."""
+    entropy_coef: float = 0.3
+    """Weight of the policy-entropy bonus (Table 13 says 0.001; with group-normalized d pcrl uses 0.3, see RESULTS)."""
+    direction_normalization: str = "group"
+    """Shift/scale d to zero mean and unit deviation per preference group (pcrl's default), per batch, or none."""
     critic_warmup_rounds: int = 0
     """Rounds at the start in which only the critic learns, so the first actor updates have a baseline."""
     value_coef: float = 1.0
@@ -201,9 +205,12 @@ class TrainConfig:
 
 #: Overrides of the defaults per preset (paper tables 13 and 12, and a small budget).
 PRESETS: dict[str, dict[str, Any]] = {
-    # Table 13 (Fruit-Tree): the dataclass defaults already are this table.
+    # Table 13 (Fruit-Tree) with pcrl's two changes: entropy 0.3 and per-preference normalized d.
     "fruit-tree": {},
-    # Table 12 (MO-Reacher): 250-step episodes, 40 episodes x 600 preferences, lambda 10 -> 20, c = 0.1.
+    # Table 13 exactly (entropy 0.001, d as it comes from the core): collapses to one leaf here.
+    "fruit-tree-table13": {"entropy_coef": 0.001, "direction_normalization": "none"},
+    # Table 12 (MO-Reacher): 250-step episodes, 40 episodes x 600 preferences, lambda 10 -> 20, c = 0.1
+    # (entropy and d normalization as pcrl's Fruit-Tree preset).
     "mo-reacher": {
         "env": "mo-reacher",
         "reward_dim": 4,
@@ -218,10 +225,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "eval_envs": 286,
         "checkpoint_every": 1,
     },
-    # A small Fruit-Tree budget for a first run and for the README (minutes on two cores).
+    # A third of the Fruit-Tree budget, for a first run and for the README (under a minute on two cores).
     "quick": {
-        "num_preference_samples": 400,
-        "episodes_per_preference": 10,
+        "num_preference_samples": 1000,
+        "episodes_per_preference": 20,
         "checkpoint_every": 5,
     },
 }
@@ -234,6 +241,8 @@ def preset_for(env: str, name: str | None) -> dict[str, Any]:
     if name not in PRESETS:
         raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
     values = dict(PRESETS[name])
+    if name == "fruit-tree-table13" and env != "fruit-tree":
+        raise ValueError(f"preset: 'fruit-tree-table13' is a fruit-tree preset, got env {env!r}")
     if name == "quick" and env != "fruit-tree":
         values = {**PRESETS[env], "num_preference_samples": 40, "episodes_per_preference": 2}
     values.setdefault("env", env)

@@ -9,8 +9,8 @@ draws, with matplotlib's non-interactive Agg backend:
 - MO-Reacher only, ``tip_heatmaps.png``: the density of the fingertip position over 10
   episodes for four preferences (Fig. 6b). The tip is derived from the observation:
   with [cos q0, cos q1, sin q0, sin q1, ...] the tip is
-  0.1 (cos q0, sin q0) + 0.11 (cos(q0 + q1), sin(q0 + q1)) (a 0.1 m link, then 0.1 m to
-  the elbow-side end of the second link plus the 0.01 m fingertip offset).
+  0.1 (cos q0, sin q0) + 0.11 (cos(q0 + q1), sin(q0 + q1)): the first link is 0.1 m long and
+  the fingertip sits 0.11 m along the second (its 0.1 m link plus the 0.01 m tip offset).
 """
 
 from __future__ import annotations

@@ -42,7 +42,12 @@ def test_help_text_comes_from_the_docstrings(capsys):
 
 def test_presets_follow_the_paper_tables():
     tree = build_config("fruit-tree", None, {})
-    assert (tree.lr, tree.hidden_layers, tree.hidden_units, tree.clip_eps, tree.entropy_coef) == (3e-4, 3, 256, 0.001, 0.001)
+    assert (tree.lr, tree.hidden_layers, tree.hidden_units, tree.clip_eps) == (3e-4, 3, 256, 0.001)
+    assert (tree.entropy_coef, tree.direction_normalization) == (0.3, "group")
+    table13 = build_config("fruit-tree", "fruit-tree-table13", {})
+    assert (table13.entropy_coef, table13.direction_normalization) == (0.001, "none")
+    with pytest.raises(ValueError, match="fruit-tree preset"):
+        build_config("mo-reacher", "fruit-tree-table13", {})
     assert (tree.update_epochs, tree.timesteps_per_update, tree.episodes_per_preference) == (3, 100, 20)
     assert tree.num_preference_samples == 3000 and tree.gamma == 0.99
     reacher = build_config("mo-reacher", None, {"method": "epo", "seed": 1})
@@ -51,7 +56,7 @@ def test_presets_follow_the_paper_tables():
     assert reacher.default_run_name() == "mo-reacher-4d-epo-s1"
     quick = build_config("fruit-tree", "quick", {"reward_dim": 5})
     assert quick.num_preference_samples < tree.num_preference_samples and quick.reward_dim == 5
-    assert set(PRESETS) == {"fruit-tree", "mo-reacher", "quick"}
+    assert set(PRESETS) == {"fruit-tree", "fruit-tree-table13", "mo-reacher", "quick"}
 
 
 def test_config_round_trips_and_rejects_unknown_fields():

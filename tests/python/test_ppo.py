@@ -215,8 +215,10 @@ def test_pdmorl_style_direction_matches_numpy(seed):
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12, err_msg=f"seed={seed}")
 
 
-@pytest.mark.parametrize("method", ["preco", "sdmgrad", "epo", "cagrad", "ls", "mgda", "capql-style"])
-def test_direction_of_a_real_update_equals_the_core(method, monkeypatch, tmp_path):
+@pytest.mark.parametrize("method,norm", [("preco", "none"), ("sdmgrad", "none"), ("epo", "none"), ("cagrad", "none"),
+                                         ("ls", "none"), ("mgda", "none"), ("capql-style", "none"),
+                                         ("preco", "group")])
+def test_direction_of_a_real_update_equals_the_core(method, norm, monkeypatch, tmp_path):
     """Spy on a real training run: the d the actor is trained with is the core's d for J, p, v."""
     calls, batches, used = [], [], []
     real_group_directions = pcrl_core.group_directions
@@ -241,7 +243,7 @@ def test_direction_of_a_real_update_equals_the_core(method, monkeypatch, tmp_pat
     monkeypatch.setattr(ppo, "actor_objective", spy_objective)
     config = TrainConfig(method=method, reward_dim=3, num_preference_samples=4, episodes_per_preference=2,
                          num_envs=2, timesteps_per_update=6, minibatch_size=1000, update_epochs=1,
-                         hidden_units=16, hidden_layers=2, progress=False)
+                         hidden_units=16, hidden_layers=2, progress=False, direction_normalization=norm)
     trainer = ppo.PPOTrainer(config, tmp_path / "run")
     trainer.train(progress=False)
     trainer.close()
@@ -257,10 +259,28 @@ def test_direction_of_a_real_update_equals_the_core(method, monkeypatch, tmp_pat
         # The same inputs given to the core again give the same direction...
         again, _ = real_group_directions(name, J, groups, P, V, **kw)
         np.testing.assert_array_equal(np.asarray(again), d)
-        # ...and the actor was trained with exactly that d (up to the minibatch order).
-        np.testing.assert_array_equal(np.sort(d_used.numpy()), np.sort(d.astype(np.float32)))
+        # ...and the actor was trained with exactly that d (normalized if asked; up to the minibatch order).
+        want = ppo.normalize_direction(torch.as_tensor(d.astype(np.float32)), groups, norm).numpy()
+        np.testing.assert_array_equal(np.sort(d_used.numpy()), np.sort(want))
         assert kw == {"lam": lam, "eps": config.epo_eps, "c": config.cagrad_c}
         assert config.lam_start <= lam <= config.lam_end
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_normalize_direction_matches_numpy(seed):
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=20) * 10
+    groups = rng.integers(0, 3, size=20)
+    groups[:3] = [0, 1, 2]
+    got = ppo.normalize_direction(torch.as_tensor(d), groups, "group").numpy()
+    want = np.empty_like(d)
+    for g in range(3):
+        x = d[groups == g]
+        want[groups == g] = (x - x.mean()) / (x.std() + 1e-8)
+    np.testing.assert_allclose(got, want, rtol=1e-10, err_msg=f"seed={seed}")
+    batch = ppo.normalize_direction(torch.as_tensor(d), groups, "batch").numpy()
+    np.testing.assert_allclose(batch, (d - d.mean()) / (d.std() + 1e-8), rtol=1e-10, err_msg=f"seed={seed}")
+    np.testing.assert_array_equal(ppo.normalize_direction(torch.as_tensor(d), groups, "none").numpy(), d)
 
 
 @pytest.mark.parametrize("method", METHODS)
