@@ -142,3 +142,17 @@ def test_eval_and_plot_of_a_trained_run(tmp_path, capsys):
     for name in ("values_3d.png", "values_pairs.png"):
         path = run / "figures" / name
         assert path.exists() and path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_bench_reports_throughput(capsys):
+    assert cli.main(["bench", "--rounds", "1", "--reward-dim", "3"]) == 0
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert report["env_steps"] == 10 * 20 * 6  # 10 envs x 20 episodes x 6 steps
+    assert report["updates"] == 12 and report["steps_per_s"] > 0
+
+
+def test_toy_subcommand_dispatches_to_pcrl_toy():
+    out = subprocess.run([sys.executable, "-m", "pcrl", "toy", "--help"], capture_output=True, text=True,
+                         env=_env(), timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "usage" in out.stdout.lower()
