@@ -261,24 +261,24 @@ inline bool covers(const double* a, const double* b, int k) {
   return true;
 }
 
-// Drops the weakly dominated points (and all but one copy of a repeated point) of m
-// k-dimensional points sorted by the last coordinate ascending. Scanning from the largest
-// last coordinate, a point can only be dominated by a kept point with a larger or equal
-// one; points with an equal last coordinate (many, after limiting) are checked both ways.
-// Writes the kept points, still sorted, ending at out + m * k; returns the first kept point
-// and sets m to the number kept. K > 0 fixes k at compile time (the hot 5-D case).
+// Drops weakly dominated points (and repeated copies) of m k-dimensional points sorted by
+// the last coordinate ascending. Scanning from the largest last coordinate, a point can only
+// be dominated by a kept point with a larger or equal one. Points sharing a last coordinate
+// (many, after limiting) are visited by decreasing sum of their other coordinates, so a
+// dominator comes first there too; a dominated point is missed only on an exact tie of those
+// sums, and then it changes no volume. Writes the kept points, still sorted, ending at
+// out + m * k; returns the first kept point and sets m to the number kept. `scratch` holds m
+// pairs. K > 0 fixes k at compile time (the hot 5-D case).
 template <int K>
-double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out) {
+double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
+                           std::pair<double, int>* scratch) {
   const int k = K > 0 ? K : k_runtime;
   const int last = k - 1;
   double* const end = out + m * k;
   double* kept_begin = end;
-  double* block_end = end;  // [kept_begin, block_end): kept points of the current key
-  for (int r = m - 1; r >= 0; --r) {
-    const double* p = in + r * k;
-    if (r == m - 1 || p[last] != in[(r + 1) * k + last]) block_end = kept_begin;
-    // Dominated by a kept point of a larger key, or of the same key? Checked in groups of
-    // four without early exit inside a group, which the compiler turns into straight code.
+  // Keeps p unless a kept point covers it; checked in groups of four without early exit
+  // inside a group, which the compiler turns into straight code.
+  auto visit = [&](const double* p) {
     bool dominated = false;
     const double* q = kept_begin;
     for (; q + 4 * k <= end && !dominated; q += 4 * k) {
@@ -291,29 +291,39 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out)
       dominated = any;
     }
     for (; q < end && !dominated; q += k) dominated = covers(q, p, last);
-    if (dominated) continue;
-    // Points of the same key that p covers leave (order within a key does not matter).
-    for (double* t = kept_begin; t < block_end;) {
-      if (covers(p, t, last)) {
-        if (t != kept_begin) std::copy(kept_begin, kept_begin + k, t);
-        kept_begin += k;
-        t = std::max(t, kept_begin);
-      } else {
-        t += k;
-      }
-    }
+    if (dominated) return;
     kept_begin -= k;
     std::copy(p, p + k, kept_begin);
+  };
+  for (int r = m - 1; r >= 0;) {
+    // The block [r0, r] of points sharing this last coordinate.
+    int r0 = r;
+    while (r0 > 0 && in[(r0 - 1) * k + last] == in[r * k + last]) --r0;
+    if (r0 == r) {
+      visit(in + r * k);
+    } else {
+      const int nb = r - r0 + 1;
+      for (int j = 0; j < nb; ++j) {
+        const double* p = in + (r0 + j) * k;
+        double sum = 0.0;
+        for (int c = 0; c < last; ++c) sum += p[c];
+        scratch[j] = {-sum, r0 + j};
+      }
+      std::sort(scratch, scratch + nb);
+      for (int j = 0; j < nb; ++j) visit(in + scratch[j].second * k);
+    }
+    r = r0 - 1;
   }
   m = static_cast<int>((end - kept_begin) / k);
   return kept_begin;
 }
 
 // Dispatches filter_sorted_impl() on the dimension.
-double* filter_sorted(const double* in, int& m, int k, double* out) {
-  if (k == 5) return filter_sorted_impl<5>(in, m, k, out);
-  if (k == 6) return filter_sorted_impl<6>(in, m, k, out);
-  return filter_sorted_impl<0>(in, m, k, out);
+double* filter_sorted(const double* in, int& m, int k, double* out,
+                      std::pair<double, int>* scratch) {
+  if (k == 5) return filter_sorted_impl<5>(in, m, k, out, scratch);
+  if (k == 6) return filter_sorted_impl<6>(in, m, k, out, scratch);
+  return filter_sorted_impl<0>(in, m, k, out, scratch);
 }
 
 // Sorts the m k-dimensional points in ws.raw[k] by their last coordinate ascending, then
@@ -329,7 +339,8 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
     std::copy(raw + keys[j].second * k, raw + keys[j].second * k + k, sorted + j * k);
   }
   if (k < 5) return sorted;
-  return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data());
+  return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data(),
+                       ws.keys.data());
 }
 
 // HV of a limit set: m k-dimensional points sorted by the last coordinate ascending, not yet
@@ -337,7 +348,8 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
 // dimensions are filtered first so the recursion sees a non-dominated set.
 double hv_limited(double* x, int m, int k, HvWorkspace& ws) {
   if (k >= 5 && m > 2) {
-    const double* kept = filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data());
+    const double* kept =
+        filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data());
     return hv_sorted(kept, m, k, ws);
   }
   return hv_sorted(x, m, k, ws);
