@@ -345,9 +345,10 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
 
 // HV of a limit set: m k-dimensional points sorted by the last coordinate ascending, not yet
 // filtered. The 2-D, 3-D and 4-D sweeps ignore dominated points by themselves; higher
-// dimensions are filtered first so the recursion sees a non-dominated set.
+// dimensions are filtered first so the recursion sees a non-dominated set, and so are large
+// 4-D sets (measured: filtering pays off there, not for the small inner 4-D sets).
 double hv_limited(double* x, int m, int k, HvWorkspace& ws) {
-  if (k >= 5 && m > 2) {
+  if ((k >= 5 && m > 2) || (k == 4 && m > 64)) {
     const double* kept =
         filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data());
     return hv_sorted(kept, m, k, ws);
