@@ -128,24 +128,45 @@ void onr(const std::vector<PointsRef>& fronts, Eigen::Ref<Eigen::VectorXd> out) 
       owner[static_cast<std::size_t>(row)] = j;
     }
   }
-  // After a lexicographic descending sort every strict dominator of a point precedes it, and
-  // a dominated point's dominator is itself dominated by a kept point, so checking the kept
-  // points is enough. Copies of a kept point are not dominated by it and are kept too.
+  // After a lexicographic descending sort every strict dominator of a point precedes it, so
+  // each point is checked against the points before it (copied contiguously in that order).
+  // The checks are independent, run in parallel, and give the same flags for any thread count.
   std::vector<Eigen::Index> order(static_cast<std::size_t>(total));
   std::iota(order.begin(), order.end(), Eigen::Index{0});
   detail::sort_lex_descending(pool.data(), d, order.data(), order.data() + total);
-  std::vector<Eigen::Index> kept;
-  kept.reserve(order.size());
-  std::vector<Eigen::Index> count(static_cast<std::size_t>(m), 0);
-  for (const Eigen::Index i : order) {
-    const double* p = pool.data() + i * d;
-    bool dominated = false;
-    for (std::size_t k = 0; k < kept.size() && !dominated; ++k) {
-      dominated = detail::dominates(pool.data() + kept[k] * d, p, d);
+  std::vector<double> sorted(static_cast<std::size_t>(total * d));
+  for (Eigen::Index r = 0; r < total; ++r) {
+    std::copy(pool.data() + order[static_cast<std::size_t>(r)] * d,
+              pool.data() + order[static_cast<std::size_t>(r)] * d + d, sorted.data() + r * d);
+  }
+  std::vector<char> dominated(static_cast<std::size_t>(total), 0);
+#pragma omp parallel for schedule(dynamic, 64)
+  for (Eigen::Index r = 0; r < total; ++r) {
+    const double* p = sorted.data() + r * d;
+    bool found = false;
+    Eigen::Index k = 0;
+    // Groups of four without early exit inside a group: straight code.
+    for (; k + 4 <= r && !found; k += 4) {
+      bool any = false;
+      for (int g = 0; g < 4; ++g) {
+        const double* q = sorted.data() + (k + g) * d;
+        bool ge = true;
+        bool gt = false;
+        for (Eigen::Index c = 0; c < d; ++c) {
+          ge &= q[c] >= p[c];
+          gt |= q[c] > p[c];
+        }
+        any |= ge && gt;
+      }
+      found = any;
     }
-    if (!dominated) {
-      kept.push_back(i);
-      ++count[static_cast<std::size_t>(owner[static_cast<std::size_t>(i)])];
+    for (; k < r && !found; ++k) found = detail::dominates(sorted.data() + k * d, p, d);
+    dominated[static_cast<std::size_t>(r)] = found ? 1 : 0;
+  }
+  std::vector<Eigen::Index> count(static_cast<std::size_t>(m), 0);
+  for (Eigen::Index r = 0; r < total; ++r) {
+    if (!dominated[static_cast<std::size_t>(r)]) {
+      ++count[static_cast<std::size_t>(owner[static_cast<std::size_t>(order[static_cast<std::size_t>(r)])])];
     }
   }
   // Each method's ratio; 0 / 0 is NaN for an empty front.
