@@ -161,50 +161,58 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
     const double* p = x + 4 * i;
     const double px = p[0], py = p[1], pz = p[2];
     const double full = px * py;
-    // The points with z >= pz cover the whole z-range [0, pz]; if one of them covers the
-    // new point in x and y, it is weakly dominated in 3-D and adds nothing, now or later.
+    // One walk over the points with z >= pz (they cover the whole z-range [0, pz]). If one
+    // of them covers the new point in x and y, it is weakly dominated in 3-D and adds
+    // nothing, now or later. Otherwise their clipped footprints form the starting staircase:
+    // a footprint clipped at x = px (or y = py) matters only through the largest such y (or
+    // x); the unclipped ones are buffered and inserted once the walk is over. Nodes with
+    // z == pz that the new point dominates (ties are common in limit sets) leave the list
+    // (if the new point is covered, its coverer dominates them too).
     int v = head;
+    int before = -1;  // the last node with z >= pz: the new point goes after it
     bool covered = false;
-    for (; v != -1 && node[3 * v + 2] >= pz; v = next[v]) {
-      if (node[3 * v] >= px && node[3 * v + 1] >= py) {
-        covered = true;
-        break;
+    double right_y = 0.0;
+    double top_x = 0.0;
+    double* inner = ws.raw[3].data();
+    int n_inner = 0;
+    while (v != -1 && node[3 * v + 2] >= pz) {
+      const double* q = node + 3 * v;
+      const int after = next[v];
+      if (q[0] >= px) {
+        if (q[1] >= py) {
+          covered = true;
+          break;
+        }
+        right_y = std::max(right_y, q[1]);
+      } else if (q[1] >= py) {
+        top_x = std::max(top_x, q[0]);
+      } else {
+        inner[2 * n_inner] = q[0];
+        inner[2 * n_inner + 1] = q[1];
+        ++n_inner;
       }
+      if (q[2] == pz && q[0] <= px && q[1] <= py) {
+        if (before == -1) {
+          head = after;
+        } else {
+          next[before] = after;
+        }
+      } else {
+        before = v;
+      }
+      v = after;
     }
     if (covered) continue;
     const bool sweep = i < t;
     int s = 0;
     double area = 0.0;
-    // Pass 1: their clipped footprints form the starting staircase. A footprint clipped at
-    // x = px (or y = py) matters only through the largest such y (or x): those two are
-    // inserted once, at the end. Nodes with z == pz that the new point dominates (ties are
-    // common in limit sets) leave the list after they are counted.
-    int before = -1;  // the last node with z >= pz: the new point goes after it
-    double right_y = 0.0;
-    double top_x = 0.0;
-    for (int u = head; u != v; u = next[u]) {
-      const double* q = node + 3 * u;
-      if (sweep) {
-        if (q[0] >= px) {
-          right_y = std::max(right_y, q[1]);
-        } else if (q[1] >= py) {
-          top_x = std::max(top_x, q[0]);
-        } else {
-          area += stair_insert(sx, sy, s, q[0], q[1]);
-        }
+    if (sweep) {
+      for (int r = 0; r < n_inner; ++r) {
+        area += stair_insert(sx, sy, s, inner[2 * r], inner[2 * r + 1]);
       }
-      if (q[2] == pz && q[0] <= px && q[1] <= py) {
-        if (before == -1) {
-          head = next[u];
-        } else {
-          next[before] = next[u];
-        }
-      } else {
-        before = u;
-      }
+      if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
+      if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
     }
-    if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
-    if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
     // Pass 2 over the lower points, slab by slab, until one covers the box in x and y (no
     // point below it can be dominated by the new one). Points the new one dominates leave.
     double contribution = 0.0;
