@@ -34,14 +34,10 @@ the ray of p (App. G, Fig. 13).
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
-import inspect
 import json
 import os
 import sys
-import tempfile
-import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +46,9 @@ from typing import Any, Sequence
 import numpy as np
 
 import pcrl_core
+
+from pcrl.config import field_docs
+from pcrl.io import atomic_write_bytes
 
 #: The methods the command runs by default (the five of App. G's comparison).
 DEFAULT_METHODS = ("preco", "mgda", "sdmgrad", "cagrad", "ls")
@@ -92,23 +91,6 @@ class ToyConfig:
     """Seed of the gradient noise; every run of one command uses this seed."""
     record_every: int = 100
     """Keep every record_every-th iterate of each trajectory."""
-
-
-def _field_docs(cls: type) -> dict[str, str]:
-    """Returns the docstring written under each field of a dataclass, read with ast."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    docs: dict[str, str] = {}
-    for node, after in zip(body, body[1:]):
-        if (
-            isinstance(node, ast.AnnAssign)
-            and isinstance(node.target, ast.Name)
-            and isinstance(after, ast.Expr)
-            and isinstance(after.value, ast.Constant)
-            and isinstance(after.value.value, str)
-        ):
-            docs[node.target.id] = after.value.value.strip()
-    return docs
 
 
 def run(
@@ -168,22 +150,6 @@ def psi_optimal_point(p: Sequence[float], front_losses: np.ndarray) -> int:
     p_arr = np.asarray(p, dtype=np.float64)
     scores = [pcrl_core.psi(p_arr, -row) for row in front_losses]
     return int(np.argmax(scores))
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Writes ``data`` to ``path`` through a temporary file in the same folder and os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def summarize(
@@ -345,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--no-plot", action="store_true", help="write toy.json only")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    docs = _field_docs(ToyConfig)
+    docs = field_docs(ToyConfig)
     for field in dataclasses.fields(ToyConfig):
         flag = "--" + field.name.replace("_", "-")
         if field.type in (bool, "bool"):
@@ -379,7 +345,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     front_x, front_losses = pcrl_core.toy_pareto_set(4001)
     document = summarize(records, config, front_x, front_losses)
     document["optimize_seconds"] = elapsed
-    _atomic_write(out / "toy.json", (json.dumps(document, indent=2) + "\n").encode("utf-8"))
+    atomic_write_bytes(out / "toy.json", (json.dumps(document, indent=2) + "\n").encode("utf-8"))
     if not args.no_plot:
         plot(records, out / "toy.png", front_x, front_losses)
 
