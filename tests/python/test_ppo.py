@@ -350,3 +350,16 @@ def test_training_is_deterministic_across_processes_and_seeds_differ(tmp_path):
         runs.append(_final(run)["train"])
     assert runs[0] == runs[1]
     assert runs[0] != runs[2]
+
+
+def test_critic_warmup_leaves_the_actor_untouched(tmp_path):
+    config = TrainConfig(reward_dim=3, num_preference_samples=2, episodes_per_preference=2, num_envs=2,
+                         timesteps_per_update=4, hidden_units=8, critic_warmup_rounds=1, progress=False)
+    trainer = ppo.PPOTrainer(config, tmp_path)
+    actor_before = {k: v.clone() for k, v in trainer.actor.state_dict().items()}
+    critic_before = {k: v.clone() for k, v in trainer.critic.state_dict().items()}
+    trainer.train(progress=False)
+    trainer.close()
+    assert trainer.total_updates > 0
+    assert all(torch.equal(actor_before[k], v) for k, v in trainer.actor.state_dict().items())
+    assert not all(torch.equal(critic_before[k], v) for k, v in trainer.critic.state_dict().items())

@@ -13,10 +13,13 @@ This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
    CAGrad, MGDA). The value estimate v of each preference (for Psi) is the mean discounted
    return of the episodes it has finished in this round (eq. 5), or v(s_0, p) before it has
    finished one.
-4. The actor maximizes the trust-region objective of eq. 33,
+4. By default (``direction_normalization="group"``, pcrl's choice) each preference's part of d
+   is shifted and scaled to zero mean and unit deviation: a per-preference baseline, and equal
+   weight for every preference of the batch. ``"none"`` uses the core's d as it is.
+5. The actor maximizes the trust-region objective of eq. 33,
    E[clip(pi(a|s,p), pi_old - eps, pi_old + eps) * d / pi_old] (d / pi_old is the
-   probability-space direction of eq. 31), plus a small entropy bonus; the critic regresses
-   the returns (eq. 21).
+   probability-space direction of eq. 31), plus an entropy bonus; the critic regresses the
+   returns (eq. 21). Optionally the first ``critic_warmup_rounds`` rounds train the critic only.
 
 Two baselines reuse the loop: ``capql-style`` (a CAPQL-*style* maximum-entropy LS, not the
 original CAPQL: alpha times the policy entropy is added to every objective's reward, so
