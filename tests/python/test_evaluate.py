@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
@@ -16,15 +13,17 @@ from pcrl.algos.networks import Actor, Critic
 from pcrl.config import TrainConfig
 from pcrl.plots import reacher_tip_xy
 
-DATA = Path("/work/shared/data/fruit_tree_depth6.csv")
+#: Depth-6 leaves of the reference Fruit-Tree (MO-Gymnasium's table), 6 nutrients each.
+LEAVES = {
+    0: [0.26745039, 3.54435815, 4.39088762, 0.5898826, 7.7984232, 2.63110921],
+    32: [3.94583726, 0.62586462, 0.72667245, 9.06686254, 1.13056724, 0.15630224],
+    58: [9.59164585, 1.48925818, 0.72278285, 2.04850964, 1.0181982, 0.16402902],
+    63: [4.72502594, 5.38532887, 5.40386645, 1.57883722, 0.24912224, 4.11288237],
+}
 
 
-def _leaf_table() -> np.ndarray:
-    """The 64 depth-6 leaves (reference data), in leaf order, 6 nutrients."""
-    with open(DATA) as handle:
-        rows = list(csv.DictReader(handle))
-    keys = ["protein", "carbs", "fats", "vitamins", "minerals", "water"]
-    return np.array([[float(r[k]) for k in keys] for r in rows])
+def _leaf(i: int, k: int = 6) -> np.ndarray:
+    return np.array(LEAVES[i][:k])
 
 
 def _always(action: int):
@@ -35,7 +34,7 @@ def _always(action: int):
 def test_fixed_leaf_policy_metrics_by_hand(action, leaf):
     config = TrainConfig(reward_dim=3, eval_envs=16)
     result = ev.evaluate(_always(action), config)
-    value = _leaf_table()[leaf, :3]
+    value = _leaf(leaf, 3)
     assert result.prefs.shape == (66, 3)
     np.testing.assert_allclose(result.values, np.tile(value, (66, 1)), atol=1e-6)
     # One point: HV against the origin is the box volume; CS is the mean cosine by hand.
@@ -59,9 +58,8 @@ def test_episode_mean_and_discount():
     config = TrainConfig(reward_dim=3, eval_envs=3, eval_gamma=0.5)
     prefs = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     values = ev.rollout_values(policy, lambda n: ev_make(config, n), prefs, episodes=2, gamma=0.5, num_envs=3)
-    leaves = _leaf_table()[:, :3]
-    np.testing.assert_allclose(values[0], 0.5 ** 5 * leaves[32], atol=1e-6)  # R then L x5: leaf 100000b
-    np.testing.assert_allclose(values[1], 0.5 ** 5 * leaves[0], atol=1e-6)
+    np.testing.assert_allclose(values[0], 0.5 ** 5 * _leaf(32, 3), atol=1e-6)  # R then L x5: leaf 100000b
+    np.testing.assert_allclose(values[1], 0.5 ** 5 * _leaf(0, 3), atol=1e-6)
     assert calls["n"] >= 6
 
 
@@ -76,7 +74,9 @@ def test_best_hypervolume_matches_envs_table(k, best):
     config = TrainConfig(reward_dim=k)
     assert ev.best_hypervolume(config) == pytest.approx(best, abs=3e-4)
     leaves = ev.fruit_tree_leaves(config)
-    np.testing.assert_allclose(leaves, _leaf_table()[:, :k], atol=1e-6)
+    assert leaves.shape == (64, k)
+    for i in LEAVES:
+        np.testing.assert_allclose(leaves[i], _leaf(i, k), atol=1e-6)
 
 
 def test_compute_metrics_two_points_by_hand():
