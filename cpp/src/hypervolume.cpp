@@ -1,4 +1,5 @@
-// Exact hypervolume of pcrl: the WFG recursion with exact 2-D and 3-D sweeps as base cases.
+// Exact hypervolume of pcrl: the WFG recursion with exact 2-D, 3-D and 4-D sweeps as base
+// cases.
 //
 // Internal orientation, set once in prepare(): a point p becomes x = p - ref and is kept only
 // when x > 0 in every coordinate, so every box is [0, x] and the HV is the volume of a union
@@ -12,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <utility>
 #include <vector>
@@ -34,7 +36,7 @@ struct HvWorkspace {
         stair_y(static_cast<std::size_t>(n) + 1),
         set_a(3 * (static_cast<std::size_t>(n) + 1)),
         set_b(3 * (static_cast<std::size_t>(n) + 1)),
-        links(static_cast<std::size_t>(n) + 1),
+        set_c(3 * (static_cast<std::size_t>(n) + 1)),
         set_lo(static_cast<std::size_t>(d + 1)),
         set_hi(static_cast<std::size_t>(d + 1)) {
     const std::size_t rows = static_cast<std::size_t>(n) + 1;
@@ -50,8 +52,7 @@ struct HvWorkspace {
   std::vector<std::vector<double>> sorted;    // the same, sorted and filtered
   std::vector<std::pair<double, int>> keys;   // (sort key, row) pairs
   std::vector<double> stair_x, stair_y;       // a 2-D staircase
-  std::vector<double> set_a, set_b;           // the 3-D set of the 4-D sweep (list nodes)
-  std::vector<int> links;                     // its successor links
+  std::vector<double> set_a, set_b, set_c;    // the 4-D sweep's two copies of its set, scratch
   std::vector<std::vector<double>> set_lo, set_hi;  // the sets of hv_slices, per dimension
 };
 
@@ -79,14 +80,25 @@ double hv2(const double* x, int m) {
 // Inserts (px, py) into a 2-D staircase of s points (x ascending, y descending, mutually
 // non-dominated) and returns the area the union of boxes [0, q] gains.
 inline double stair_insert(double* sx, double* sy, int& s, double px, double py) {
-  // First point with x >= px; if it also has y >= py, the new point adds nothing.
-  const int pos = static_cast<int>(std::lower_bound(sx, sx + s, px) - sx);
+  // First point with x >= px; if it also has y >= py, the new point adds nothing. Small
+  // staircases (the common case) are searched by a branch-free count.
+  int pos = 0;
+  if (s <= 32) {
+    for (int r = 0; r < s; ++r) pos += sx[r] < px;
+  } else {
+    pos = static_cast<int>(std::lower_bound(sx, sx + s, px) - sx);
+  }
   if (pos < s && sy[pos] >= py) return 0.0;
-  // The points in [lo, hi) are weakly dominated by the new one and leave the staircase.
+  // The points in [lo, hi) are weakly dominated by the new one and leave the staircase
+  // (y descends along the staircase, so those with y <= py before pos are a suffix).
   int hi = pos;
   if (hi < s && sx[hi] == px) ++hi;
   int lo = pos;
-  while (lo > 0 && sy[lo - 1] <= py) --lo;
+  if (pos <= 32) {
+    for (int r = 0; r < pos; ++r) lo -= sy[r] <= py;
+  } else {
+    while (lo > 0 && sy[lo - 1] <= py) --lo;
+  }
   // Gain: the part of [0, px] x [0, py] above the old staircase height.
   const double y_right = hi < s ? sy[hi] : 0.0;
   double x_prev = lo > 0 ? sx[lo - 1] : 0.0;
@@ -96,13 +108,19 @@ inline double stair_insert(double* sx, double* sy, int& s, double px, double py)
     x_prev = sx[r];
   }
   gain += (px - x_prev) * (py - y_right);
-  // Replace [lo, hi) by the new point.
+  // Replace [lo, hi) by the new point; one loop moves both arrays (the staircases are
+  // short, a library call per array costs more than the move).
   if (hi == lo) {
-    std::copy_backward(sx + lo, sx + s, sx + s + 1);
-    std::copy_backward(sy + lo, sy + s, sy + s + 1);
+    for (int r = s; r > lo; --r) {
+      sx[r] = sx[r - 1];
+      sy[r] = sy[r - 1];
+    }
   } else if (hi - lo > 1) {
-    std::copy(sx + hi, sx + s, sx + lo + 1);
-    std::copy(sy + hi, sy + s, sy + lo + 1);
+    const int shift = hi - lo - 1;
+    for (int r = hi; r < s; ++r) {
+      sx[r - shift] = sx[r];
+      sy[r - shift] = sy[r];
+    }
   }
   sx[lo] = px;
   sy[lo] = py;
@@ -127,18 +145,29 @@ double hv3(const double* x, int m, HvWorkspace& ws) {
   return volume;
 }
 
-// HV of m points in 4-D sorted by the 4th coordinate ascending. Sweeping down in the 4th
-// coordinate, each point's 3-D exclusive volume against the points above it is found by
-// one z-descending walk over the set of those points, with a 2-D staircase clipped to the
-// point's box. The set is a linked list sorted by z descending, so the same walk drops the
-// points the new one dominates and inserts it in place. No sorting, no allocation.
-double hv4(const double* x, int m, HvWorkspace& ws) {
-  double* node = ws.set_a.data();  // (x, y, z) of list node i at 3 * i
-  int* next = ws.links.data();     // successor of node i, -1 at the end
-  int head = -1;
-  int used = 0;
+// Largest set the 4-D sweep hands to hv4_scan() rather than hv4() (measured on the bench
+// fronts: the scan is faster on the small limit sets of the 5-D and 6-D recursion).
+constexpr int kHv4ScanMax = 64;
+
+// HV of m points in 4-D sorted by the 4th coordinate ascending, for small sets. Sweeping
+// down in the 4th coordinate, each point's 3-D exclusive volume against the points above it
+// is found by one z-descending walk over the set of those points, with a 2-D staircase
+// clipped to the point's box. The set is kept as three contiguous arrays (x, y, z) sorted by
+// z descending, so the walk over the points with z >= pz is a plain scan and the walk below
+// is a linear pass; the same pass drops the points the new one dominates and the new point
+// is inserted in place by one shift of the tail. No sorting, no allocation.
+double hv4_scan(const double* x, int m, HvWorkspace& ws) {
+  const std::size_t cap = static_cast<std::size_t>(m) + 1;
+  double* sxs = ws.set_a.data();  // x of the set, then y, then z, each `cap` long
+  double* sys = sxs + cap;
+  double* szs = sys + cap;
+  double* tx = ws.set_b.data();   // the kept points of the lower walk, same layout
+  double* ty = tx + cap;
+  double* tz = ty + cap;
+  int size = 0;
   double* sx = ws.stair_x.data();
   double* sy = ws.stair_y.data();
+  double* inner = ws.raw[3].data();
   double volume = 0.0;
   // The top block of points sharing the largest 4th coordinate only builds the set; its
   // slab is that coordinate times the 3-D HV of the set, taken once.
@@ -146,13 +175,10 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
   int t = m - 1;
   while (t > 0 && x[4 * (t - 1) + 3] == top) --t;
   auto block_volume = [&]() {
-    int size = 0;
-    for (int v = head; v != -1; v = next[v]) ++size;
     double* asc = ws.raw[3].data();
-    int r = size;
-    for (int v = head; v != -1; v = next[v]) {
-      --r;
-      std::copy(node + 3 * v, node + 3 * v + 3, asc + 3 * r);
+    for (int r = 0; r < size; ++r) {
+      const int v = size - 1 - r;
+      asc[3 * r] = sxs[v], asc[3 * r + 1] = sys[v], asc[3 * r + 2] = szs[v];
     }
     return top * hv3(asc, size, ws);
   };
@@ -161,48 +187,43 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
     const double* p = x + 4 * i;
     const double px = p[0], py = p[1], pz = p[2];
     const double full = px * py;
-    // One walk over the points with z >= pz (they cover the whole z-range [0, pz]). If one
-    // of them covers the new point in x and y, it is weakly dominated in 3-D and adds
-    // nothing, now or later. Otherwise their clipped footprints form the starting staircase:
-    // a footprint clipped at x = px (or y = py) matters only through the largest such y (or
-    // x); the unclipped ones are buffered and inserted once the walk is over. Nodes with
-    // z == pz that the new point dominates (ties are common in limit sets) leave the list
-    // (if the new point is covered, its coverer dominates them too).
-    int v = head;
-    int before = -1;  // the last node with z >= pz: the new point goes after it
+    // Scan of the points with z >= pz (they cover the whole z-range [0, pz]). If one of them
+    // covers the new point in x and y, it is weakly dominated in 3-D and adds nothing, now or
+    // later. Otherwise their clipped footprints form the starting staircase: a footprint
+    // clipped at x = px (or y = py) matters only through the largest such y (or x); the
+    // unclipped ones are buffered and inserted after the scan.
+    int b = 0;
     bool covered = false;
     double right_y = 0.0;
     double top_x = 0.0;
-    double* inner = ws.raw[3].data();
     int n_inner = 0;
-    while (v != -1 && node[3 * v + 2] >= pz) {
-      const double* q = node + 3 * v;
-      const int after = next[v];
-      if (q[0] >= px) {
-        if (q[1] >= py) {
-          covered = true;
-          break;
-        }
-        right_y = std::max(right_y, q[1]);
-      } else if (q[1] >= py) {
-        top_x = std::max(top_x, q[0]);
-      } else {
-        inner[2 * n_inner] = q[0];
-        inner[2 * n_inner + 1] = q[1];
-        ++n_inner;
+    int n_tied = 0;  // points with z == pz the new one dominates
+    for (; b < size && szs[b] >= pz; ++b) {
+      const double qx = sxs[b], qy = sys[b];
+      const bool gx = qx >= px, gy = qy >= py;
+      if (gx && gy) {
+        covered = true;
+        break;
       }
-      if (q[2] == pz && q[0] <= px && q[1] <= py) {
-        if (before == -1) {
-          head = after;
-        } else {
-          next[before] = after;
-        }
-      } else {
-        before = v;
-      }
-      v = after;
+      right_y = std::max(right_y, gx ? qy : 0.0);
+      top_x = std::max(top_x, gy ? qx : 0.0);
+      inner[2 * n_inner] = qx;
+      inner[2 * n_inner + 1] = qy;
+      n_inner += !gx && !gy;
+      n_tied += szs[b] == pz && qx <= px && qy <= py;
     }
     if (covered) continue;
+    // Drop the tied points the new one dominates (ties are common in limit sets).
+    if (n_tied > 0) {
+      int w = 0;
+      for (int r = 0; r < size; ++r) {
+        if (r < b && szs[r] == pz && sxs[r] <= px && sys[r] <= py) continue;
+        sxs[w] = sxs[r], sys[w] = sys[r], szs[w] = szs[r];
+        ++w;
+      }
+      b -= n_tied;
+      size = w;
+    }
     const bool sweep = i < t;
     int s = 0;
     double area = 0.0;
@@ -213,47 +234,222 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
       if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
       if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
     }
-    // Pass 2 over the lower points, slab by slab, until one covers the box in x and y (no
-    // point below it can be dominated by the new one). Points the new one dominates leave.
+    // The lower points, slab by slab, until one covers the box in x and y (no point below it
+    // can be dominated by the new one). Points the new one dominates leave; the kept ones go
+    // to the t buffers.
     double contribution = 0.0;
     double z_prev = pz;
     bool saturated = false;
-    int prev = before;
-    while (v != -1 && !saturated) {
-      const double* q = node + 3 * v;
-      const int after = next[v];
+    int e = b;
+    int kept = 0;
+    while (e < size && !saturated) {
+      const double qx = sxs[e], qy = sys[e], qz = szs[e];
+      ++e;
       if (sweep) {
-        contribution += (full - area) * (z_prev - q[2]);
-        z_prev = q[2];
-        area += stair_insert(sx, sy, s, std::min(q[0], px), std::min(q[1], py));
+        contribution += (full - area) * (z_prev - qz);
+        z_prev = qz;
+        area += stair_insert(sx, sy, s, std::min(qx, px), std::min(qy, py));
       }
-      saturated = q[0] >= px && q[1] >= py;
-      if (q[0] <= px && q[1] <= py) {
-        // Unlink the dominated node.
-        if (prev == -1) {
-          head = after;
-        } else {
-          next[prev] = after;
-        }
-      } else {
-        prev = v;
-      }
-      v = after;
+      saturated = qx >= px && qy >= py;
+      tx[kept] = qx, ty[kept] = qy, tz[kept] = qz;
+      kept += !(qx <= px && qy <= py);
     }
     if (sweep) {
       if (!saturated) contribution += (full - area) * z_prev;
       volume += p[3] * contribution;
     }
-    // Link the new point in after the last node with z >= pz.
-    const int fresh = used++;
-    node[3 * fresh] = px, node[3 * fresh + 1] = py, node[3 * fresh + 2] = pz;
-    if (before == -1) {
-      next[fresh] = head;
-      head = fresh;
-    } else {
-      next[fresh] = next[before];
-      next[before] = fresh;
+    // New layout: [0, b), the new point, the kept lower points, then [e, size).
+    const int tail = size - e;
+    const int dest = b + 1 + kept;
+    if (tail > 0 && dest != e) {
+      std::memmove(sxs + dest, sxs + e, sizeof(double) * static_cast<std::size_t>(tail));
+      std::memmove(sys + dest, sys + e, sizeof(double) * static_cast<std::size_t>(tail));
+      std::memmove(szs + dest, szs + e, sizeof(double) * static_cast<std::size_t>(tail));
     }
+    sxs[b] = px, sys[b] = py, szs[b] = pz;
+    std::copy(tx, tx + kept, sxs + b + 1);
+    std::copy(ty, ty + kept, sys + b + 1);
+    std::copy(tz, tz + kept, szs + b + 1);
+    size = dest + tail;
+  }
+  if (t == 0) volume += block_volume();
+  return volume;
+}
+
+// HV of m points in 4-D sorted by the 4th coordinate ascending. Sweeping down in the 4th
+// coordinate, each point's 3-D exclusive volume against the set of points above it is an
+// integral over z of the part of its x-y box not covered by the footprints of the points at
+// least that high. The set (3-D non-dominated) is kept twice, as contiguous arrays sorted by
+// x ascending and by z descending. The x-ordered copy gives the starting staircase (the
+// footprints of the points with z >= pz, clipped to the box) in one x-descending walk with
+// no insertions; the z-ordered copy is then walked below pz slab by slab, inserting clipped
+// footprints until one covers the box. Points the new one dominates leave both copies and
+// the new point is inserted in place by one shift of each tail. No sorting, no allocation.
+double hv4(const double* x, int m, HvWorkspace& ws) {
+  const std::size_t cap = static_cast<std::size_t>(m) + 1;
+  double* zx = ws.set_a.data();  // the z-ordered copy: x, then y, then z, each `cap` long
+  double* zy = zx + cap;
+  double* zz = zy + cap;
+  double* xx = ws.set_c.data();  // the x-ordered copy, same layout
+  double* xy = xx + cap;
+  double* xz = xy + cap;
+  double* tx = ws.set_b.data();  // the kept points of the walk below pz
+  double* ty = tx + cap;
+  double* tz = ty + cap;
+  double* steps = ws.raw[3].data();  // the starting staircase, x descending, as (x, y) pairs
+  int size = 0;
+  double* sx = ws.stair_x.data();
+  double* sy = ws.stair_y.data();
+  double volume = 0.0;
+  // The top block of points sharing the largest 4th coordinate only builds the set; its
+  // slab is that coordinate times the 3-D HV of the set, taken once.
+  const double top = x[4 * (m - 1) + 3];
+  int t = m - 1;
+  while (t > 0 && x[4 * (t - 1) + 3] == top) --t;
+  auto block_volume = [&]() {
+    double* asc = ws.raw[3].data();
+    for (int r = 0; r < size; ++r) {
+      const int v = size - 1 - r;
+      asc[3 * r] = zx[v], asc[3 * r + 1] = zy[v], asc[3 * r + 2] = zz[v];
+    }
+    return top * hv3(asc, size, ws);
+  };
+  for (int i = m - 1; i >= 0; --i) {
+    if (i == t - 1) volume += block_volume();
+    const double* p = x + 4 * i;
+    const double px = p[0], py = p[1], pz = p[2];
+    const double full = px * py;
+    // The points with x >= px and z >= pz: one covering the new point in y makes it weakly
+    // dominated in 3-D (it adds nothing, now or later); the others' clipped footprints
+    // reduce to the one with the largest y.
+    const int right = static_cast<int>(std::lower_bound(xx, xx + size, px) - xx);
+    bool covered = false;
+    double right_y = 0.0;
+    for (int r = right; r < size; ++r) {
+      const bool high = xz[r] >= pz;
+      if (high && xy[r] >= py) {
+        covered = true;
+        break;
+      }
+      right_y = std::max(right_y, high ? xy[r] : 0.0);
+    }
+    if (covered) continue;
+    const int old_size = size;
+    // The points with x < px and z >= pz, x descending: a footprint is a step of the
+    // staircase when it rises above the steps to its right; one reaching y = py hides
+    // everything to its left.
+    int n_steps = 0;
+    double height = right_y;
+    double area = px * right_y;
+    if (right_y > 0.0) {
+      steps[0] = px, steps[1] = right_y;
+      n_steps = 1;
+    }
+    for (int r = right - 1; r >= 0; --r) {
+      if (xz[r] >= pz && xy[r] > height) {
+        const double qx = xx[r];
+        const double qy = std::min(xy[r], py);
+        area += qx * (qy - height);
+        height = qy;
+        // A step at the same x as the last one replaces it.
+        if (n_steps > 0 && steps[2 * n_steps - 2] == qx) --n_steps;
+        steps[2 * n_steps] = qx, steps[2 * n_steps + 1] = qy;
+        ++n_steps;
+        if (qy >= py) break;
+      }
+    }
+    int s = n_steps;
+    for (int r = 0; r < s; ++r) {
+      sx[r] = steps[2 * (s - 1 - r)];
+      sy[r] = steps[2 * (s - 1 - r) + 1];
+    }
+    // In the z-ordered copy, [0, b) holds the points with z >= pz; those at z == pz that
+    // the new one dominates (ties are common in limit sets) leave.
+    int b = static_cast<int>(
+        std::partition_point(zz, zz + size, [pz](double z) { return z >= pz; }) - zz);
+    int removed = 0;
+    {
+      int r0 = b;
+      while (r0 > 0 && zz[r0 - 1] == pz) --r0;
+      int w = r0;
+      for (int r = r0; r < b; ++r) {
+        if (zx[r] <= px && zy[r] <= py) continue;
+        zx[w] = zx[r], zy[w] = zy[r], zz[w] = zz[r];
+        ++w;
+      }
+      removed = b - w;
+      if (removed > 0) {
+        const int tail = size - b;
+        std::memmove(zx + w, zx + b, sizeof(double) * static_cast<std::size_t>(tail));
+        std::memmove(zy + w, zy + b, sizeof(double) * static_cast<std::size_t>(tail));
+        std::memmove(zz + w, zz + b, sizeof(double) * static_cast<std::size_t>(tail));
+        size -= removed;
+        b = w;
+      }
+    }
+    const bool sweep = i < t;
+    // The lower points, slab by slab, until one covers the box in x and y (no point below it
+    // can be dominated by the new one). Points the new one dominates leave; the kept ones go
+    // to the t buffers.
+    double contribution = 0.0;
+    double z_prev = pz;
+    bool saturated = false;
+    int e = b;
+    int kept = 0;
+    while (e < size && !saturated) {
+      const double qx = zx[e], qy = zy[e], qz = zz[e];
+      ++e;
+      if (sweep) {
+        contribution += (full - area) * (z_prev - qz);
+        z_prev = qz;
+        area += stair_insert(sx, sy, s, std::min(qx, px), std::min(qy, py));
+      }
+      saturated = qx >= px && qy >= py;
+      tx[kept] = qx, ty[kept] = qy, tz[kept] = qz;
+      kept += !(qx <= px && qy <= py);
+    }
+    if (sweep) {
+      if (!saturated) contribution += (full - area) * z_prev;
+      volume += p[3] * contribution;
+    }
+    removed += e - b - kept;
+    // The z-ordered copy becomes [0, b), the new point, the kept lower points, [e, size).
+    {
+      const int tail = size - e;
+      const int dest = b + 1 + kept;
+      if (tail > 0 && dest != e) {
+        std::memmove(zx + dest, zx + e, sizeof(double) * static_cast<std::size_t>(tail));
+        std::memmove(zy + dest, zy + e, sizeof(double) * static_cast<std::size_t>(tail));
+        std::memmove(zz + dest, zz + e, sizeof(double) * static_cast<std::size_t>(tail));
+      }
+      zx[b] = px, zy[b] = py, zz[b] = pz;
+      std::copy(tx, tx + kept, zx + b + 1);
+      std::copy(ty, ty + kept, zy + b + 1);
+      std::copy(tz, tz + kept, zz + b + 1);
+    }
+    // The x-ordered copy: the dominated points (all with x <= px) leave and the new point
+    // goes after the last point with x <= px.
+    {
+      const int split = static_cast<int>(std::upper_bound(xx, xx + old_size, px) - xx);
+      int w = split;
+      if (removed > 0) {
+        w = 0;
+        for (int r = 0; r < split; ++r) {
+          if (xy[r] <= py && xz[r] <= pz) continue;
+          xx[w] = xx[r], xy[w] = xy[r], xz[w] = xz[r];
+          ++w;
+        }
+        PCRL_ASSERT(split - w == removed);  // both copies drop the same points
+      }
+      const int tail = old_size - split;
+      if (tail > 0 && w + 1 != split) {
+        std::memmove(xx + w + 1, xx + split, sizeof(double) * static_cast<std::size_t>(tail));
+        std::memmove(xy + w + 1, xy + split, sizeof(double) * static_cast<std::size_t>(tail));
+        std::memmove(xz + w + 1, xz + split, sizeof(double) * static_cast<std::size_t>(tail));
+      }
+      xx[w] = px, xy[w] = py, xz[w] = pz;
+    }
+    size = old_size + 1 - removed;
   }
   if (t == 0) volume += block_volume();
   return volume;
@@ -477,7 +673,9 @@ double hv_sorted(const double* x, int m, int k, HvWorkspace& ws) {
   }
   if (k == 2) return hv2(x, m);
   if (k == 3) return hv3(x, m, ws);
-  if (k == 4) return hv4(x, m, ws);
+  // The two-copy 4-D sweep wins on large sets; the small limit sets of the 5-D and 6-D
+  // recursion (many of them, with many ties and dominated points) are faster with the scan.
+  if (k == 4) return m > kHv4ScanMax ? hv4(x, m, ws) : hv4_scan(x, m, ws);
   return hv_slices(x, m, k, ws);
 }
 

@@ -168,6 +168,57 @@ TEST_CASE("hypervolume: agrees with inclusion-exclusion for d = 2..7", "[hypervo
   }
 }
 
+// Independent oracle for points on the grid of step 1/g in [0, 1]^d with ref = 0: the HV
+// is 1/g^d times the number of grid cells whose upper corner some point weakly dominates.
+double hv_grid_cells(const PointMatrix& p, int g) {
+  const int d = static_cast<int>(p.cols());
+  int cells = 1;
+  for (int c = 0; c < d; ++c) cells *= g;
+  long covered = 0;
+  std::vector<double> corner(static_cast<std::size_t>(d));
+  for (int cell = 0; cell < cells; ++cell) {
+    int rest = cell;
+    for (int c = 0; c < d; ++c) {
+      corner[static_cast<std::size_t>(c)] = static_cast<double>(rest % g + 1) / g;
+      rest /= g;
+    }
+    for (Eigen::Index i = 0; i < p.rows(); ++i) {
+      bool dominates = true;
+      for (int c = 0; c < d && dominates; ++c) {
+        dominates = p(i, c) >= corner[static_cast<std::size_t>(c)];
+      }
+      if (dominates) {
+        ++covered;
+        break;
+      }
+    }
+  }
+  return static_cast<double>(covered) / cells;
+}
+
+TEST_CASE("hypervolume: larger tied sets agree with grid-cell counting for d = 3..5",
+          "[hypervolume]") {
+  // n from 20 to 400 crosses the size at which the 4-D sweep changes method; the points lie
+  // on a grid of step 1/8, so ties in every coordinate, duplicates and dominated points are
+  // common. Odd seeds use points near a scaled simplex (mostly non-dominated), even seeds
+  // uniform ones.
+  const int g = 8;
+  for (int d = 3; d <= 5; ++d) {
+    for (unsigned seed = 0; seed < 16; ++seed) {
+      std::mt19937_64 rng(9000u + 100u * d + seed);
+      const int n = 20 + static_cast<int>((seed * 97) % 381);
+      PointMatrix p = seed % 2 == 1 ? simplex_points(rng, n, d) : random_points(rng, n, d, false);
+      if (seed % 2 == 1) p *= 0.6 * d;
+      for (Eigen::Index i = 0; i < p.rows(); ++i) {
+        for (int c = 0; c < d; ++c) p(i, c) = std::min(1.0, std::round(p(i, c) * g) / g);
+      }
+      INFO("d = " << d << ", seed = " << seed << ", n = " << n);
+      const double expected = hv_grid_cells(p, g);
+      CHECK(rel(pcrl::hypervolume(p, VectorXd::Zero(d)), expected) < 1e-12);
+    }
+  }
+}
+
 TEST_CASE("hypervolume: HV(P) = HV(non_dominated(P)), order and duplicates do not matter",
           "[hypervolume]") {
   for (int d = 2; d <= 6; ++d) {
