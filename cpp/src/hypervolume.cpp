@@ -258,18 +258,23 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
       if (!saturated) contribution += (full - area) * z_prev;
       volume += p[3] * contribution;
     }
-    // New layout: [0, b), the new point, the kept lower points, then [e, size).
+    // New layout: [0, b), the new point, the kept lower points, then [e, size). The sets
+    // are small, so plain loops move the three arrays together (no library calls).
     const int tail = size - e;
     const int dest = b + 1 + kept;
-    if (tail > 0 && dest != e) {
-      std::memmove(sxs + dest, sxs + e, sizeof(double) * static_cast<std::size_t>(tail));
-      std::memmove(sys + dest, sys + e, sizeof(double) * static_cast<std::size_t>(tail));
-      std::memmove(szs + dest, szs + e, sizeof(double) * static_cast<std::size_t>(tail));
+    if (dest > e) {
+      for (int r = tail - 1; r >= 0; --r) {
+        sxs[dest + r] = sxs[e + r], sys[dest + r] = sys[e + r], szs[dest + r] = szs[e + r];
+      }
+    } else if (dest < e) {
+      for (int r = 0; r < tail; ++r) {
+        sxs[dest + r] = sxs[e + r], sys[dest + r] = sys[e + r], szs[dest + r] = szs[e + r];
+      }
     }
     sxs[b] = px, sys[b] = py, szs[b] = pz;
-    std::copy(tx, tx + kept, sxs + b + 1);
-    std::copy(ty, ty + kept, sys + b + 1);
-    std::copy(tz, tz + kept, szs + b + 1);
+    for (int r = 0; r < kept; ++r) {
+      sxs[b + 1 + r] = tx[r], sys[b + 1 + r] = ty[r], szs[b + 1 + r] = tz[r];
+    }
     size = dest + tail;
   }
   if (t == 0) volume += block_volume();
