@@ -440,9 +440,9 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
       if (removed > 0) {
         w = 0;
         for (int r = 0; r < split; ++r) {
-          if (xy[r] <= py && xz[r] <= pz) continue;
+          const bool keep = !(xy[r] <= py && xz[r] <= pz);
           xx[w] = xx[r], xy[w] = xy[r], xz[w] = xz[r];
-          ++w;
+          w += keep;
         }
         PCRL_ASSERT(split - w == removed);  // both copies drop the same points
       }
