@@ -78,8 +78,10 @@ double hv2(const double* x, int m) {
 }
 
 // Inserts (px, py) into a 2-D staircase of s points (x ascending, y descending, mutually
-// non-dominated) and returns the area the union of boxes [0, q] gains.
-inline double stair_insert(double* sx, double* sy, int& s, double px, double py) {
+// non-dominated) and returns the area the union of boxes [0, q] gains. Sets *covered (when
+// given) if a point of the staircase already covers the new one.
+inline double stair_insert(double* sx, double* sy, int& s, double px, double py,
+                           bool* covered = nullptr) {
   // First point with x >= px; if it also has y >= py, the new point adds nothing. Small
   // staircases (the common case) are searched by a branch-free count.
   int pos = 0;
@@ -88,7 +90,10 @@ inline double stair_insert(double* sx, double* sy, int& s, double px, double py)
   } else {
     pos = static_cast<int>(std::lower_bound(sx, sx + s, px) - sx);
   }
-  if (pos < s && sy[pos] >= py) return 0.0;
+  if (pos < s && sy[pos] >= py) {
+    if (covered != nullptr) *covered = true;
+    return 0.0;
+  }
   // The points in [lo, hi) are weakly dominated by the new one and leave the staircase
   // (y descends along the staircase, so those with y <= py before pos are a suffix).
   int hi = pos;
@@ -169,21 +174,35 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
   double* sy = ws.stair_y.data();
   double* inner = ws.raw[3].data();
   double volume = 0.0;
-  // The top block of points sharing the largest 4th coordinate only builds the set; its
-  // slab is that coordinate times the 3-D HV of the set, taken once.
+  // The top block of points sharing the largest 4th coordinate (in limit sets, often more
+  // than half of them) is one slab: that coordinate times the 3-D HV of the block. One
+  // z-descending staircase sweep over the block gives that HV and, as it goes, the set:
+  // a point the staircase already covers is dominated in 3-D and stays out.
   const double top = x[4 * (m - 1) + 3];
   int t = m - 1;
   while (t > 0 && x[4 * (t - 1) + 3] == top) --t;
-  auto block_volume = [&]() {
-    double* asc = ws.raw[3].data();
-    for (int r = 0; r < size; ++r) {
-      const int v = size - 1 - r;
-      asc[3 * r] = sxs[v], asc[3 * r + 1] = sys[v], asc[3 * r + 2] = szs[v];
+  {
+    const int nb = m - t;
+    std::pair<double, int>* order = ws.keys.data();
+    for (int r = 0; r < nb; ++r) order[r] = {-x[4 * (t + r) + 2], t + r};
+    std::sort(order, order + nb);
+    int s = 0;
+    double area = 0.0;
+    double block = 0.0;
+    for (int r = 0; r < nb; ++r) {
+      const double* q = x + 4 * order[r].second;
+      bool hidden = false;
+      area += stair_insert(sx, sy, s, q[0], q[1], &hidden);
+      if (!hidden) {
+        sxs[size] = q[0], sys[size] = q[1], szs[size] = q[2];
+        ++size;
+      }
+      const double z_low = r + 1 < nb ? -order[r + 1].first : 0.0;
+      block += area * (q[2] - z_low);
     }
-    return top * hv3(asc, size, ws);
-  };
-  for (int i = m - 1; i >= 0; --i) {
-    if (i == t - 1) volume += block_volume();
+    volume += top * block;
+  }
+  for (int i = t - 1; i >= 0; --i) {
     const double* p = x + 4 * i;
     const double px = p[0], py = p[1], pz = p[2];
     const double full = px * py;
@@ -224,16 +243,13 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
       b -= n_tied;
       size = w;
     }
-    const bool sweep = i < t;
     int s = 0;
     double area = 0.0;
-    if (sweep) {
-      for (int r = 0; r < n_inner; ++r) {
-        area += stair_insert(sx, sy, s, inner[2 * r], inner[2 * r + 1]);
-      }
-      if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
-      if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
+    for (int r = 0; r < n_inner; ++r) {
+      area += stair_insert(sx, sy, s, inner[2 * r], inner[2 * r + 1]);
     }
+    if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
+    if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
     // The lower points, slab by slab, until one covers the box in x and y (no point below it
     // can be dominated by the new one). Points the new one dominates leave; the kept ones go
     // to the t buffers.
@@ -245,19 +261,15 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
     while (e < size && !saturated) {
       const double qx = sxs[e], qy = sys[e], qz = szs[e];
       ++e;
-      if (sweep) {
-        contribution += (full - area) * (z_prev - qz);
-        z_prev = qz;
-        area += stair_insert(sx, sy, s, std::min(qx, px), std::min(qy, py));
-      }
+      contribution += (full - area) * (z_prev - qz);
+      z_prev = qz;
+      area += stair_insert(sx, sy, s, std::min(qx, px), std::min(qy, py));
       saturated = qx >= px && qy >= py;
       tx[kept] = qx, ty[kept] = qy, tz[kept] = qz;
       kept += !(qx <= px && qy <= py);
     }
-    if (sweep) {
-      if (!saturated) contribution += (full - area) * z_prev;
-      volume += p[3] * contribution;
-    }
+    if (!saturated) contribution += (full - area) * z_prev;
+    volume += p[3] * contribution;
     // New layout: [0, b), the new point, the kept lower points, then [e, size). The sets
     // are small, so plain loops move the three arrays together (no library calls).
     const int tail = size - e;
@@ -277,7 +289,6 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
     }
     size = dest + tail;
   }
-  if (t == 0) volume += block_volume();
   return volume;
 }
 
