@@ -615,13 +615,26 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
   double* limit = ws.raw[static_cast<std::size_t>(kk)].data();
   int size = 0;
   double volume = 0.0;
-  // The top block of points sharing the largest last coordinate only builds the set; its
-  // slab is that coordinate times the (k-1)-D HV of the set, taken once.
+  // The top block of points sharing the largest last coordinate is one slab: that
+  // coordinate times the (k-1)-D HV of the block, taken once. The input is filtered, so the
+  // block is already non-dominated (a point the filter missed changes no volume): it only
+  // needs sorting by the key to become the set.
   const double top = x[k * (m - 1) + k - 1];
   int t = m - 1;
   while (t > 0 && x[k * (t - 1) + k - 1] == top) --t;
-  for (int i = m - 1; i >= 0; --i) {
-    if (i == t - 1) volume += top * hv_sorted(cur, size, kk, ws);
+  {
+    std::pair<double, int>* order = ws.keys.data();
+    const int nb = m - t;
+    for (int r = 0; r < nb; ++r) order[r] = {x[(t + r) * k + key], t + r};
+    std::sort(order, order + nb);
+    for (int r = 0; r < nb; ++r) {
+      const double* q = x + order[r].second * k;
+      std::copy(q, q + kk, cur + r * kk);
+    }
+    size = nb;
+    volume += top * hv_sorted(cur, size, kk, ws);
+  }
+  for (int i = t - 1; i >= 0; --i) {
     const double* p = x + i * k;
     int nl = 0;
     int out = 0;
@@ -661,12 +674,9 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
     }
     std::swap(cur, nxt);
     size = out;
-    if (i < t) {
-      const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
-      volume += p[k - 1] * excl;
-    }
+    const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
+    volume += p[k - 1] * excl;
   }
-  if (t == 0) volume += top * hv_sorted(cur, size, kk, ws);
   return volume;
 }
 
