@@ -185,7 +185,18 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
     const int nb = m - t;
     std::pair<double, int>* order = ws.keys.data();
     for (int r = 0; r < nb; ++r) order[r] = {-x[4 * (t + r) + 2], t + r};
-    std::sort(order, order + nb);
+    if (nb <= 32) {
+      // Small blocks: a stable insertion sort on the key (indices rise, so this is the same
+      // order as sorting the pairs).
+      for (int r = 1; r < nb; ++r) {
+        const std::pair<double, int> item = order[r];
+        int j = r;
+        for (; j > 0 && order[j - 1].first > item.first; --j) order[j] = order[j - 1];
+        order[j] = item;
+      }
+    } else {
+      std::sort(order, order + nb);
+    }
     int s = 0;
     double area = 0.0;
     double block = 0.0;
