@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <numeric>
 #include <utility>
 #include <vector>
@@ -26,34 +27,52 @@ namespace pcrl {
 namespace detail {
 namespace {
 
+// An uninitialized array of doubles. Every buffer of the recursion is written before it is
+// read, so zero-filling (what std::vector would do) is wasted work: at d = 4 and n = 200 it
+// was a sizeable part of a call.
+class Scratch {
+ public:
+  void resize(std::size_t n) { data_.reset(new double[n]); }
+  double* data() { return data_.get(); }
+
+ private:
+  std::unique_ptr<double[]> data_;
+};
+
 // Scratch buffers of one thread, one set per dimension k so the recursion never allocates.
+// Only the buffers a d-dimensional call can touch are allocated: the sorted (filtered) sets
+// from k = 4 on when d >= 5 (and for the top-level sort), the slicing sets from k = 5 on.
 struct HvWorkspace {
   HvWorkspace(Eigen::Index n, int d)
       : raw(static_cast<std::size_t>(d + 1)),
         sorted(static_cast<std::size_t>(d + 1)),
         keys(static_cast<std::size_t>(n)),
-        stair_x(static_cast<std::size_t>(n) + 1),
-        stair_y(static_cast<std::size_t>(n) + 1),
-        set_a(3 * (static_cast<std::size_t>(n) + 1)),
-        set_b(3 * (static_cast<std::size_t>(n) + 1)),
-        set_c(3 * (static_cast<std::size_t>(n) + 1)),
         set_lo(static_cast<std::size_t>(d + 1)),
         set_hi(static_cast<std::size_t>(d + 1)) {
     const std::size_t rows = static_cast<std::size_t>(n) + 1;
+    stair_x.resize(rows);
+    stair_y.resize(rows);
+    set_a.resize(3 * rows);
+    set_b.resize(3 * rows);
+    set_c.resize(3 * rows);
     for (int k = 0; k <= d; ++k) {
       const std::size_t kd = static_cast<std::size_t>(std::max(k, 1));
-      raw[static_cast<std::size_t>(k)].resize(rows * (k == 0 ? std::max(d, 1) : kd));
-      sorted[static_cast<std::size_t>(k)].resize(rows * kd);
-      set_lo[static_cast<std::size_t>(k)].resize(rows * kd);
-      set_hi[static_cast<std::size_t>(k)].resize(rows * kd);
+      const std::size_t ks = static_cast<std::size_t>(k);
+      // raw[3] also serves the 4-D sweeps as scratch of three doubles per row.
+      raw[ks].resize(rows * (k == 0 ? std::max(d, 1) : std::max<std::size_t>(kd, 3)));
+      if (k == d || (k >= 4 && d >= 5)) sorted[ks].resize(rows * kd);
+      if (k >= 5) {
+        set_lo[ks].resize(rows * kd);
+        set_hi[ks].resize(rows * kd);
+      }
     }
   }
-  std::vector<std::vector<double>> raw;       // limit sets of dimension k (raw[0]: sort scratch)
-  std::vector<std::vector<double>> sorted;    // the same, sorted and filtered
+  std::vector<Scratch> raw;                   // limit sets of dimension k (raw[0]: sort scratch)
+  std::vector<Scratch> sorted;                // the same, sorted and filtered
   std::vector<std::pair<double, int>> keys;   // (sort key, row) pairs
-  std::vector<double> stair_x, stair_y;       // a 2-D staircase
-  std::vector<double> set_a, set_b, set_c;    // the 4-D sweep's two copies of its set, scratch
-  std::vector<std::vector<double>> set_lo, set_hi;  // the sets of hv_slices, per dimension
+  Scratch stair_x, stair_y;                   // a 2-D staircase
+  Scratch set_a, set_b, set_c;                // the 4-D sweep's two copies of its set, scratch
+  std::vector<Scratch> set_lo, set_hi;        // the sets of hv_slices, per dimension
 };
 
 // Product of the first k coordinates: the volume of the box [0, x].
@@ -717,13 +736,12 @@ double hv_sorted(const double* x, int m, int k, HvWorkspace& ws) {
 }
 
 // Converts to the internal orientation: rows that strictly dominate ref, shifted by ref,
-// sorted by the last coordinate ascending, weakly dominated rows dropped for d >= 5. Returns the
-// dense row-major result.
-std::vector<double> prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref,
-                            int& m) {
+// sorted by the last coordinate ascending, weakly dominated rows dropped for d >= 5. Writes
+// them densely (row-major) into ws's buffers and returns them; sets m to their count.
+const double* prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref, int& m,
+                      HvWorkspace& ws) {
   const Eigen::Index n = points.rows();
   const int d = static_cast<int>(points.cols());
-  HvWorkspace ws(n, d);
   double* raw = ws.raw[static_cast<std::size_t>(d)].data();
   m = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
@@ -736,8 +754,7 @@ std::vector<double> prepare(PointsRef points, const Eigen::Ref<const Eigen::Vect
     if (inside) ++m;
   }
   // Sort (and filter) with the same routine the recursion uses.
-  const double* kept = sort_and_filter(m, d, ws);
-  return std::vector<double>(kept, kept + m * d);
+  return sort_and_filter(m, d, ws);
 }
 
 // Validates the arguments shared by hypervolume() and hv_contributions().
@@ -832,16 +849,18 @@ double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int 
   detail::check_hv_arguments(points, ref, threads);
   const int d = static_cast<int>(points.cols());
   int m = 0;
-  const std::vector<double> x = detail::prepare(points, ref, m);
+  // One workspace serves the preparation and, up to four objectives, the sweep itself: the
+  // prepared set lives in buffers (raw[0], sorted[d]) the 2-D to 4-D sweeps do not use.
+  detail::HvWorkspace ws(points.rows(), d);
+  const double* x = detail::prepare(points, ref, m, ws);
   if (m == 0) return 0.0;
   // One objective: the longest segment.
-  if (d == 1) return x[static_cast<std::size_t>(m - 1)];
+  if (d == 1) return x[m - 1];
   // Up to four objectives (or a tiny set) the serial sweeps are fast enough.
-  if (d <= 4 || m <= 2) {
-    detail::HvWorkspace ws(m, d);
-    return detail::hv_sorted(x.data(), m, d, ws);
-  }
-  return detail::hv_top(x.data(), m, d, detail::resolve_threads(threads));
+  if (d <= 4 || m <= 2) return detail::hv_sorted(x, m, d, ws);
+  // The threads of hv_top() make their own workspaces, so it gets its own copy of the set.
+  const std::vector<double> set(x, x + static_cast<std::size_t>(m) * d);
+  return detail::hv_top(set.data(), m, d, detail::resolve_threads(threads));
 }
 
 void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref,
