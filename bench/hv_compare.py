@@ -72,18 +72,31 @@ def libraries(names: list[str]) -> dict:
     return libs
 
 
-def time_call(fn, x, ref, budget: float) -> tuple[float, float]:
-    """(value, median seconds per call): one call to gauge, then repeats within the budget."""
-    t0 = time.perf_counter()
-    value = fn(x, ref)
-    once = time.perf_counter() - t0
-    reps = int(min(50, max(0, budget / max(once, 1e-9) - 1)))
-    times = [once]
-    for _ in range(reps):
+def time_calls(libs: dict, x, ref, budget: float, rounds: int = 5) -> tuple[dict, dict]:
+    """Values and median seconds per call of every library on one case.
+
+    One call each to gauge, then up to 50 repeats each within the budget, split into
+    `rounds` rounds that visit the libraries in a rotating order, so none is always timed
+    first (on this shared machine whichever was timed first on a new front came out up to
+    30 % slower, e.g. pcrl's one-thread column against its identical two-thread one at d = 4).
+    """
+    values, samples, reps = {}, {}, {}
+    for k, fn in libs.items():
         t0 = time.perf_counter()
-        fn(x, ref)
-        times.append(time.perf_counter() - t0)
-    return value, statistics.median(times)
+        values[k] = fn(x, ref)
+        once = time.perf_counter() - t0
+        samples[k] = [once]
+        reps[k] = int(min(50, max(0, budget / max(once, 1e-9) - 1)))
+    names = list(libs)
+    for rnd in range(rounds):
+        for k in names[rnd % len(names):] + names[: rnd % len(names)]:
+            fn = libs[k]
+            count = reps[k] // rounds + (1 if rnd < reps[k] % rounds else 0)
+            for _ in range(count):
+                t0 = time.perf_counter()
+                fn(x, ref)
+                samples[k].append(time.perf_counter() - t0)
+    return values, {k: statistics.median(v) for k, v in samples.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,9 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             for n in map(int, args.n.split(",")):
                 x = make_front(kind, n, d, seed=1000 * d + n)
                 ref = np.full(d, 1.1)
-                values, times = {}, {}
-                for k in names:
-                    values[k], times[k] = time_call(libs[k], x, ref, args.budget)
+                values, times = time_calls(libs, x, ref, args.budget)
                 base = values[names[0]]
                 for k in names:
                     if abs(values[k] - base) > 1e-9 * abs(base):
