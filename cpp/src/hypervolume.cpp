@@ -20,6 +20,9 @@
 #include <vector>
 
 #include <omp.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "pcrl/check.hpp"
 
@@ -55,6 +58,7 @@ struct HvWorkspace {
     set_a.resize(3 * rows);
     set_b.resize(3 * rows);
     set_c.resize(3 * rows);
+    columns.resize(rows * 4);
     for (int k = 0; k <= d; ++k) {
       const std::size_t kd = static_cast<std::size_t>(std::max(k, 1));
       const std::size_t ks = static_cast<std::size_t>(k);
@@ -72,6 +76,7 @@ struct HvWorkspace {
   std::vector<std::pair<double, int>> keys;   // (sort key, row) pairs
   Scratch stair_x, stair_y;                   // a 2-D staircase
   Scratch set_a, set_b, set_c;                // the 4-D sweep's two copies of its set, scratch
+  Scratch columns;                            // the 5-D filter's kept points, by column
   std::vector<Scratch> set_lo, set_hi;        // the sets of hv_slices, per dimension
 };
 
@@ -518,17 +523,17 @@ inline bool covers(const double* a, const double* b, int k) {
 // dominator comes first there too; a dominated point is missed only on an exact tie of those
 // sums, and then it changes no volume. Writes the kept points, still sorted, ending at
 // out + m * k; returns the first kept point and sets m to the number kept. `scratch` holds m
-// pairs. K > 0 fixes k at compile time (the hot 5-D case).
+// pairs and `columns` 4 * m doubles. K > 0 fixes k at compile time (the hot 5-D case).
 template <int K>
 double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
-                           std::pair<double, int>* scratch) {
+                           std::pair<double, int>* scratch, double* columns) {
   const int k = K > 0 ? K : k_runtime;
   const int last = k - 1;
   double* const end = out + m * k;
   double* kept_begin = end;
   // Keeps p unless a kept point covers it; checked in groups of four without early exit
   // inside a group, which the compiler turns into straight code.
-  auto visit = [&](const double* p) {
+  auto visit_rows = [&](const double* p) {
     bool dominated = false;
     const double* q = kept_begin;
     for (; q + 4 * k <= end && !dominated; q += 4 * k) {
@@ -545,6 +550,53 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
     kept_begin -= k;
     std::copy(p, p + k, kept_begin);
   };
+#if defined(__SSE2__)
+  // The hot 5-D case on x86-64: the kept points' first four coordinates are also stored by
+  // column (coordinate c of the j-th kept point at columns[c * m + j]), so four kept points
+  // are checked with eight vector compares; newest kept points first, as above.
+  const int cap = m;
+  const double* c0 = columns;
+  double* const col = columns;
+  int n_kept = 0;
+  auto visit_columns = [&](const double* p) {
+    const __m128d p0 = _mm_set1_pd(p[0]), p1 = _mm_set1_pd(p[1]);
+    const __m128d p2 = _mm_set1_pd(p[2]), p3 = _mm_set1_pd(p[3]);
+    const double* c1 = c0 + cap;
+    const double* c2 = c1 + cap;
+    const double* c3 = c2 + cap;
+    auto pair_covers = [&](int j) {
+      const __m128d g01 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c0 + j), p0),
+                                     _mm_cmpge_pd(_mm_loadu_pd(c1 + j), p1));
+      const __m128d g23 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c2 + j), p2),
+                                     _mm_cmpge_pd(_mm_loadu_pd(c3 + j), p3));
+      return _mm_and_pd(g01, g23);
+    };
+    int j = n_kept;
+    bool dominated = false;
+    while (j >= 4 && !dominated) {
+      j -= 4;
+      dominated = _mm_movemask_pd(_mm_or_pd(pair_covers(j), pair_covers(j + 2))) != 0;
+    }
+    for (int r = j - 1; r >= 0 && !dominated; --r) {
+      dominated = c0[r] >= p[0] && c1[r] >= p[1] && c2[r] >= p[2] && c3[r] >= p[3];
+    }
+    if (dominated) return;
+    for (int c = 0; c < 4; ++c) col[c * cap + n_kept] = p[c];
+    ++n_kept;
+    kept_begin -= k;
+    std::copy(p, p + k, kept_begin);
+  };
+  auto visit = [&](const double* p) {
+    if (K == 5) {
+      visit_columns(p);
+    } else {
+      visit_rows(p);
+    }
+  };
+#else
+  (void)columns;
+  auto visit = visit_rows;
+#endif
   for (int r = m - 1; r >= 0;) {
     // The block [r0, r] of points sharing this last coordinate.
     int r0 = r;
@@ -570,10 +622,10 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
 
 // Dispatches filter_sorted_impl() on the dimension.
 double* filter_sorted(const double* in, int& m, int k, double* out,
-                      std::pair<double, int>* scratch) {
-  if (k == 5) return filter_sorted_impl<5>(in, m, k, out, scratch);
-  if (k == 6) return filter_sorted_impl<6>(in, m, k, out, scratch);
-  return filter_sorted_impl<0>(in, m, k, out, scratch);
+                      std::pair<double, int>* scratch, double* columns) {
+  if (k == 5) return filter_sorted_impl<5>(in, m, k, out, scratch, columns);
+  if (k == 6) return filter_sorted_impl<6>(in, m, k, out, scratch, columns);
+  return filter_sorted_impl<0>(in, m, k, out, scratch, columns);
 }
 
 // Sorts the m k-dimensional points in ws.raw[k] by their last coordinate ascending, then
@@ -590,7 +642,7 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
   }
   if (k < 5) return sorted;
   return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data(),
-                       ws.keys.data());
+                       ws.keys.data(), ws.columns.data());
 }
 
 // HV of a limit set: m k-dimensional points sorted by the last coordinate ascending, not yet
@@ -600,7 +652,8 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
 double hv_limited(double* x, int m, int k, HvWorkspace& ws) {
   if ((k >= 5 && m > 2) || (k == 4 && m > 64)) {
     const double* kept =
-        filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data());
+        filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data(),
+                      ws.columns.data());
     return hv_sorted(kept, m, k, ws);
   }
   return hv_sorted(x, m, k, ws);

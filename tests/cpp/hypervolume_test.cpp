@@ -219,6 +219,29 @@ TEST_CASE("hypervolume: larger tied sets agree with grid-cell counting for d = 3
   }
 }
 
+TEST_CASE("hypervolume: tied 6-D sets agree with grid-cell counting", "[hypervolume]") {
+  // d = 6 runs every 5-D limit set through the dominance filter (vector compares on x86-64,
+  // four kept points at a time, a scalar tail for the rest); a grid of step 1/6 gives ties in
+  // every coordinate, so kept counts of every size and exact-tie dominators occur. One and
+  // two threads must agree bit for bit as well.
+  const int g = 6;
+  const int d = 6;
+  for (unsigned seed = 0; seed < 12; ++seed) {
+    std::mt19937_64 rng(9700u + seed);
+    const int n = 10 + static_cast<int>((seed * 53) % 241);
+    PointMatrix p = seed % 2 == 1 ? simplex_points(rng, n, d) : random_points(rng, n, d, false);
+    if (seed % 2 == 1) p *= 0.6 * d;
+    for (Eigen::Index i = 0; i < p.rows(); ++i) {
+      for (int c = 0; c < d; ++c) p(i, c) = std::min(1.0, std::round(p(i, c) * g) / g);
+    }
+    INFO("d = 6, seed = " << seed << ", n = " << n);
+    const double expected = hv_grid_cells(p, g);
+    const double one = pcrl::hypervolume(p, VectorXd::Zero(d), 1);
+    CHECK(rel(one, expected) < 1e-12);
+    CHECK(pcrl::hypervolume(p, VectorXd::Zero(d), 2) == one);
+  }
+}
+
 TEST_CASE("hypervolume: HV(P) = HV(non_dominated(P)), order and duplicates do not matter",
           "[hypervolume]") {
   for (int d = 2; d <= 6; ++d) {
