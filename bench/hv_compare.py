@@ -72,31 +72,32 @@ def libraries(names: list[str]) -> dict:
     return libs
 
 
-def time_calls(libs: dict, x, ref, budget: float, rounds: int = 5) -> tuple[dict, dict]:
+def time_calls(libs: dict, x, ref, budget: float) -> tuple[dict, dict]:
     """Values and median seconds per call of every library on one case.
 
-    One call each to gauge, then up to 50 repeats each within the budget, split into
-    `rounds` rounds that visit the libraries in a rotating order, so none is always timed
-    first (on this shared machine whichever was timed first on a new front came out up to
-    30 % slower, e.g. pcrl's one-thread column against its identical two-thread one at d = 4).
+    Each library in turn: one untimed call, one timed call to gauge, up to 10 more untimed
+    warm-up calls (a fifth of the repeats), then up to 50 timed repeats within the budget, all
+    back to back. On this machine the first ~10 calls after another library ran were up to 3x
+    slower (caches and branch predictors refilling), which without the warm-up put pcrl's
+    one-thread column, timed first on each front, up to 1.6x above its identical two-thread
+    one at d = 4 and n = 100.
     """
-    values, samples, reps = {}, {}, {}
+    values, times = {}, {}
     for k, fn in libs.items():
-        t0 = time.perf_counter()
         values[k] = fn(x, ref)
+        t0 = time.perf_counter()
+        fn(x, ref)
         once = time.perf_counter() - t0
-        samples[k] = [once]
-        reps[k] = int(min(50, max(0, budget / max(once, 1e-9) - 1)))
-    names = list(libs)
-    for rnd in range(rounds):
-        for k in names[rnd % len(names):] + names[: rnd % len(names)]:
-            fn = libs[k]
-            count = reps[k] // rounds + (1 if rnd < reps[k] % rounds else 0)
-            for _ in range(count):
-                t0 = time.perf_counter()
-                fn(x, ref)
-                samples[k].append(time.perf_counter() - t0)
-    return values, {k: statistics.median(v) for k, v in samples.items()}
+        reps = int(min(50, max(0, budget / max(once, 1e-9) - 1)))
+        for _ in range(min(10, reps // 5)):
+            fn(x, ref)
+        samples = [once]
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn(x, ref)
+            samples.append(time.perf_counter() - t0)
+        times[k] = statistics.median(samples)
+    return values, times
 
 
 def main(argv: list[str] | None = None) -> int:
