@@ -723,6 +723,9 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
     int out = 0;
     bool placed = false;
     bool covered = false;
+#if defined(__SSE2__)
+    const __m128d p01 = _mm_loadu_pd(p), p23 = _mm_loadu_pd(p + 2);
+#endif
     for (int r = 0; r < size; ++r) {
       const double* q = cur + r * kk;
       // Insert the new point before the first one with a larger key.
@@ -734,10 +737,23 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
       bool ge = true;
       bool le = true;
       double* l = limit + nl * kk;
-      for (int c = 0; c < kk; ++c) {
-        ge = ge && q[c] >= p[c];
-        le = le && q[c] <= p[c];
-        l[c] = std::min(q[c], p[c]);
+#if defined(__SSE2__)
+      if (K == 5) {
+        // The hot 5-D case on x86-64: the four coordinates as two vector pairs (the values
+        // are positive, so the vector minimum equals std::min bit for bit).
+        const __m128d q01 = _mm_loadu_pd(q), q23 = _mm_loadu_pd(q + 2);
+        _mm_storeu_pd(l, _mm_min_pd(q01, p01));
+        _mm_storeu_pd(l + 2, _mm_min_pd(q23, p23));
+        ge = _mm_movemask_pd(_mm_and_pd(_mm_cmpge_pd(q01, p01), _mm_cmpge_pd(q23, p23))) == 3;
+        le = _mm_movemask_pd(_mm_and_pd(_mm_cmple_pd(q01, p01), _mm_cmple_pd(q23, p23))) == 3;
+      } else
+#endif
+      {
+        for (int c = 0; c < kk; ++c) {
+          ge = ge && q[c] >= p[c];
+          le = le && q[c] <= p[c];
+          l[c] = std::min(q[c], p[c]);
+        }
       }
       if (ge) {
         covered = true;
