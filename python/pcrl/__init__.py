@@ -6,16 +6,8 @@ The numerics and the environments live in the C++ core, exposed as the compiled 
 (``pcrl.algos``), the Gymnasium environments (``pcrl.envs``), evaluation and the CLI.
 """
 
-import os as _os
-
-# libgomp reads its wait policy once, when pcrl_core loads it. Its default lets idle worker
-# threads spin, which on a machine shared with other work costs far more than it saves
-# (2 threads ran 3-14x slower than 1 on a loaded 2-core VM; bench/RESULTS.md). A value the
-# user set wins.
-_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-import pcrl_core as _core  # noqa: E402
-from pcrl_core import *  # noqa: E402,F401,F403  (the core's public API, listed in pcrl_core.pyi)
+import pcrl_core as _core
+from pcrl_core import *  # noqa: F401,F403  (the core's public API, listed in pcrl_core.pyi)
 
 __version__ = _core.__version__
 

@@ -1,9 +1,6 @@
-"""The pcrl package as a user meets it: re-exports, the typed stub, the import-time setup."""
+"""The pcrl package as a user meets it: re-exports and the typed stub."""
 
 import ast
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pcrl
@@ -40,15 +37,3 @@ def test_pcrl_reexports_every_public_name_of_the_core():
 def test_stub_declares_every_public_name_of_the_core():
     missing = sorted(_public(pcrl_core) - _stub_names())
     assert not missing, f"python/pcrl_core.pyi does not declare {missing}"
-
-
-def _policy_after_import(env):
-    code = "import os, pcrl; print(os.environ['OMP_WAIT_POLICY'])"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    return out.stdout.strip()
-
-
-def test_import_sets_a_passive_openmp_wait_policy_unless_the_user_chose_one():
-    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    assert _policy_after_import(env) == "PASSIVE"
-    assert _policy_after_import({**env, "OMP_WAIT_POLICY": "ACTIVE"}) == "ACTIVE"
