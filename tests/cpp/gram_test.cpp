@@ -1,6 +1,8 @@
 // Tests of the gram concept: G = J J^T (float32 and float64, serial and threaded) and d = J^T c.
 #include <catch2/catch.hpp>
 
+#include "test_util.hpp"
+
 #include <cmath>
 #include <limits>
 #include <random>
@@ -11,15 +13,7 @@
 
 namespace {
 
-template <typename F>
-bool throws_with(F&& f, const std::string& needle) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return std::string(e.what()).find(needle) != std::string::npos;
-  }
-  return false;
-}
+using pcrl::test::throws_with;
 
 pcrl::RowMatrixXd random_jacobian(Eigen::Index m, Eigen::Index B, std::uint64_t seed) {
   std::mt19937_64 rng(seed);

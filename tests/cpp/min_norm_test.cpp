@@ -1,6 +1,8 @@
 // Tests of the min-norm solver: m = 2 closed form, KKT conditions, degenerate instances, options.
 #include <catch2/catch.hpp>
 
+#include "test_util.hpp"
+
 #include <cmath>
 #include <limits>
 #include <random>
@@ -13,15 +15,7 @@
 
 namespace {
 
-template <typename F>
-bool throws_with(F&& f, const std::string& needle) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return std::string(e.what()).find(needle) != std::string::npos;
-  }
-  return false;
-}
+using pcrl::test::throws_with;
 
 pcrl::RowMatrixXd random_jacobian(Eigen::Index m, Eigen::Index B, std::mt19937_64& rng) {
   std::normal_distribution<double> n(0.0, 1.0);

@@ -1,6 +1,8 @@
 // Tests of the similarity concept: Psi (eq. 8), eq. 44, the exact derivative, Psi' and cosine.
 #include <catch2/catch.hpp>
 
+#include "test_util.hpp"
+
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -11,15 +13,7 @@
 
 namespace {
 
-template <typename F>
-bool throws_with(F&& f, const std::string& needle) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return std::string(e.what()).find(needle) != std::string::npos;
-  }
-  return false;
-}
+using pcrl::test::throws_with;
 
 // Central finite difference of a scalar function of v.
 template <typename F>

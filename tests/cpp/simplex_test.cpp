@@ -1,6 +1,8 @@
 // Tests of the simplex concept: projection, uniform sampling, the App. D grid, preference checks.
 #include <catch2/catch.hpp>
 
+#include "test_util.hpp"
+
 #include <cmath>
 #include <limits>
 #include <random>
@@ -12,16 +14,7 @@
 
 namespace {
 
-// Whether `what` of the thrown std::invalid_argument contains `needle`.
-template <typename F>
-bool throws_with(F&& f, const std::string& needle) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return std::string(e.what()).find(needle) != std::string::npos;
-  }
-  return false;
-}
+using pcrl::test::throws_with;
 
 }  // namespace
 
