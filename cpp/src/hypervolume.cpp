@@ -271,9 +271,9 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
     if (n_tied > 0) {
       int w = 0;
       for (int r = 0; r < size; ++r) {
-        if (r < b && szs[r] == pz && sxs[r] <= px && sys[r] <= py) continue;
+        const bool drop = (r < b) & (szs[r] == pz) & (sxs[r] <= px) & (sys[r] <= py);
         sxs[w] = sxs[r], sys[w] = sys[r], szs[w] = szs[r];
-        ++w;
+        w += !drop;
       }
       b -= n_tied;
       size = w;
@@ -486,7 +486,7 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
       if (removed > 0) {
         w = 0;
         for (int r = 0; r < split; ++r) {
-          const bool keep = !(xy[r] <= py && xz[r] <= pz);
+          const bool keep = !((xy[r] <= py) & (xz[r] <= pz));
           xx[w] = xx[r], xy[w] = xy[r], xz[w] = xz[r];
           w += keep;
         }
