@@ -209,7 +209,18 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
     const int nb = m - t;
     std::pair<double, int>* order = ws.keys.data();
     for (int r = 0; r < nb; ++r) order[r] = {-x[4 * (t + r) + 2], t + r};
-    if (nb <= 32) {
+    if (nb <= 16) {
+      // Small blocks: each point's rank is the number of points before it in the order
+      // (smaller key, or equal key and smaller index), counted without branches; indices
+      // rise, so this is the same order as sorting the pairs.
+      double key[16];
+      for (int r = 0; r < nb; ++r) key[r] = -x[4 * (t + r) + 2];
+      for (int r = 0; r < nb; ++r) {
+        int rank = 0;
+        for (int j = 0; j < nb; ++j) rank += (key[j] < key[r]) | ((key[j] == key[r]) & (j < r));
+        order[rank] = {key[r], t + r};
+      }
+    } else if (nb <= 32) {
       // Small blocks: a stable insertion sort on the key (indices rise, so this is the same
       // order as sorting the pairs).
       for (int r = 1; r < nb; ++r) {
@@ -255,15 +266,12 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
     for (; b < size && szs[b] >= pz; ++b) {
       const double qx = sxs[b], qy = sys[b];
       const bool gx = qx >= px, gy = qy >= py;
-      if (gx && gy) {
-        covered = true;
-        break;
-      }
+      covered |= gx & gy;
       right_y = std::max(right_y, gx ? qy : 0.0);
       top_x = std::max(top_x, gy ? qx : 0.0);
       inner[2 * n_inner] = qx;
       inner[2 * n_inner + 1] = qy;
-      n_inner += !gx && !gy;
+      n_inner += !gx & !gy;
       n_tied += szs[b] == pz && qx <= px && qy <= py;
     }
     if (covered) continue;
@@ -508,6 +516,24 @@ double hv4(const double* x, int m, HvWorkspace& ws) {
 
 double hv_sorted(const double* x, int m, int k, HvWorkspace& ws);
 
+// Copies the k coordinates of one point. With k fixed at compile time this is a few moves;
+// std::copy became a library call (memmove) per point in the 5-D loops.
+template <int K>
+inline void copy_point(const double* from, int k_runtime, double* to) {
+  if (K > 0) {
+    for (int c = 0; c < K; ++c) to[c] = from[c];
+  } else {
+    std::copy(from, from + k_runtime, to);
+  }
+}
+
+// covers() without early exit: every coordinate is compared, so the test is one branch.
+inline bool covers_all(const double* a, const double* b, int k) {
+  bool all = true;
+  for (int c = 0; c < k; ++c) all &= a[c] >= b[c];
+  return all;
+}
+
 // True when the first k coordinates of a are >= those of b.
 inline bool covers(const double* a, const double* b, int k) {
   for (int c = 0; c < k; ++c) {
@@ -584,7 +610,7 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
     for (int c = 0; c < 4; ++c) col[c * cap + n_kept] = p[c];
     ++n_kept;
     kept_begin -= k;
-    std::copy(p, p + k, kept_begin);
+    copy_point<K>(p, k, kept_begin);
   };
   auto visit = [&](const double* p) {
     if (K == 5) {
@@ -712,7 +738,7 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
     std::sort(order, order + nb);
     for (int r = 0; r < nb; ++r) {
       const double* q = x + order[r].second * k;
-      std::copy(q, q + kk, cur + r * kk);
+      copy_point<K - (K > 0)>(q, kk, cur + r * kk);
     }
     size = nb;
     volume += top * hv_sorted(cur, size, kk, ws);
@@ -730,7 +756,7 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
       const double* q = cur + r * kk;
       // Insert the new point before the first one with a larger key.
       if (!placed && q[key] > p[key]) {
-        std::copy(p, p + kk, nxt + out * kk);
+        copy_point<K - (K > 0)>(p, kk, nxt + out * kk);
         ++out;
         placed = true;
       }
@@ -761,14 +787,14 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
       }
       ++nl;
       if (!le) {
-        std::copy(q, q + kk, nxt + out * kk);
+        copy_point<K - (K > 0)>(q, kk, nxt + out * kk);
         ++out;
       }
     }
     // A covered point has no exclusive volume and leaves the set as it was.
     if (covered) continue;
     if (!placed) {
-      std::copy(p, p + kk, nxt + out * kk);
+      copy_point<K - (K > 0)>(p, kk, nxt + out * kk);
       ++out;
     }
     std::swap(cur, nxt);
@@ -866,11 +892,11 @@ double hv_top(const double* x, int m, int d, int nthreads) {
     for (int j = 0; j < m; ++j) {
       const double* pj = x + j * d;
       bool is_alive = true;
-      for (int l = j + 1; l < m && is_alive; ++l) is_alive = !covers(x + l * d, pj, kk);
+      for (int l = j + 1; l < m && is_alive; ++l) is_alive = !covers_all(x + l * d, pj, kk);
       int dies = -1;
       for (int l = j - 1; l >= 0; --l) {
         const double* pl = x + l * d;
-        if (covers(pl, pj, kk) && !covers(pj, pl, kk)) {
+        if (covers_all(pl, pj, kk) & !covers_all(pj, pl, kk)) {
           dies = l;
           break;
         }
