@@ -26,6 +26,14 @@
 
 #include "pcrl/check.hpp"
 
+// The 4-D sweeps start on a 64-byte boundary: their timing at d = 4, n = 200 moved by 15 %
+// with where unrelated code placed them (loop alignment), with the same instructions.
+#if defined(__GNUC__)
+#define PCRL_HV_ALIGNED __attribute__((aligned(64)))
+#else
+#define PCRL_HV_ALIGNED
+#endif
+
 namespace pcrl {
 namespace detail {
 namespace {
@@ -185,7 +193,7 @@ constexpr int kHv4ScanMax = 64;
 // z descending, so the walk over the points with z >= pz is a plain scan and the walk below
 // is a linear pass; the same pass drops the points the new one dominates and the new point
 // is inserted in place by one shift of the tail. No sorting, no allocation.
-double hv4_scan(const double* x, int m, HvWorkspace& ws) {
+PCRL_HV_ALIGNED double hv4_scan(const double* x, int m, HvWorkspace& ws) {
   const std::size_t cap = static_cast<std::size_t>(m) + 1;
   double* sxs = ws.set_a.data();  // x of the set, then y, then z, each `cap` long
   double* sys = sxs + cap;
@@ -288,11 +296,22 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
     }
     int s = 0;
     double area = 0.0;
-    for (int r = 0; r < n_inner; ++r) {
-      area += stair_insert(sx, sy, s, inner[2 * r], inner[2 * r + 1]);
+    if (n_inner == 0) {
+      // Only clipped footprints (the common case): the staircase is (top_x, py) and
+      // (px, right_y), each where positive, with the area the two inserts would give.
+      sx[0] = top_x, sy[0] = py;
+      s = top_x > 0.0;
+      sx[s] = px, sy[s] = right_y;
+      s += right_y > 0.0;
+      area = px * right_y;
+      area += top_x * (py - right_y);
+    } else {
+      for (int r = 0; r < n_inner; ++r) {
+        area += stair_insert(sx, sy, s, inner[2 * r], inner[2 * r + 1]);
+      }
+      if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
+      if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
     }
-    if (right_y > 0.0) area += stair_insert(sx, sy, s, px, right_y);
-    if (top_x > 0.0) area += stair_insert(sx, sy, s, top_x, py);
     // The lower points, slab by slab, until one covers the box in x and y (no point below it
     // can be dominated by the new one). Points the new one dominates leave; the kept ones go
     // to the t buffers.
@@ -344,7 +363,7 @@ double hv4_scan(const double* x, int m, HvWorkspace& ws) {
 // no insertions; the z-ordered copy is then walked below pz slab by slab, inserting clipped
 // footprints until one covers the box. Points the new one dominates leave both copies and
 // the new point is inserted in place by one shift of each tail. No sorting, no allocation.
-double hv4(const double* x, int m, HvWorkspace& ws) {
+PCRL_HV_ALIGNED double hv4(const double* x, int m, HvWorkspace& ws) {
   const std::size_t cap = static_cast<std::size_t>(m) + 1;
   double* zx = ws.set_a.data();  // the z-ordered copy: x, then y, then z, each `cap` long
   double* zy = zx + cap;
@@ -604,7 +623,7 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
       dominated = _mm_movemask_pd(_mm_or_pd(pair_covers(j), pair_covers(j + 2))) != 0;
     }
     for (int r = j - 1; r >= 0 && !dominated; --r) {
-      dominated = c0[r] >= p[0] && c1[r] >= p[1] && c2[r] >= p[2] && c3[r] >= p[3];
+      dominated = (c0[r] >= p[0]) & (c1[r] >= p[1]) & (c2[r] >= p[2]) & (c3[r] >= p[3]);
     }
     if (dominated) return;
     for (int c = 0; c < 4; ++c) col[c * cap + n_kept] = p[c];
@@ -786,10 +805,9 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
         break;
       }
       ++nl;
-      if (!le) {
-        copy_point<K - (K > 0)>(q, kk, nxt + out * kk);
-        ++out;
-      }
+      // Every point is written; the ones the new point covers are overwritten next.
+      copy_point<K - (K > 0)>(q, kk, nxt + out * kk);
+      out += !le;
     }
     // A covered point has no exclusive volume and leaves the set as it was.
     if (covered) continue;
