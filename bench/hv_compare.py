@@ -4,7 +4,9 @@ The fronts are the standard test fronts as minimization fronts in [0, 1]^d (line
 on the simplex; spherical: points on the positive orthant of the unit sphere; random: a
 random mutually non-dominated set on a random decreasing surface), seeded, with the
 reference point 1.1 in every coordinate. pcrl maximizes, so it gets the negated points and
-reference; the others minimize and get the front as is. Every library computes every case
+reference; the others minimize and get the front as is. Each library's input is prepared in
+its own convention once per case, outside the timed calls (for pcrl the negated copies), so
+no library pays a conversion inside its timing. Every library computes every case
 in the same run; the values must agree to 1e-9 relative, and the table gives median times
 per call and the ratio of the fastest other library's time to pcrl's (one and two threads).
 
@@ -48,25 +50,39 @@ def make_front(kind: str, n: int, d: int, seed: int) -> np.ndarray:
     return np.ascontiguousarray(np.column_stack([y, last]))
 
 
+def as_is(x: np.ndarray, r: np.ndarray) -> tuple:
+    """The minimization front and reference, as the minimizing libraries take them."""
+    return x, r
+
+
+def negated(x: np.ndarray, r: np.ndarray) -> tuple:
+    """The front and reference in pcrl's maximization convention (contiguous copies)."""
+    return np.ascontiguousarray(-x), np.ascontiguousarray(-r)
+
+
 def libraries(names: list[str]) -> dict:
-    """Callables hv(front, ref) for the requested libraries that import."""
+    """(prepare, hv) pairs for the requested libraries that import.
+
+    prepare(front, ref) converts a case once to the library's own convention; hv(*prepared)
+    is the timed call.
+    """
     libs = {}
     if "pcrl" in names:
-        libs["pcrl"] = lambda x, r: pcrl_core.hypervolume(-x, -r, threads=1)
-        libs["pcrl-2thr"] = lambda x, r: pcrl_core.hypervolume(-x, -r, threads=2)
+        libs["pcrl"] = (negated, lambda x, r: pcrl_core.hypervolume(x, r, threads=1))
+        libs["pcrl-2thr"] = (negated, lambda x, r: pcrl_core.hypervolume(x, r, threads=2))
     if "moocore" in names:
         import moocore
 
-        libs["moocore"] = lambda x, r: float(moocore.hypervolume(x, ref=r))
+        libs["moocore"] = (as_is, lambda x, r: float(moocore.hypervolume(x, ref=r)))
     if "pygmo" in names:
         import pygmo
 
-        libs["pygmo"] = lambda x, r: float(pygmo.hypervolume(x).compute(r))
+        libs["pygmo"] = (as_is, lambda x, r: float(pygmo.hypervolume(x).compute(r)))
     if "hvwfg" in names:
         try:
             import hvwfg
 
-            libs["hvwfg"] = lambda x, r: float(hvwfg.wfg(x, r))
+            libs["hvwfg"] = (as_is, lambda x, r: float(hvwfg.wfg(x, r)))
         except ImportError:
             print("hvwfg is not installed (pip install hvwfg); skipping it")
     return libs
@@ -75,26 +91,32 @@ def libraries(names: list[str]) -> dict:
 def time_calls(libs: dict, x, ref, budget: float) -> tuple[dict, dict]:
     """Values and median seconds per call of every library on one case.
 
-    Each library in turn: one untimed call, one timed call to gauge, up to 10 more untimed
-    warm-up calls (a fifth of the repeats), then up to 50 timed repeats within the budget, all
-    back to back. On this machine the first ~10 calls after another library ran were up to 3x
-    slower (caches and branch predictors refilling), which without the warm-up put pcrl's
-    one-thread column, timed first on each front, up to 1.6x above its identical two-thread
-    one at d = 4 and n = 100.
+    Each library in turn: its input prepared once (untimed), one untimed call, one timed call
+    to gauge, untimed warm-up calls for at least 50 ms (a fifth of the budget if that is less)
+    and at least min(10, a fifth of the repeats) calls, then up to 50 timed repeats within the
+    budget, all back to back. On this machine calls right after another library ran were up
+    to 3x slower (caches and branch predictors refilling): with only 10 warm-up calls, pcrl's
+    one-thread column (timed first on each front) was still up to 1.5x above its identical
+    two-thread one at d = 4, n = 200, and moocore's d = 4 times were up to 1.5x higher than
+    after 50 ms of warm-up.
     """
     values, times = {}, {}
-    for k, fn in libs.items():
-        values[k] = fn(x, ref)
+    for k, (prepare, fn) in libs.items():
+        args = prepare(x, ref)
+        values[k] = fn(*args)
         t0 = time.perf_counter()
-        fn(x, ref)
+        fn(*args)
         once = time.perf_counter() - t0
         reps = int(min(50, max(0, budget / max(once, 1e-9) - 1)))
-        for _ in range(min(10, reps // 5)):
-            fn(x, ref)
+        warm_end = time.perf_counter() + min(0.05, budget / 5)
+        n_warm = 0
+        while n_warm < min(10, reps // 5) or time.perf_counter() < warm_end:
+            fn(*args)
+            n_warm += 1
         samples = [once]
         for _ in range(reps):
             t0 = time.perf_counter()
-            fn(x, ref)
+            fn(*args)
             samples.append(time.perf_counter() - t0)
         times[k] = statistics.median(samples)
     return values, times
