@@ -38,54 +38,74 @@ namespace pcrl {
 namespace detail {
 namespace {
 
-// An uninitialized array of doubles. Every buffer of the recursion is written before it is
-// read, so zero-filling (what std::vector would do) is wasted work: at d = 4 and n = 200 it
-// was a sizeable part of a call.
-class Scratch {
- public:
-  void resize(std::size_t n) { data_.reset(new double[n]); }
-  double* data() { return data_.get(); }
-
- private:
-  std::unique_ptr<double[]> data_;
+// One scratch buffer of a workspace: a view into the workspace's single allocation (null
+// when the call cannot touch it).
+struct Slot {
+  double* ptr = nullptr;
+  double* data() const { return ptr; }
 };
 
 // Scratch buffers of one thread, one set per dimension k so the recursion never allocates.
-// Only the buffers a d-dimensional call can touch are allocated: the sorted (filtered) sets
-// from k = 4 on when d >= 5 (and for the top-level sort), the slicing sets from k = 5 on.
+// All of them live in one uninitialized allocation: every buffer of the recursion is written
+// before it is read, so zero-filling is wasted work, and at d = 4, n = 200 a dozen separate
+// allocations were a measurable part of a call. Only the buffers a d-dimensional call can
+// touch get space: the sorted (filtered) sets from k = 4 on and the 5-D filter's columns when
+// d >= 5, the slicing sets from k = 5 on, and the limit sets of dimension 0 (sort scratch),
+// 3 (the 4-D sweeps' scratch), 4 and up, and d (the prepared input).
 struct HvWorkspace {
   HvWorkspace(Eigen::Index n, int d)
-      : raw(static_cast<std::size_t>(d + 1)),
-        sorted(static_cast<std::size_t>(d + 1)),
-        keys(static_cast<std::size_t>(n)),
-        set_lo(static_cast<std::size_t>(d + 1)),
-        set_hi(static_cast<std::size_t>(d + 1)) {
+      : slots(4 * static_cast<std::size_t>(d + 1)), keys(static_cast<std::size_t>(n)) {
+    const std::size_t ks_count = static_cast<std::size_t>(d + 1);
+    raw = slots.data();
+    sorted = raw + ks_count;
+    set_lo = sorted + ks_count;
+    set_hi = set_lo + ks_count;
     const std::size_t rows = static_cast<std::size_t>(n) + 1;
-    stair_x.resize(rows);
-    stair_y.resize(rows);
-    set_a.resize(3 * rows);
-    set_b.resize(3 * rows);
-    set_c.resize(3 * rows);
-    columns.resize(rows * 4);
-    for (int k = 0; k <= d; ++k) {
-      const std::size_t kd = static_cast<std::size_t>(std::max(k, 1));
-      const std::size_t ks = static_cast<std::size_t>(k);
-      // raw[3] also serves the 4-D sweeps as scratch of three doubles per row.
-      raw[ks].resize(rows * (k == 0 ? std::max(d, 1) : std::max<std::size_t>(kd, 3)));
-      if (k == d || (k >= 4 && d >= 5)) sorted[ks].resize(rows * kd);
-      if (k >= 5) {
-        set_lo[ks].resize(rows * kd);
-        set_hi[ks].resize(rows * kd);
+    // Two passes over the same plan: the first only counts, the second places.
+    auto layout = [&](double* base) {
+      std::size_t total = 0;
+      auto take = [&](Slot& slot, std::size_t count) {
+        if (base != nullptr) slot.ptr = base + total;
+        total += count;
+      };
+      take(stair_x, rows);
+      take(stair_y, rows);
+      if (d >= 4) {
+        take(set_a, 3 * rows);
+        take(set_b, 3 * rows);
+        take(set_c, 3 * rows);
       }
-    }
+      if (d >= 5) take(columns, rows * 4);
+      for (int k = 0; k <= d; ++k) {
+        const std::size_t kd = static_cast<std::size_t>(std::max(k, 1));
+        const std::size_t ks = static_cast<std::size_t>(k);
+        // raw[3] also serves the 4-D sweeps as scratch of three doubles per row.
+        if (k == 0) {
+          take(raw[ks], rows * static_cast<std::size_t>(std::max(d, 1)));
+        } else if (k == d || k >= 3) {
+          take(raw[ks], rows * std::max<std::size_t>(kd, 3));
+        }
+        if (k >= 4 && d >= 5) take(sorted[ks], rows * kd);
+        if (k >= 5) {
+          take(set_lo[ks], rows * kd);
+          take(set_hi[ks], rows * kd);
+        }
+      }
+      return total;
+    };
+    arena.reset(new double[layout(nullptr)]);
+    layout(arena.get());
   }
-  std::vector<Scratch> raw;                   // limit sets of dimension k (raw[0]: sort scratch)
-  std::vector<Scratch> sorted;                // the same, sorted and filtered
+  std::unique_ptr<double[]> arena;            // the memory of every buffer below
+  std::vector<Slot> slots;                    // raw, sorted, set_lo and set_hi, d + 1 each
+  Slot* raw = nullptr;                        // limit sets of dimension k (raw[0]: sort scratch)
+  Slot* sorted = nullptr;                     // the same, sorted and filtered
+  Slot* set_lo = nullptr;                     // the sets of hv_slices, per dimension
+  Slot* set_hi = nullptr;
   std::vector<std::pair<double, int>> keys;   // (sort key, row) pairs
-  Scratch stair_x, stair_y;                   // a 2-D staircase
-  Scratch set_a, set_b, set_c;                // the 4-D sweep's two copies of its set, scratch
-  Scratch columns;                            // the 5-D filter's kept points, by column
-  std::vector<Scratch> set_lo, set_hi;        // the sets of hv_slices, per dimension
+  Slot stair_x, stair_y;                      // a 2-D staircase
+  Slot set_a, set_b, set_c;                   // the 4-D sweep's two copies of its set, scratch
+  Slot columns;                               // the 5-D filter's kept points, by column
 };
 
 // Product of the first k coordinates: the volume of the box [0, x].
@@ -848,42 +868,62 @@ double hv_sorted(const double* x, int m, int k, HvWorkspace& ws) {
   return hv_slices(x, m, k, ws);
 }
 
-// Converts to the internal orientation: rows that strictly dominate ref, shifted by ref,
-// sorted by the last coordinate ascending, weakly dominated rows dropped for d >= 5. Writes
-// them densely (row-major) into ws's buffers and returns them; sets m to their count.
-const double* prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref, int& m,
-                      HvWorkspace& ws) {
-  const Eigen::Index n = points.rows();
-  const int d = static_cast<int>(points.cols());
-  double* raw = ws.raw[static_cast<std::size_t>(d)].data();
-  m = 0;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    bool inside = true;
-    for (int c = 0; c < d; ++c) {
-      const double v = points(i, c) - ref[c];
-      raw[m * d + c] = v;
-      inside = inside && v > 0.0;
-    }
-    if (inside) ++m;
-  }
-  // Sort (and filter) with the same routine the recursion uses.
-  return sort_and_filter(m, d, ws);
-}
-
-// Validates the arguments shared by hypervolume() and hv_contributions().
-void check_hv_arguments(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref,
-                        int threads) {
+// Validates the shapes and the thread count shared by hypervolume() and hv_contributions().
+void check_hv_shapes(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref,
+                     int threads) {
   PCRL_CHECK(points.cols() >= 1, "points: expected at least one objective (column), got ",
              points.cols());
   PCRL_CHECK(ref.size() == points.cols(), "ref: expected ", points.cols(),
              " entries (one per column of points), got ", ref.size());
   PCRL_CHECK(threads >= 0, "threads: expected a positive count (or 0 for the default), got ",
              threads);
-  check_finite_points(points, "points");
+}
+
+// Validates that ref is finite.
+void check_finite_ref(const Eigen::Ref<const Eigen::VectorXd>& ref) {
   for (Eigen::Index c = 0; c < ref.size(); ++c) {
     PCRL_CHECK(std::isfinite(ref[c]), "ref: expected finite values, got ", ref[c], " at [", c,
                "]");
   }
+}
+
+// Validates every argument of hypervolume() and hv_contributions(), in this order: shapes,
+// thread count, finite points, finite ref.
+void check_hv_arguments(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref,
+                        int threads) {
+  check_hv_shapes(points, ref, threads);
+  check_finite_points(points, "points");
+  check_finite_ref(ref);
+}
+
+// Converts to the internal orientation: rows that strictly dominate ref, shifted by ref,
+// sorted by the last coordinate ascending, weakly dominated rows dropped for d >= 5. Writes
+// them densely (row-major) into ws's buffers and returns them; sets m to their count. The
+// same pass checks that the points are finite (x - x is 0 only for finite x): if one is
+// not, the full check runs and throws its message naming the entry, and so does the check of
+// ref, so the errors are those of check_hv_arguments() in the same order.
+const double* prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref, int& m,
+                      HvWorkspace& ws) {
+  const Eigen::Index n = points.rows();
+  const int d = static_cast<int>(points.cols());
+  double* raw = ws.raw[static_cast<std::size_t>(d)].data();
+  m = 0;
+  bool finite = true;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    bool inside = true;
+    for (int c = 0; c < d; ++c) {
+      const double q = points(i, c);
+      const double v = q - ref[c];
+      raw[m * d + c] = v;
+      inside &= v > 0.0;
+      finite &= q - q == 0.0;
+    }
+    m += inside;
+  }
+  if (!finite) check_finite_points(points, "points");
+  check_finite_ref(ref);
+  // Sort (and filter) with the same routine the recursion uses.
+  return sort_and_filter(m, d, ws);
 }
 
 int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
@@ -959,7 +999,8 @@ double hv_top(const double* x, int m, int d, int nthreads) {
 }  // namespace detail
 
 double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int threads) {
-  detail::check_hv_arguments(points, ref, threads);
+  // The shapes first; finiteness is checked inside prepare()'s pass over the points.
+  detail::check_hv_shapes(points, ref, threads);
   const int d = static_cast<int>(points.cols());
   int m = 0;
   // One workspace serves the preparation and, up to four objectives, the sweep itself: the

@@ -8,6 +8,7 @@
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "pcrl/hypervolume.hpp"
@@ -344,4 +345,31 @@ TEST_CASE("hypervolume: bad input throws std::invalid_argument", "[hypervolume]"
   // The message names the argument.
   CHECK_THROWS_WITH(pcrl::hypervolume(good, VectorXd::Zero(3)), Catch::Contains("ref"));
   CHECK_THROWS_WITH(pcrl::hypervolume(nan, VectorXd::Zero(2)), Catch::Contains("points"));
+}
+
+TEST_CASE("hypervolume: the finiteness check inside the preparation pass", "[hypervolume]") {
+  // Every d: a non-finite entry is reported by position even in a row outside the reference
+  // box (which the preparation drops), and before a bad ref, as the separate check did.
+  std::mt19937_64 rng(7);
+  for (int d = 1; d <= 6; ++d) {
+    INFO("d = " << d);
+    PointMatrix p = random_points(rng, 30, d, false);
+    p.row(29).setConstant(-1.0);
+    p(29, d - 1) = std::numeric_limits<double>::quiet_NaN();
+    const std::string at = "[29, " + std::to_string(d - 1) + "]";
+    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Zero(d)),
+                      Catch::Contains("points") && Catch::Contains(at));
+    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Constant(d, std::nan(""))),
+                      Catch::Contains("points"));
+    p(29, d - 1) = -std::numeric_limits<double>::infinity();
+    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Zero(d)), Catch::Contains("points"));
+    p(29, d - 1) = -1.0;
+    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Constant(d, std::nan(""))),
+                      Catch::Contains("ref"));
+    CHECK(pcrl::hypervolume(p, VectorXd::Zero(d)) > 0.0);
+  }
+  // Finite entries whose difference with ref overflows are valid input (the box is infinite).
+  const double big = std::numeric_limits<double>::max();
+  const VectorXd low = (VectorXd(2) << -big, 0.0).finished();
+  CHECK(std::isinf(pcrl::hypervolume(rows({{big, 1.0}}), low)));
 }
