@@ -502,9 +502,9 @@ PCRL_HV_ALIGNED double hv4(const double* x, int m, HvWorkspace& ws) {
         z_prev = qz;
         area += stair_insert(sx, sy, s, std::min(qx, px), std::min(qy, py));
       }
-      saturated = qx >= px && qy >= py;
+      saturated = (qx >= px) & (qy >= py);
       tx[kept] = qx, ty[kept] = qy, tz[kept] = qz;
-      kept += !(qx <= px && qy <= py);
+      kept += !((qx <= px) & (qy <= py));
     }
     if (sweep) {
       if (!saturated) contribution += (full - area) * z_prev;
