@@ -17,7 +17,9 @@ Metrics (logged as ``eval/...``):
 - ``eval/distinct_values``: the number of distinct value vectors (rounded to 1e-6).
 - ``eval/hv_fraction``: HV divided by the best HV possible, where known: for Fruit-Tree the
   HV of the non-dominated leaves for the first k nutrients (envs.md §1.1), computed here
-  from the env itself.
+  from the env itself. That is the most a greedy (mode) evaluation can reach; the mean
+  returns of a stochastic evaluation (``stochastic=True``, several episodes) are mixtures of
+  leaves, not dominated by any single leaf, so their HV can exceed it (fraction above 1).
 - ``eval/onr`` (several runs only): eq. 22, ``pcrl_core.onr`` over the runs' value sets.
 """
 
