@@ -945,16 +945,18 @@ double hv_top(const double* x, int m, int d, int nthreads) {
 #pragma omp parallel num_threads(nthreads)
   {
     // Alive: no later point covers j (ties go to the later one). Death: the nearest earlier
-    // point that covers j and differs from it.
+    // point that covers j and differs from it; its first test compares every coordinate
+    // (one branch), which measured faster at d = 5 and 6 than the early-exit test (kept for
+    // the alive loop and the second test, where it measured faster at d = 5, n = 50).
 #pragma omp for schedule(dynamic, 16)
     for (int j = 0; j < m; ++j) {
       const double* pj = x + j * d;
       bool is_alive = true;
-      for (int l = j + 1; l < m && is_alive; ++l) is_alive = !covers_all(x + l * d, pj, kk);
+      for (int l = j + 1; l < m && is_alive; ++l) is_alive = !covers(x + l * d, pj, kk);
       int dies = -1;
       for (int l = j - 1; l >= 0; --l) {
         const double* pl = x + l * d;
-        if (covers_all(pl, pj, kk) & !covers_all(pj, pl, kk)) {
+        if (covers_all(pl, pj, kk) && !covers(pj, pl, kk)) {
           dies = l;
           break;
         }
