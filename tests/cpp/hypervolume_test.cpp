@@ -220,6 +220,26 @@ TEST_CASE("hypervolume: larger tied sets agree with grid-cell counting for d = 3
   }
 }
 
+TEST_CASE("hypervolume: 4-D top blocks of 1 to 40 points agree with grid-cell counting",
+          "[hypervolume]") {
+  // The small-set 4-D sweep orders the block of points sharing the largest 4th coordinate
+  // by counting ranks up to 16 points, by insertion up to 32 and by std::sort beyond; on a
+  // grid of step 1/8 the block has many ties in its sort key. The other points lie below
+  // the block; every set stays under the size at which the sweep changes method.
+  const int g = 8;
+  for (int nb = 1; nb <= 40; ++nb) {
+    std::mt19937_64 rng(9900u + static_cast<unsigned>(nb));
+    const int n = nb + (nb % 7) * 3;
+    PointMatrix p = random_points(rng, n, 4, false);
+    for (Eigen::Index i = 0; i < p.rows(); ++i) {
+      for (int c = 0; c < 4; ++c) p(i, c) = std::max(1.0, std::round(p(i, c) * g)) / g;
+      p(i, 3) = i < nb ? 1.0 : std::min(p(i, 3), 7.0 / g);
+    }
+    INFO("nb = " << nb << ", n = " << n);
+    CHECK(rel(pcrl::hypervolume(p, VectorXd::Zero(4)), hv_grid_cells(p, g)) < 1e-12);
+  }
+}
+
 TEST_CASE("hypervolume: tied 6-D sets agree with grid-cell counting", "[hypervolume]") {
   // d = 6 runs every 5-D limit set through the dominance filter (vector compares on x86-64,
   // four kept points at a time, a scalar tail for the rest); a grid of step 1/6 gives ties in
