@@ -12,7 +12,7 @@ per call and the ratio of the fastest other library's time to pcrl's (one and tw
 
 Usage:
     PYTHONPATH=build-hv:python python bench/hv_compare.py [--dims 6] [--n 50,100,200,500,1000]
-        [--fronts linear] [--budget 1.0] [--libs pcrl,moocore,pygmo,hvwfg]
+        [--fronts linear] [--budget 1.0] [--rounds 5] [--libs pcrl,moocore,pygmo,hvwfg]
 """
 
 from __future__ import annotations
@@ -88,37 +88,47 @@ def libraries(names: list[str]) -> dict:
     return libs
 
 
-def time_calls(libs: dict, x, ref, budget: float) -> tuple[dict, dict]:
+def time_calls(libs: dict, x, ref, budget: float, rounds: int) -> tuple[dict, dict]:
     """Values and median seconds per call of every library on one case.
 
-    Each library in turn: its input prepared once (untimed), one untimed call, one timed call
-    to gauge, untimed warm-up calls for at least 50 ms (a fifth of the budget if that is less)
-    and at least min(10, a fifth of the repeats) calls, then up to 50 timed repeats within the
-    budget, all back to back. On this machine calls right after another library ran were up
-    to 3x slower (caches and branch predictors refilling): with only 10 warm-up calls, pcrl's
+    Every library's input is prepared once (untimed) and its value taken from one untimed
+    call. Then `rounds` rounds, each visiting every library in turn: one timed call to
+    gauge, untimed warm-up calls for at least 50 ms (a fifth of the round's budget if that is
+    less) and at least min(10, a fifth of the repeats) calls, then up to 50 timed repeats
+    within budget / rounds, back to back. A library's time is the median over rounds of its
+    per-round medians. On this machine calls right after another library ran were up to 3x
+    slower (caches and branch predictors refilling): with only 10 warm-up calls, pcrl's
     one-thread column (timed first on each front) was still up to 1.5x above its identical
     two-thread one at d = 4, n = 200, and moocore's d = 4 times were up to 1.5x higher than
-    after 50 ms of warm-up.
+    after 50 ms of warm-up. With one round, a burst of other work on the shared machine could
+    land on one library's whole sample (ratios moved by up to 2x between runs); rounds spread
+    each library's samples over the whole case.
     """
-    values, times = {}, {}
+    values, prepared, per_round = {}, {}, {}
     for k, (prepare, fn) in libs.items():
-        args = prepare(x, ref)
-        values[k] = fn(*args)
-        t0 = time.perf_counter()
-        fn(*args)
-        once = time.perf_counter() - t0
-        reps = int(min(50, max(0, budget / max(once, 1e-9) - 1)))
-        warm_end = time.perf_counter() + min(0.05, budget / 5)
-        n_warm = 0
-        while n_warm < min(10, reps // 5) or time.perf_counter() < warm_end:
-            fn(*args)
-            n_warm += 1
-        samples = [once]
-        for _ in range(reps):
+        prepared[k] = prepare(x, ref)
+        values[k] = fn(*prepared[k])
+        per_round[k] = []
+    share = budget / rounds
+    for _ in range(rounds):
+        for k, (_, fn) in libs.items():
+            args = prepared[k]
             t0 = time.perf_counter()
             fn(*args)
-            samples.append(time.perf_counter() - t0)
-        times[k] = statistics.median(samples)
+            once = time.perf_counter() - t0
+            reps = int(min(50, max(0, share / max(once, 1e-9) - 1)))
+            warm_end = time.perf_counter() + min(0.05, share / 5)
+            n_warm = 0
+            while n_warm < min(10, reps // 5) or time.perf_counter() < warm_end:
+                fn(*args)
+                n_warm += 1
+            samples = [once]
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                fn(*args)
+                samples.append(time.perf_counter() - t0)
+            per_round[k].append(statistics.median(samples))
+    times = {k: statistics.median(v) for k, v in per_round.items()}
     return values, times
 
 
@@ -128,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n", default="50,100,200,500,1000", help="comma-separated sizes")
     parser.add_argument("--fronts", default="linear", help="linear,spherical,random")
     parser.add_argument("--budget", type=float, default=1.0, help="seconds per library and case")
+    parser.add_argument("--rounds", type=int, default=5, help="timing rounds per case")
     parser.add_argument("--libs", default="pcrl,moocore,pygmo,hvwfg")
     args = parser.parse_args(argv)
     libs = libraries(args.libs.split(","))
@@ -142,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
             for n in map(int, args.n.split(",")):
                 x = make_front(kind, n, d, seed=1000 * d + n)
                 ref = np.full(d, 1.1)
-                values, times = time_calls(libs, x, ref, args.budget)
+                values, times = time_calls(libs, x, ref, args.budget, max(1, args.rounds))
                 base = values[names[0]]
                 for k in names:
                     if abs(values[k] - base) > 1e-9 * abs(base):
