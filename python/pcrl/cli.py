@@ -165,7 +165,8 @@ def cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 def cmd_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``pcrl eval``: metrics of each run, and ONR across them."""
     from pcrl import io as pio
-    from pcrl.evaluate import onr_across, write_eval
+    from pcrl.config import TrainConfig
+    from pcrl.evaluate import eval_stem, onr_across, write_eval
 
     for run in args.runs:
         if not (Path(run) / pio.CONFIG_FILE).exists():
@@ -178,8 +179,13 @@ def cmd_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         for result, onr in zip(results, onr_across([r.values for r in results])):
             result.metrics["eval/onr"] = onr
     for run, result in zip(args.runs, results):
-        write_eval(Path(run), result)
+        # The run's own protocol rewrites eval.json; another one gets files of its own.
+        stem = eval_stem(TrainConfig.from_dict(pio.read_json(Path(run) / pio.CONFIG_FILE)),
+                         bool(result.metrics["eval/stochastic"]),
+                         int(result.metrics["eval/episodes_per_preference"]), args.resolution)
+        write_eval(Path(run), result, stem)
         _print_metrics(run, result.metrics)
+        print(f"wrote {Path(run) / (stem + '.json')}")
     return 0
 
 

@@ -179,8 +179,26 @@ def onr_across(value_sets: Sequence[np.ndarray]) -> list[float]:
     return [float(x) for x in pcrl_core.onr(fronts)]
 
 
-def write_eval(run_dir: Any, result: EvalResult) -> None:
-    """Writes eval.json (metrics + values) and eval.csv (one row per test preference) atomically."""
+def eval_stem(config: TrainConfig, stochastic: bool, episodes: int | None, resolution: float | None) -> str:
+    """File stem of an evaluation: ``eval`` for the run's own protocol, else one naming the protocol.
+
+    A re-evaluation under another protocol (``pcrl eval --stochastic --episodes 10``) thus
+    writes ``eval-stochastic-e10-r0.1.json`` beside the run's ``eval.json`` instead of
+    replacing it.
+    """
+    episodes = episodes or config.eval_episodes
+    resolution = resolution or config.eval_resolution
+    if (stochastic == config.eval_stochastic and episodes == config.eval_episodes
+            and resolution == config.eval_resolution):
+        return "eval"
+    return f"eval-{'stochastic' if stochastic else 'mode'}-e{episodes}-r{resolution:g}"
+
+
+def write_eval(run_dir: Any, result: EvalResult, stem: str = "eval") -> None:
+    """Writes <stem>.json (metrics + values) and <stem>.csv (one row per test preference) atomically.
+
+    The default stem gives the run's ``eval.json`` and ``eval.csv``.
+    """
     from pathlib import Path
 
     from pcrl import io as pio
@@ -190,13 +208,15 @@ def write_eval(run_dir: Any, result: EvalResult) -> None:
     payload = dict(result.metrics)
     payload["prefs"] = result.prefs.tolist()
     payload["values"] = result.values.tolist()
-    pio.atomic_write_json(run_dir / pio.EVAL_JSON, payload)
+    json_name = pio.EVAL_JSON if stem == "eval" else f"{stem}.json"
+    csv_name = pio.EVAL_CSV if stem == "eval" else f"{stem}.csv"
+    pio.atomic_write_json(run_dir / json_name, payload)
     header = [f"p{i}" for i in range(m)] + [f"v{i}" for i in range(m)] + ["cosine_similarity"]
     rows = []
     for p, v in zip(result.prefs, result.values):
         rows.append([f"{x:.6g}" for x in p] + [f"{x:.9g}" for x in v]
                     + [f"{pcrl_core.cosine_similarity(p, v):.9g}"])
-    pio.atomic_write_csv(run_dir / pio.EVAL_CSV, header, rows)
+    pio.atomic_write_csv(run_dir / csv_name, header, rows)
 
 
 __all__ = [
@@ -208,6 +228,7 @@ __all__ = [
     "best_hypervolume",
     "compute_metrics",
     "evaluate",
+    "eval_stem",
     "onr_across",
     "write_eval",
 ]

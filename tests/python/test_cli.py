@@ -138,6 +138,13 @@ def test_eval_and_plot_of_a_trained_run(tmp_path, capsys):
     assert out.count("eval/onr") == 2 and "eval/hypervolume" in out
     payload = json.loads((run / "eval.json").read_text())
     assert 0.0 <= payload["eval/onr"] <= 1.0
+    # Another protocol writes files of its own and leaves the run's eval.json as it was.
+    before = (run / "eval.json").read_bytes()
+    assert cli.main(["eval", "--stochastic", "--episodes", "2", str(run)]) == 0
+    assert (run / "eval.json").read_bytes() == before
+    other_protocol = json.loads((run / "eval-stochastic-e2-r0.5.json").read_text())
+    assert other_protocol["eval/stochastic"] is True and other_protocol["eval/episodes_per_preference"] == 2
+    assert (run / "eval-stochastic-e2-r0.5.csv").exists()
     assert cli.main(["plot", str(run)]) == 0
     for name in ("values_3d.png", "values_pairs.png"):
         path = run / "figures" / name

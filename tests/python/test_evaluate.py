@@ -187,3 +187,22 @@ def test_pcrl_load_is_lazy_and_loads_a_run(tmp_path):
     obs = np.array([0, 0])
     p = np.array([0.2, 0.3, 0.5])
     assert agent.act(obs, p) == int(torch.softmax(trainer.actor(torch.zeros(1, 2), torch.as_tensor(p[None], dtype=torch.float32)), -1).argmax())
+
+
+@pytest.mark.parametrize("stochastic,episodes,resolution,stem", [
+    (False, None, None, "eval"),
+    (False, 1, 0.1, "eval"),
+    (True, 10, None, "eval-stochastic-e10-r0.1"),
+    (False, 3, None, "eval-mode-e3-r0.1"),
+    (False, None, 0.25, "eval-mode-e1-r0.25"),
+])
+def test_eval_stem_names_other_protocols(stochastic, episodes, resolution, stem):
+    assert ev.eval_stem(TrainConfig(), stochastic, episodes, resolution) == stem
+
+
+def test_write_eval_with_a_stem_leaves_eval_json_alone(tmp_path):
+    config = TrainConfig(reward_dim=3, eval_envs=16)
+    result = ev.evaluate(_always(0), config)
+    ev.write_eval(tmp_path, result, "eval-mode-e1-r0.1")
+    assert not (tmp_path / "eval.json").exists()
+    assert (tmp_path / "eval-mode-e1-r0.1.json").exists() and (tmp_path / "eval-mode-e1-r0.1.csv").exists()
