@@ -94,10 +94,13 @@ def _print_metrics(name: str, metrics: dict[str, Any]) -> None:
 
 
 def _evaluate_run(run_dir: Path, *, episodes: int | None = None, stochastic: bool | None = None,
-                  resolution: float | None = None, write: bool = True) -> Any:
-    """Evaluates the agent of a run; writes eval.json / eval.csv when ``write``."""
+                  resolution: float | None = None, write: bool = True) -> tuple[Any, str]:
+    """Evaluates the agent of a run; returns the result and its file stem (``eval.eval_stem``).
+
+    Writes <stem>.json / <stem>.csv when ``write``: eval.json for the run's own protocol.
+    """
     from pcrl.agent import load
-    from pcrl.evaluate import evaluate, write_eval
+    from pcrl.evaluate import eval_stem, evaluate, write_eval
 
     agent = load(run_dir)
     config = agent.config
@@ -107,9 +110,10 @@ def _evaluate_run(run_dir: Path, *, episodes: int | None = None, stochastic: boo
     result = evaluate(agent.policy_fn(deterministic=not sample, seed=config.seed), config,
                       episodes=episodes, resolution=resolution)
     result.metrics["eval/stochastic"] = bool(sample)
+    stem = eval_stem(config, bool(sample), int(result.metrics["eval/episodes_per_preference"]), resolution)
     if write:
-        write_eval(run_dir, result)
-    return result
+        write_eval(run_dir, result, stem)
+    return result, stem
 
 
 def cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -149,7 +153,7 @@ def cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     train_s = time.perf_counter() - start
     print(f"trained {run_dir} in {train_s:.1f} s ({trainer.total_steps} env steps, {trainer.total_updates} updates)")
     if not args.no_eval:
-        result = _evaluate_run(run_dir)
+        result, _ = _evaluate_run(run_dir)
         _print_metrics(f"evaluation of {run_dir}", result.metrics)
         log = pio.MetricsLog(run_dir, offset=(run_dir / pio.METRICS_FILE).stat().st_size)
         log.write({**result.metrics, "train_wall_s": train_s})
@@ -165,24 +169,21 @@ def cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 def cmd_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``pcrl eval``: metrics of each run, and ONR across them."""
     from pcrl import io as pio
-    from pcrl.config import TrainConfig
-    from pcrl.evaluate import eval_stem, onr_across, write_eval
+    from pcrl.evaluate import onr_across, write_eval
 
     for run in args.runs:
         if not (Path(run) / pio.CONFIG_FILE).exists():
             parser.error(f"eval: {run!r} is not a pcrl run directory (no config.json)")
     if args.resolution is not None and not 0.0 < args.resolution <= 1.0:
         parser.error(f"eval --resolution: expected a value in (0, 1], got {args.resolution}")
-    results = [_evaluate_run(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
-                             resolution=args.resolution, write=False) for run in args.runs]
+    evaluated = [_evaluate_run(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
+                               resolution=args.resolution, write=False) for run in args.runs]
+    results = [result for result, _ in evaluated]
     if len(results) > 1:
         for result, onr in zip(results, onr_across([r.values for r in results])):
             result.metrics["eval/onr"] = onr
-    for run, result in zip(args.runs, results):
+    for run, (result, stem) in zip(args.runs, evaluated):
         # The run's own protocol rewrites eval.json; another one gets files of its own.
-        stem = eval_stem(TrainConfig.from_dict(pio.read_json(Path(run) / pio.CONFIG_FILE)),
-                         bool(result.metrics["eval/stochastic"]),
-                         int(result.metrics["eval/episodes_per_preference"]), args.resolution)
         write_eval(Path(run), result, stem)
         _print_metrics(run, result.metrics)
         print(f"wrote {Path(run) / (stem + '.json')}")
