@@ -15,11 +15,14 @@ __all__ = sorted(name for name in dir(_core) if not name.startswith("_"))
 from pcrl import envs  # noqa: E402  (registers the pcrl/... Gymnasium ids)
 
 
-def load(run_dir):
-    """Loads the trained agent of a run directory; ``agent.act(obs, p)`` picks actions (imports torch)."""
+def load(run_dir, which="final"):
+    """Loads the trained agent of a run directory; ``agent.act(obs, p)`` picks actions (imports torch).
+
+    ``which="best"`` loads the best agent of a run trained with ``--select-every``.
+    """
     from pcrl.agent import load as _l
 
-    return _l(run_dir)
+    return _l(run_dir, which)
 
 
 __all__ = sorted([*__all__, "load"])

@@ -84,16 +84,30 @@ class Agent:
         return lambda obs, p: self.act(np.atleast_2d(obs), p, deterministic=deterministic, rng=rng)
 
 
-def load(run_dir: str | os.PathLike) -> Agent:
-    """Loads the agent of a run directory (model.pt, else the last checkpoint)."""
+def load(run_dir: str | os.PathLike, which: str = "final") -> Agent:
+    """Loads the agent of a run directory.
+
+    ``which="final"``: the agent at the end of training (model.pt, else the last checkpoint).
+    ``which="best"``: the best agent a run trained with ``select_every`` kept (best.pt; its
+    round and score are in best.json).
+    """
+    if which not in ("final", "best"):
+        raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"run_dir: expected a pcrl run directory, got {str(run_dir)!r} (not a directory)")
     config = TrainConfig.from_dict(pio.read_json(run_dir / pio.CONFIG_FILE))
-    model_path = run_dir / pio.MODEL_FILE
-    path = model_path if model_path.exists() else run_dir / pio.CHECKPOINT_FILE
-    if not path.exists():
-        raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has neither {pio.MODEL_FILE} nor {pio.CHECKPOINT_FILE}")
+    if which == "best":
+        path = run_dir / pio.BEST_MODEL_FILE
+        if not path.exists():
+            raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has no {pio.BEST_MODEL_FILE} "
+                                    f"(train with --select-every N to keep the best agent)")
+    else:
+        model_path = run_dir / pio.MODEL_FILE
+        path = model_path if model_path.exists() else run_dir / pio.CHECKPOINT_FILE
+        if not path.exists():
+            raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has neither {pio.MODEL_FILE} "
+                                    f"nor {pio.CHECKPOINT_FILE}")
     state = torch.load(path, weights_only=False)
     actor_state = state["actor"]
     # The action count comes from the saved last linear layer.

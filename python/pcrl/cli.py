@@ -51,6 +51,9 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     ev.add_argument("--episodes", type=_positive_int, help="episodes per test preference (default: the run's)")
     ev.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mode")
     ev.add_argument("--resolution", type=float, help="grid step of the test preferences (default 0.1)")
+    ev.add_argument("--agent", choices=("final", "best"), default="final",
+                    help="the agent at the end of training (default) or the best one kept by --select-every; "
+                         "the best agent's files are named best-eval*.json/csv")
 
     plot = sub.add_parser("plot", help="draw the figures of a run",
                           description="Pareto-front views (Fig. 4) and, for MO-Reacher, tip heatmaps (Fig. 6).")
@@ -94,23 +97,22 @@ def _print_metrics(name: str, metrics: dict[str, Any]) -> None:
 
 
 def _evaluate_run(run_dir: Path, *, episodes: int | None = None, stochastic: bool | None = None,
-                  resolution: float | None = None, write: bool = True) -> tuple[Any, str]:
+                  resolution: float | None = None, write: bool = True, which: str = "final") -> tuple[Any, str]:
     """Evaluates the agent of a run; returns the result and its file stem (``eval.eval_stem``).
 
-    Writes <stem>.json / <stem>.csv when ``write``: eval.json for the run's own protocol.
+    Writes <stem>.json / <stem>.csv when ``write``: eval.json for the run's own protocol, and
+    best-<stem> for the best agent of a run trained with ``--select-every`` (``which="best"``).
     """
     from pcrl.agent import load
-    from pcrl.evaluate import eval_stem, evaluate, write_eval
+    from pcrl.evaluate import eval_stem, evaluate_agent, write_eval
 
-    agent = load(run_dir)
+    agent = load(run_dir, which=which)
     config = agent.config
-    sample = config.eval_stochastic if stochastic is None else stochastic
-    if sample and episodes is None and config.env == "fruit-tree":
-        episodes = 10
-    result = evaluate(agent.policy_fn(deterministic=not sample, seed=config.seed), config,
-                      episodes=episodes, resolution=resolution)
-    result.metrics["eval/stochastic"] = bool(sample)
-    stem = eval_stem(config, bool(sample), int(result.metrics["eval/episodes_per_preference"]), resolution)
+    result = evaluate_agent(agent, config, stochastic=stochastic, episodes=episodes, resolution=resolution)
+    stem = eval_stem(config, result.metrics["eval/stochastic"], int(result.metrics["eval/episodes_per_preference"]),
+                     resolution)
+    if which == "best":
+        stem = "best-" + stem
     if write:
         write_eval(run_dir, result, stem)
     return result, stem
@@ -158,6 +160,12 @@ def cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         log = pio.MetricsLog(run_dir, offset=(run_dir / pio.METRICS_FILE).stat().st_size)
         log.write({**result.metrics, "train_wall_s": train_s})
         log.close()
+        if config.select_every and (run_dir / pio.BEST_MODEL_FILE).exists():
+            best = pio.read_json(run_dir / pio.BEST_JSON)
+            result, stem = _evaluate_run(run_dir, which="best")
+            _print_metrics(f"evaluation of the best agent (round {best['round']}, by {best['metric']}) of {run_dir}",
+                           result.metrics)
+            print(f"wrote {run_dir / (stem + '.json')}")
     if not args.no_plots and not args.no_eval:
         from pcrl.plots import plot_run
 
@@ -176,8 +184,13 @@ def cmd_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             parser.error(f"eval: {run!r} is not a pcrl run directory (no config.json)")
     if args.resolution is not None and not 0.0 < args.resolution <= 1.0:
         parser.error(f"eval --resolution: expected a value in (0, 1], got {args.resolution}")
+    if args.agent == "best":
+        for run in args.runs:
+            if not (Path(run) / pio.BEST_MODEL_FILE).exists():
+                parser.error(f"eval --agent best: {run!r} has no {pio.BEST_MODEL_FILE} "
+                             f"(train it with --select-every N to keep its best agent)")
     evaluated = [_evaluate_run(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
-                               resolution=args.resolution, write=False) for run in args.runs]
+                               resolution=args.resolution, write=False, which=args.agent) for run in args.runs]
     results = [result for result, _ in evaluated]
     if len(results) > 1:
         for result, onr in zip(results, onr_across([r.values for r in results])):

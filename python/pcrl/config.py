@@ -27,6 +27,9 @@ from typing import Any
 #: Update methods of the PCRL scheme (the MOO core's directions plus two baselines).
 METHODS = ("preco", "ls", "sdmgrad", "epo", "cagrad", "mgda", "capql-style", "pdmorl-style")
 
+#: Metrics that can pick a run's best agent, and the eval/... key each one reads.
+SELECT_METRICS = {"hv": "eval/hypervolume", "cs": "eval/cosine_similarity"}
+
 #: Environments the trainer knows, by short name, with their pcrl gymnasium ids.
 ENV_IDS = {"fruit-tree": "pcrl/fruit-tree-v0", "mo-reacher": "pcrl/mo-reacher-v5"}
 
@@ -105,6 +108,10 @@ class TrainConfig:
     """Evaluate the sampling policy instead of its mode (argmax action)."""
     eval_envs: int = 256
     """Parallel envs used by the evaluation."""
+    select_every: int = 0
+    """Evaluate on the test grid every this many rounds and keep the best agent as best.pt (0: off; the paper picks each run's best)."""
+    select_metric: str = "hv"
+    """Metric that picks the best agent: hv (hypervolume) or cs (mean cosine similarity)."""
     checkpoint_every: int = 10
     """Write a checkpoint every this many rounds (a round: each parallel env runs E episodes with its p)."""
     torch_threads: int = 1
@@ -161,6 +168,8 @@ class TrainConfig:
         need(0.0 < self.eval_resolution <= 1.0, "eval_resolution", "a value in (0, 1]")
         need(0.0 < self.eval_gamma <= 1.0, "eval_gamma", "a value in (0, 1]")
         need(self.eval_envs >= 1, "eval_envs", ">= 1")
+        need(self.select_every >= 0, "select_every", ">= 0 (0: no selection)")
+        need(self.select_metric in SELECT_METRICS, "select_metric", " or ".join(SELECT_METRICS))
         need(self.checkpoint_every >= 1, "checkpoint_every", ">= 1")
         need(self.torch_threads >= 1, "torch_threads", ">= 1")
         need(self.env_threads >= 1, "env_threads", ">= 1")
@@ -287,6 +296,8 @@ def add_config_arguments(parser: Any, skip: tuple[str, ...] = ()) -> None:
             kwargs["choices"] = ("auto", "identity", "fruit-tree", "fruit-tree-path")
         if f.name == "direction_normalization":
             kwargs["choices"] = ("group", "batch", "none")
+        if f.name == "select_metric":
+            kwargs["choices"] = tuple(SELECT_METRICS)
         parser.add_argument(flag, **kwargs)
 
 
@@ -302,6 +313,7 @@ def build_config(env: str, preset: str | None, overrides: dict[str, Any]) -> Tra
 
 __all__ = [
     "METHODS",
+    "SELECT_METRICS",
     "ENV_IDS",
     "PRESETS",
     "TrainConfig",

@@ -173,6 +173,23 @@ def evaluate(policy: PolicyFn, config: TrainConfig, *, episodes: int | None = No
     return EvalResult(prefs=prefs, values=values, metrics=metrics)
 
 
+def evaluate_agent(agent: Any, config: TrainConfig, *, stochastic: bool | None = None, episodes: int | None = None,
+                   resolution: float | None = None) -> EvalResult:
+    """Evaluates a ``pcrl.Agent`` under a run's protocol, or under the one given.
+
+    ``stochastic`` None means the run's own (``config.eval_stochastic``). A sampling policy
+    on Fruit-Tree gets 10 episodes per preference unless ``episodes`` says otherwise (Table
+    13); its samples come from a generator seeded with the run seed, so the result repeats.
+    """
+    sample = config.eval_stochastic if stochastic is None else bool(stochastic)
+    if sample and episodes is None and config.env == "fruit-tree":
+        episodes = 10
+    result = evaluate(agent.policy_fn(deterministic=not sample, seed=config.seed), config,
+                      episodes=episodes, resolution=resolution)
+    result.metrics["eval/stochastic"] = sample
+    return result
+
+
 def onr_across(value_sets: Sequence[np.ndarray]) -> list[float]:
     """ONR (eq. 22) of each value set against the union of all of them."""
     fronts = [np.ascontiguousarray(v, dtype=np.float64) for v in value_sets]
@@ -228,6 +245,7 @@ __all__ = [
     "best_hypervolume",
     "compute_metrics",
     "evaluate",
+    "evaluate_agent",
     "eval_stem",
     "onr_across",
     "write_eval",

@@ -20,6 +20,8 @@ CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.jsonl"
 CHECKPOINT_FILE = "checkpoint.pt"
 MODEL_FILE = "model.pt"
+BEST_MODEL_FILE = "best.pt"
+BEST_JSON = "best.json"
 EVAL_JSON = "eval.json"
 EVAL_CSV = "eval.csv"
 FIGURES_DIR = "figures"
@@ -136,6 +138,8 @@ __all__ = [
     "METRICS_FILE",
     "CHECKPOINT_FILE",
     "MODEL_FILE",
+    "BEST_MODEL_FILE",
+    "BEST_JSON",
     "EVAL_JSON",
     "EVAL_CSV",
     "FIGURES_DIR",

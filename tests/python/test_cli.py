@@ -70,6 +70,7 @@ def test_config_round_trips_and_rejects_unknown_fields():
     ("method", "sgd", "method"), ("reward_dim", 7, "reward_dim"), ("depth", 4, "depth"),
     ("gamma", 1.5, "gamma"), ("cagrad_c", 1.0, "cagrad_c"), ("num_envs", 0, "num_envs"),
     ("timesteps_per_update", 1, "timesteps_per_update"), ("seed", -1, "seed"),
+    ("select_every", -1, "select_every"), ("select_metric", "onr", "select_metric"),
 ])
 def test_validate_names_the_field(field, value, match):
     config = TrainConfig(**{field: value})
@@ -88,6 +89,8 @@ def test_validate_names_the_field(field, value, match):
     (["eval", "/nonexistent/run"], "not a pcrl run directory"),
     (["plot", "/nonexistent/run"], "not a pcrl run directory"),
     (["eval", "x", "--episodes", "0"], "expected a positive integer"),
+    (["train", "fruit-tree", "--select-metric", "onr"], "invalid choice: 'onr'"),
+    (["eval", "x", "--agent", "worst"], "invalid choice: 'worst'"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_bad_input_is_a_clear_argparse_error(argv, message, capsys):
@@ -145,6 +148,12 @@ def test_eval_and_plot_of_a_trained_run(tmp_path, capsys):
     other_protocol = json.loads((run / "eval-stochastic-e2-r0.5.json").read_text())
     assert other_protocol["eval/stochastic"] is True and other_protocol["eval/episodes_per_preference"] == 2
     assert (run / "eval-stochastic-e2-r0.5.csv").exists()
+    # A run trained without --select-every has no best agent: a clear error, no file written.
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["eval", "--agent", "best", str(run)])
+    assert exit_info.value.code == 2
+    assert "has no best.pt" in capsys.readouterr().err
+    assert not list(run.glob("best-*"))
     assert cli.main(["plot", str(run)]) == 0
     for name in ("values_3d.png", "values_pairs.png"):
         path = run / "figures" / name

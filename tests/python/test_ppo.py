@@ -312,12 +312,14 @@ def _final(run: Path) -> dict:
     return {"eval": result, "train": train_records}
 
 
-def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize("extra", [(), ("--select-every", "3")], ids=["plain", "with-selection"])
+def test_resume_after_kill_equals_uninterrupted_run(extra, tmp_path):
     straight = tmp_path / "straight"
-    out = subprocess.run(_train_cmd(straight), capture_output=True, text=True, env=_env(), timeout=120)
+    out = subprocess.run(_train_cmd(straight, extra), capture_output=True, text=True, env=_env(), timeout=120)
     assert out.returncode == 0, out.stderr
     killed = tmp_path / "killed"
-    proc = subprocess.Popen(_train_cmd(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env())
+    proc = subprocess.Popen(_train_cmd(killed, extra), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=_env())
     checkpoint = killed / "checkpoint.pt"
     deadline = time.time() + 60
     # Kill the run as soon as its first checkpoint exists (well before its 12 rounds end).
@@ -336,6 +338,51 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
     assert len(b["train"]) == 12
     assert a["train"] == b["train"]
     assert a["eval"] == b["eval"]
+    if extra:
+        assert json.loads((straight / "best.json").read_text()) == json.loads((killed / "best.json").read_text())
+        assert (killed / "best-eval.json").read_bytes() == (straight / "best-eval.json").read_bytes()
+
+
+def _select_records(run: Path) -> list[dict]:
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    return [r for r in map(json.loads, lines) if "select/round" in r]
+
+
+@pytest.mark.parametrize("metric", ["hv", "cs"])
+def test_best_agent_selection_keeps_the_best_evaluated_agent(metric, tmp_path):
+    plain, selected = tmp_path / "plain", tmp_path / "selected"
+    for run, extra in ((plain, ()), (selected, ("--select-every", "5", "--select-metric", metric))):
+        out = subprocess.run(_train_cmd(run, extra), capture_output=True, text=True, env=_env(), timeout=120)
+        assert out.returncode == 0, out.stderr
+    # Selection evaluates without touching the training streams: the same run, the same result.
+    assert _final(plain) == _final(selected)
+    assert not (plain / "best.pt").exists()
+    records = _select_records(selected)
+    # 12 rounds, every 5th and the last: after rounds 4, 9 and 11 (0-based).
+    assert [r["select/round"] for r in records] == [4, 9, 11]
+    key = {"hv": "select/hypervolume", "cs": "select/cosine_similarity"}[metric]
+    scores = [r[key] for r in records]
+    assert [r["select/score"] for r in records] == scores
+    best = json.loads((selected / "best.json").read_text())
+    first_max = int(np.argmax(scores))
+    assert best["metric"] == metric and best["score"] == max(scores)
+    assert best["round"] == records[first_max]["select/round"]
+    assert [r["select/improved"] for r in records] == [i == 0 or s > max(scores[:i]) for i, s in enumerate(scores)]
+    # The last selection evaluates the final agent: its metrics are eval.json's.
+    final = json.loads((selected / "eval.json").read_text())
+    assert records[-1]["select/hypervolume"] == final["eval/hypervolume"]
+    # best.pt holds the agent that scored: evaluated again (greedy, deterministic env) it repeats exactly.
+    again = json.loads((selected / "best-eval.json").read_text())
+    assert {k: again[k] for k in best["metrics"]} == best["metrics"]
+    from pcrl.agent import load
+    from pcrl.evaluate import evaluate_agent
+
+    agent = load(selected, which="best")
+    assert evaluate_agent(agent, agent.config).metrics == best["metrics"]
+    with pytest.raises(FileNotFoundError, match="best.pt"):
+        load(plain, which="best")
+    with pytest.raises(ValueError, match="which"):
+        load(plain, which="latest")
 
 
 def test_training_is_deterministic_across_processes_and_seeds_differ(tmp_path):

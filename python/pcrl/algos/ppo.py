@@ -202,6 +202,8 @@ class PPOTrainer:
         self.total_steps = 0
         self.total_updates = 0
         self.metrics_offset: int | None = None
+        #: The best agent so far when ``select_every`` > 0: round, steps, score and metrics.
+        self.best: dict[str, Any] | None = None
 
     # ---- checkpoints -------------------------------------------------------------------
 
@@ -220,6 +222,7 @@ class PPOTrainer:
             "total_steps": self.total_steps,
             "total_updates": self.total_updates,
             "metrics_offset": self.metrics_offset,
+            "best": self.best,
             # Each round re-derives its generators and env seeds from (seed, round); the
             # global states are kept too so that code outside the loop resumes identically.
             "rng": {
@@ -242,6 +245,7 @@ class PPOTrainer:
         self.total_steps = int(state["total_steps"])
         self.total_updates = int(state["total_updates"])
         self.metrics_offset = state["metrics_offset"]
+        self.best = state.get("best")
         torch.set_rng_state(state["rng"]["torch"])
         np.random.set_state(state["rng"]["numpy"])
         random.setstate(state["rng"]["python"])
@@ -255,6 +259,46 @@ class PPOTrainer:
         path = self.run_dir / pio.CHECKPOINT_FILE
         if path.exists():
             self.load_state_dict(torch.load(path, weights_only=False))
+
+    # ---- best-agent selection ---------------------------------------------------------
+
+    def _model_state(self) -> dict[str, Any]:
+        """What model.pt and best.pt hold: the config and both networks."""
+        return {
+            "config": self.config.to_dict(),
+            "obs_dim": self.obs_dim,
+            "num_actions": self.num_actions,
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+        }
+
+    def _select(self, log: Any) -> None:
+        """Evaluates the current agent on the test grid; keeps it as best.pt if it beats the best so far.
+
+        The paper tests each run's best-performing agent (App. D); this is that selection, on
+        the run's own evaluation protocol and test grid, so the best agent's score is a
+        selected maximum, not an independent estimate. Ties keep the earlier agent. The
+        evaluation draws from its own seeded generators, so training continues exactly as
+        it would without it.
+        """
+        from pcrl.agent import Agent
+        from pcrl.config import SELECT_METRICS
+        from pcrl.evaluate import evaluate_agent
+
+        cfg = self.config
+        result = evaluate_agent(Agent(cfg, self.actor), cfg)
+        self.actor.train()
+        score = float(result.metrics[SELECT_METRICS[cfg.select_metric]])
+        improved = self.best is None or score > self.best["score"]
+        record: dict[str, Any] = {"select/round": self.next_round - 1, "select/score": score,
+                                  "select/improved": improved}
+        record.update({"select/" + k.split("/", 1)[1]: v for k, v in result.metrics.items()})
+        log.write(record, step=self.total_steps)
+        if improved:
+            self.best = {"round": self.next_round - 1, "steps": self.total_steps, "updates": self.total_updates,
+                         "metric": cfg.select_metric, "score": score, "metrics": dict(result.metrics)}
+            pio.atomic_torch_save(self.run_dir / pio.BEST_MODEL_FILE, self._model_state())
+            pio.atomic_write_json(self.run_dir / pio.BEST_JSON, self.best)
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -401,6 +445,9 @@ class PPOTrainer:
                 record["wall_s"] = time.perf_counter() - start
                 log.write(record, step=self.total_steps)
                 self.next_round = r + 1
+                if cfg.select_every and (self.next_round % cfg.select_every == 0
+                                         or self.next_round == self.num_rounds):
+                    self._select(log)
                 self.metrics_offset = log.offset
                 if self.next_round % cfg.checkpoint_every == 0 or self.next_round == self.num_rounds:
                     self.save_checkpoint()
@@ -411,13 +458,7 @@ class PPOTrainer:
             if bar is not None:
                 bar.close()
             log.close()
-        pio.atomic_torch_save(self.run_dir / pio.MODEL_FILE, {
-            "config": cfg.to_dict(),
-            "obs_dim": self.obs_dim,
-            "num_actions": self.num_actions,
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-        })
+        pio.atomic_torch_save(self.run_dir / pio.MODEL_FILE, self._model_state())
 
     def close(self) -> None:
         """Closes the envs."""
