@@ -261,16 +261,18 @@ void bind_moo(py::module_& m) {
   // ---- directions ----
   m.def(
       "preco_direction",
-      [](py::handle J, py::handle p, double lam, py::object v, bool return_coeffs) {
+      [](py::handle J, py::handle p, double lam, py::object v, double eta, bool return_coeffs) {
         require(v, "preco_direction",
                 "'v': the value estimate v (m entries); PreCo's similarity gradient psi_grad(p, v) depends on it");
         DirectionParams params;
         params.lam = lam;
+        params.eta = eta;
         return run_direction(Method::preco, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
       },
-      py::arg("J"), py::arg("p"), py::arg("lam"), py::arg("v") = py::none(), py::kw_only(),
+      py::arg("J"), py::arg("p"), py::arg("lam"), py::arg("v") = py::none(), py::kw_only(), py::arg("eta") = 0.0,
       py::arg("return_coeffs") = false,
       "PreCo (eq. 6-7): d = J^T (w* + lam u), u = psi_grad(p, v), w* = argmin_w ||J^T (w + lam u)||.\n"
+      "eta > 0 uses u = psi_prime_grad(p, v, eta) (App. F.2, eq. 38) instead of eq. 44.\n"
       "v is required. Returns d (B,) with J's dtype, or (d, c) with c (m,) float64 when return_coeffs.");
   m.def(
       "ls_direction",
@@ -300,33 +302,36 @@ void bind_moo(py::module_& m) {
       "SDMGrad (eq. 14-15): d = J^T (w* + lam p), w* = argmin_w ||J^T (w + lam p)||.");
   m.def(
       "epo_direction",
-      [](py::handle J, py::handle p, py::object v, py::object eps, bool return_coeffs) {
+      [](py::handle J, py::handle p, py::object v, py::object eps, double eta, bool return_coeffs) {
         require(v, "epo_direction", "'v': the value estimate v (m entries); EPO's mode switch depends on it");
         require(eps, "epo_direction", "'eps': the alignment threshold on 1 - CS(p, v)");
         DirectionParams params;
         params.eps = py::float_(eps).cast<double>();
+        params.eta = eta;
         return run_direction(Method::epo, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
       },
       py::arg("J"), py::arg("p"), py::arg("v") = py::none(), py::arg("eps") = py::none(), py::kw_only(),
-      py::arg("return_coeffs") = false,
-      "EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else the MGDA direction.");
+      py::arg("eta") = 0.0, py::arg("return_coeffs") = false,
+      "EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else the MGDA direction.\n"
+      "eta > 0 uses psi_prime_grad(p, v, eta) (eq. 38) as the similarity gradient.");
   m.def(
       "cagrad_direction",
-      [](py::handle J, py::handle p, py::object v, py::object c, bool return_coeffs) {
+      [](py::handle J, py::handle p, py::object v, py::object c, double eta, bool return_coeffs) {
         require(v, "cagrad_direction", "'v': the value estimate v (m entries); the similarity gradient depends on it");
         require(c, "cagrad_direction", "'c': the ball radius factor (the paper uses 0 < c < 1)");
         DirectionParams params;
         params.c = py::float_(c).cast<double>();
+        params.eta = eta;
         return run_direction(Method::cagrad, J, vector_arg(p, "p"), vector_arg(v, "v"), params, return_coeffs);
       },
       py::arg("J"), py::arg("p"), py::arg("v") = py::none(), py::arg("c") = py::none(), py::kw_only(),
-      py::arg("return_coeffs") = false,
+      py::arg("eta") = 0.0, py::arg("return_coeffs") = false,
       "CAGrad-style (eq. 19): argmax_d min_i g_i.d subject to ||d - g_s|| <= c ||g_s||, g_s = J^T psi_grad(p, v),\n"
-      "solved through its dual on the simplex.");
+      "solved through its dual on the simplex. eta > 0 uses psi_prime_grad(p, v, eta) (eq. 38) in g_s.");
   m.def(
       "group_directions",
       [](const std::string& method_name_, py::handle J_obj, py::handle groups_obj, py::handle P_obj, py::object V_obj,
-         double lam, double eps, double c) {
+         double lam, double eps, double c, double eta) {
         const Method method = method_from_name(method_name_);
         py::array J = jacobian_arg(J_obj);
         const Eigen::Index mm = J.shape(0), B = J.shape(1);
@@ -360,6 +365,7 @@ void bind_moo(py::module_& m) {
         params.lam = lam;
         params.eps = eps;
         params.c = c;
+        params.eta = eta;
         Eigen::Map<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>> gm(gi.data(), B);
         Eigen::Map<const RowMatrixXd> Pm(P.data(), ng, mm);
         Eigen::Map<const RowMatrixXd> Vm(V.data(), V.shape(0), V.shape(1));
@@ -388,11 +394,12 @@ void bind_moo(py::module_& m) {
         return py::make_tuple(d_out, C);
       },
       py::arg("method"), py::arg("J"), py::arg("groups"), py::arg("P"), py::arg("V"), py::kw_only(),
-      py::arg("lam") = 1.0, py::arg("eps") = 1e-4, py::arg("c") = 0.5,
+      py::arg("lam") = 1.0, py::arg("eps") = 1e-4, py::arg("c") = 0.5, py::arg("eta") = 0.0,
       "Directions of a batch mixing G preferences in two passes over J: returns (d (B,), C (G, m)) where\n"
       "C[g] are the coefficients of `method` from the columns with groups == g (preference P[g], values V[g])\n"
       "and d[b] = J[:, b] . C[groups[b]]. method is one of preco, ls, mgda, sdmgrad, epo, cagrad;\n"
-      "V may be None for ls, mgda and sdmgrad.");
+      "V may be None for ls, mgda and sdmgrad. eta > 0 gives preco, epo and cagrad the similarity gradient\n"
+      "psi_prime_grad(p, v, eta) of App. F.2 (eq. 38) instead of psi_grad (eq. 44).");
 }
 
 }  // namespace pcrl

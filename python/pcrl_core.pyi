@@ -75,9 +75,11 @@ def min_norm(
     """argmin over the simplex of w^T G w + 2 lam w^T G u (u=None means lam is unused: MGDA)."""
 
 def preco_direction(
-    J: npt.ArrayLike, p: npt.ArrayLike, lam: float, v: npt.ArrayLike, *, return_coeffs: bool = False
+    J: npt.ArrayLike, p: npt.ArrayLike, lam: float, v: npt.ArrayLike, *, eta: float = 0.0,
+    return_coeffs: bool = False
 ) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
-    """PreCo (eq. 6-7): d = J^T (w* + lam u), u = psi_grad(p, v). d has J's dtype; c float64."""
+    """PreCo (eq. 6-7): d = J^T (w* + lam u), u = psi_grad(p, v), or psi_prime_grad(p, v, eta)
+    (eq. 38) when eta > 0. d has J's dtype; c float64."""
 
 def ls_direction(
     J: npt.ArrayLike, p: npt.ArrayLike, *, return_coeffs: bool = False
@@ -95,14 +97,18 @@ def sdmgrad_direction(
     """SDMGrad (eq. 14-15): d = J^T (w* + lam p), w* = argmin ||J^T w + lam J^T p||."""
 
 def epo_direction(
-    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, eps: float, *, return_coeffs: bool = False
+    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, eps: float, *, eta: float = 0.0,
+    return_coeffs: bool = False
 ) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
-    """EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else MGDA."""
+    """EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else MGDA
+    (psi_prime_grad(p, v, eta) when eta > 0)."""
 
 def cagrad_direction(
-    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, c: float, *, return_coeffs: bool = False
+    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, c: float, *, eta: float = 0.0,
+    return_coeffs: bool = False
 ) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
-    """CAGrad-style (eq. 19): max_d min_i g_i.d with ||d - g_s|| <= c ||g_s||, via its dual."""
+    """CAGrad-style (eq. 19): max_d min_i g_i.d with ||d - g_s|| <= c ||g_s||, via its dual
+    (g_s from psi_prime_grad(p, v, eta) when eta > 0)."""
 
 def group_directions(
     method: str,
@@ -114,9 +120,11 @@ def group_directions(
     lam: float = 1.0,
     eps: float = 1e-4,
     c: float = 0.5,
+    eta: float = 0.0,
 ) -> tuple[npt.NDArray[np.floating], Array]:
     """All directions of a batch mixing G preferences in two passes over J: (d (B,), C (G, m)).
-    groups (B,) int in [0, G); P, V (G, m); V may be None for ls/mgda/sdmgrad."""
+    groups (B,) int in [0, G); P, V (G, m); V may be None for ls/mgda/sdmgrad. eta > 0: the
+    eq. 38 similarity gradient psi_prime_grad for preco/epo/cagrad."""
 
 
 # ---- hypervolume and Pareto utilities (bind_hypervolume.cpp) ----

@@ -30,6 +30,10 @@ void check_params(Method method, const DirectionParams& params) {
   if (method == Method::cagrad)
     PCRL_CHECK(std::isfinite(params.c) && params.c >= 0.0, "c: expected a finite ball radius factor >= 0, got ",
                params.c);
+  if (method_uses_values(method))
+    PCRL_CHECK(std::isfinite(params.eta) && params.eta >= 0.0,
+               "eta: expected 0 (the eq. 44 similarity gradient) or a finite temperature > 0 (eq. 38), got ",
+               params.eta);
   PCRL_CHECK(std::isfinite(params.solver.tol) && params.solver.tol >= 0.0,
              "tol: expected a finite tolerance >= 0, got ", params.solver.tol);
   PCRL_CHECK(params.solver.max_iter >= 1, "max_iter: expected at least 1 iteration, got ", params.solver.max_iter);
@@ -99,6 +103,14 @@ MinNormStats cagrad_coeffs(const double* G, Eigen::Index m, const double* u, dou
   return st;
 }
 
+// The similarity gradient u the methods that read v use: eq. 44 (eta = 0) or App. F.2's eq. 38 (eta > 0).
+void similarity_grad(const double* p, const double* v, Eigen::Index m, const DirectionParams& params, double* u) {
+  if (params.eta > 0.0)
+    psi_prime_grad_unchecked(p, v, m, params.eta, u);
+  else
+    psi_grad_unchecked(p, v, m, u);
+}
+
 }  // namespace
 
 // The m x m step on validated inputs: G contiguous row-major m x m, p and v of m entries.
@@ -126,8 +138,8 @@ MinNormStats coeffs_unchecked(Method method, const double* G, Eigen::Index m, co
       st = min_norm_unchecked(G, m, u, 0.0, c, params.solver);
       break;
     case Method::preco:
-      // c = w* + lam u, w* = argmin ||J^T (w + lam u)||, u = psi_grad(p, v).
-      psi_grad_unchecked(p, v, m, u);
+      // c = w* + lam u, w* = argmin ||J^T (w + lam u)||, u = the similarity gradient.
+      similarity_grad(p, v, m, params, u);
       st = min_norm_unchecked(G, m, u, params.lam, w, params.solver);
       for (Eigen::Index i = 0; i < m; ++i) c[i] = w[i] + params.lam * u[i];
       break;
@@ -139,7 +151,7 @@ MinNormStats coeffs_unchecked(Method method, const double* G, Eigen::Index m, co
     case Method::epo:
       // Similarity gradient while 1 - CS(p, v) > eps, the MGDA weights once aligned.
       if (1.0 - cosine_unchecked(p, v, m) > params.eps) {
-        psi_grad_unchecked(p, v, m, c);
+        similarity_grad(p, v, m, params, c);
         st.converged = true;
       } else {
         std::fill(u, u + m, 0.0);
@@ -147,7 +159,7 @@ MinNormStats coeffs_unchecked(Method method, const double* G, Eigen::Index m, co
       }
       break;
     case Method::cagrad:
-      psi_grad_unchecked(p, v, m, u);
+      similarity_grad(p, v, m, params, u);
       st = cagrad_coeffs(G, m, u, params.c, params.solver, w, c);
       break;
   }

@@ -72,6 +72,25 @@ double cosine_unchecked(const double* p, const double* v, Eigen::Index m) {
   return cosine(pm, vm);
 }
 
+void psi_prime_grad_unchecked(const double* p, const double* v, Eigen::Index m, double eta, double* out) {
+  Eigen::Map<const Eigen::VectorXd> pm(p, m), vm(v, m);
+  Eigen::Map<Eigen::VectorXd> om(out, m);
+  const double a = std::exp(-(1.0 - cosine(pm, vm)) / eta);
+  // r+ = eq. 44 with negative components (only where p_i = 0) clipped, normalised in l1.
+  residual(pm, vm, om);
+  double l1 = 0.0;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    om[i] = std::max(om[i], 0.0);
+    l1 += om[i];
+  }
+  if (!(l1 > 0.0)) {
+    om = pm;
+    return;
+  }
+  // Convex combination of p and r+ / ||r+||_1.
+  for (Eigen::Index i = 0; i < m; ++i) om[i] = a * pm[i] + (1.0 - a) * (om[i] / l1);
+}
+
 }  // namespace detail
 
 double psi(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
@@ -123,20 +142,8 @@ void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref
   detail::check_pair(p, v);
   detail::check_out(out, p.size());
   PCRL_CHECK(std::isfinite(eta) && eta > 0.0, "eta: expected a finite temperature > 0, got ", eta);
-  const double a = std::exp(-(1.0 - detail::cosine(p, v)) / eta);
-  // r+ = eq. 44 with negative components (only where p_i = 0) clipped, normalised in l1.
-  detail::residual(p, v, out);
-  double l1 = 0.0;
-  for (Eigen::Index i = 0; i < out.size(); ++i) {
-    out[i] = std::max(out[i], 0.0);
-    l1 += out[i];
-  }
-  if (!(l1 > 0.0)) {
-    out = p;
-    return;
-  }
-  // Convex combination of p and r+ / ||r+||_1.
-  for (Eigen::Index i = 0; i < out.size(); ++i) out[i] = a * p[i] + (1.0 - a) * (out[i] / l1);
+  // Eigen::Ref<VectorXd> is contiguous (inner stride 1), so the raw pointers are the vectors.
+  detail::psi_prime_grad_unchecked(p.data(), v.data(), p.size(), eta, out.data());
 }
 
 Eigen::VectorXd psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p,

@@ -20,6 +20,7 @@ import ast
 import dataclasses
 import inspect
 import json
+import math
 import textwrap
 from dataclasses import dataclass, fields
 from typing import Any
@@ -88,6 +89,8 @@ class TrainConfig:
     """Lambda of PreCo and SDMGrad at the first update (Fruit-Tree value is pcrl's choice; the paper is silent)."""
     lam_end: float = 5.0
     """Lambda at the last update; lambda increases linearly in between (App. D)."""
+    psi_eta: float = 0.0
+    """Similarity gradient of preco, epo, cagrad: 0 is eq. 44; eta > 0 is App. F.2's eq. 38 (on the simplex) with that eta."""
     epo_eps: float = 3e-4
     """EPO's similarity threshold epsilon (App. B.2, eq. 16-17)."""
     cagrad_c: float = 0.1
@@ -160,6 +163,7 @@ class TrainConfig:
         need(self.max_grad_norm >= 0, "max_grad_norm", ">= 0")
         need(self.lam_start >= 0, "lam_start", ">= 0")
         need(self.lam_end >= 0, "lam_end", ">= 0")
+        need(math.isfinite(self.psi_eta) and self.psi_eta >= 0, "psi_eta", "0 (eq. 44) or a finite eta > 0 (eq. 38)")
         need(self.epo_eps >= 0, "epo_eps", ">= 0")
         need(0.0 < self.cagrad_c < 1.0, "cagrad_c", "a value in (0, 1)")
         need(self.entropy_alpha >= 0, "entropy_alpha", ">= 0")

@@ -102,6 +102,58 @@ TEST_CASE("preco: eq. 6-7 optimality; lam = 0 is MGDA", "[directions]") {
   }
 }
 
+TEST_CASE("eta > 0: preco, epo and cagrad use the eq. 38 similarity gradient psi_prime_grad", "[directions]") {
+  for (std::uint64_t seed = 0; seed < 100; ++seed) {
+    CAPTURE(seed);
+    std::mt19937_64 rng(seed + 1000);
+    const Eigen::Index m = 2 + static_cast<Eigen::Index>(seed % 5);
+    const pcrl::RowMatrixXd J = random_jacobian(m, 40, rng, 1.0);
+    const Eigen::VectorXd p = pcrl::sample_preferences(1, m, seed + 3).row(0).transpose();
+    const Eigen::VectorXd v = random_vector(m, rng, 3.0).cwiseAbs();
+    const double eta = 0.05 + 0.1 * static_cast<double>(seed % 4);
+    pcrl::DirectionParams params;
+    params.lam = 0.5 + 0.25 * static_cast<double>(seed % 8);
+    params.eta = eta;
+    const Eigen::VectorXd u = pcrl::psi_prime_grad(p, v, eta);
+    // The eq. 38 gradient is a convex weight, so lam u has at most lam in l1 whatever v / p is.
+    CHECK(u.minCoeff() >= 0.0);
+    CHECK(u.sum() == Approx(1.0));
+    // preco: the min-norm point of conv{g_i + lam J^T u}, with c = w* + lam u.
+    const pcrl::Direction r = pcrl::direction(pcrl::Method::preco, J, p, v, params);
+    const Eigen::VectorXd w = r.c - params.lam * u;
+    CHECK(w.minCoeff() >= -1e-15);
+    CHECK(w.sum() == Approx(1.0));
+    const Eigen::VectorXd gs = J.transpose() * u;
+    const double scale = (J * J.transpose()).diagonal().maxCoeff() * (1.0 + params.lam) * (1.0 + params.lam);
+    CHECK(min_norm_certificate(J, params.lam * gs, r.d) >= -1e-10 * scale);
+    // The eta = 0 default is eq. 44, and the two differ unless v is on the ray along p.
+    pcrl::DirectionParams psi = params;
+    psi.eta = 0.0;
+    const pcrl::Direction r44 = pcrl::direction(pcrl::Method::preco, J, p, v, psi);
+    const pcrl::Direction ref44 = pcrl::preco_direction(J, p, params.lam, v);
+    CHECK(r44.c == ref44.c);
+    CHECK((r44.c - r.c).cwiseAbs().maxCoeff() > 1e-6);
+    // epo's first mode is c = u; cagrad's ball is centred at J^T u.
+    pcrl::DirectionParams epo = params;
+    epo.eps = 0.0;
+    if (pcrl::cosine_similarity(p, v) < 1.0) CHECK(pcrl::direction(pcrl::Method::epo, J, p, v, epo).c == u);
+    pcrl::DirectionParams cag = params;
+    cag.c = 0.4;
+    const pcrl::Direction rc = pcrl::direction(pcrl::Method::cagrad, J, p, v, cag);
+    CHECK((rc.d - gs).norm() <= 0.4 * gs.norm() * (1.0 + 1e-9) + 1e-12);
+  }
+  std::mt19937_64 rng(3);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 10, rng);
+  pcrl::DirectionParams bad;
+  bad.eta = -0.1;
+  const Eigen::Vector3d p(0.2, 0.3, 0.5), v(1, 2, 3);
+  CHECK(throws_with([&] { pcrl::direction(pcrl::Method::preco, J, p, v, bad); }, "eta: expected"));
+  bad.eta = NAN;
+  CHECK(throws_with([&] { pcrl::direction(pcrl::Method::cagrad, J, p, v, bad); }, "eta: expected"));
+  // Methods that do not read v ignore eta.
+  CHECK_NOTHROW(pcrl::direction(pcrl::Method::ls, J, p, v, bad));
+}
+
 TEST_CASE("sdmgrad: eq. 14-15 with the LS gradient", "[directions]") {
   for (std::uint64_t seed = 0; seed < 100; ++seed) {
     CAPTURE(seed);

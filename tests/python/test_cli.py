@@ -71,6 +71,7 @@ def test_config_round_trips_and_rejects_unknown_fields():
     ("gamma", 1.5, "gamma"), ("cagrad_c", 1.0, "cagrad_c"), ("num_envs", 0, "num_envs"),
     ("timesteps_per_update", 1, "timesteps_per_update"), ("seed", -1, "seed"),
     ("select_every", -1, "select_every"), ("select_metric", "onr", "select_metric"),
+    ("psi_eta", -0.1, "psi_eta"), ("psi_eta", float("nan"), "psi_eta"),
 ])
 def test_validate_names_the_field(field, value, match):
     config = TrainConfig(**{field: value})

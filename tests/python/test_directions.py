@@ -19,6 +19,15 @@ def ref_psi_grad(p, v):
     return np.max(v[s] / p[s]) * p - v
 
 
+def ref_psi_prime_grad(p, v, eta):
+    """App. F.2 (eq. 38) with the exponent's sign that makes its weight convex: a p + (1 - a) r+ / |r+|_1."""
+    nv = np.linalg.norm(v)
+    cs = 0.0 if nv == 0 else p @ v / (np.linalg.norm(p) * nv)
+    a = np.exp(-(1 - cs) / eta)
+    r = np.maximum(ref_psi_grad(p, v), 0.0)
+    return p.copy() if r.sum() <= 0 else a * p + (1 - a) * r / r.sum()
+
+
 def qp_weights(G, u, lam):
     """Independent min-norm weights (quadprog; a tiny ridge keeps G positive definite)."""
     m = len(G)
@@ -28,10 +37,14 @@ def qp_weights(G, u, lam):
     return quadprog.solve_qp(2 * G + ridge * np.eye(m), -2 * lam * G @ u, C, b, meq=1)[0]
 
 
-def ref_coeffs(method, J, p, v, lam=1.0, eps=1e-4, c=0.5):
-    """A straightforward numpy reference of every method's coefficients."""
+def ref_coeffs(method, J, p, v, lam=1.0, eps=1e-4, c=0.5, eta=0.0):
+    """A straightforward numpy reference of every method's coefficients (eta > 0: eq. 38's similarity gradient)."""
     G = J @ J.T
     m = len(G)
+    if eta > 0:
+        ref_psi_grad = lambda p, v: ref_psi_prime_grad(p, v, eta)  # noqa: E731
+    else:
+        ref_psi_grad = globals()["ref_psi_grad"]
     if method == "ls":
         return p.copy()
     if method == "mgda":
@@ -140,6 +153,28 @@ def test_directions_match_numpy_reference(method, seed):
     tol = 1e-5 if method == "cagrad" else 1e-7
     np.testing.assert_allclose(d, J.T @ c_ref, atol=tol * (1 + np.abs(J.T @ c_ref).max()), err_msg=f"seed {seed}")
     np.testing.assert_array_equal(call(method, J, p, v, lam=0.3 * (seed % 5)), d)
+
+
+@pytest.mark.parametrize("method", ["preco", "epo", "cagrad"])
+@pytest.mark.parametrize("seed", range(10))
+def test_eta_gives_the_eq38_similarity_gradient(method, seed):
+    J, p, v = instance(seed + 100)
+    v = np.abs(v) + 0.1
+    eta, lam = 0.05 + 0.05 * (seed % 4), 0.5 + 0.5 * (seed % 3)
+    d, c = call(method, J, p, v, lam=lam, eps=0.0, c=0.4, eta=eta, return_coeffs=True)
+    c_ref = ref_coeffs(method, J, p, v, lam=lam, eps=0.0, c=0.4, eta=eta)
+    tol = 1e-5 if method == "cagrad" else 1e-7
+    np.testing.assert_allclose(d, J.T @ c_ref, atol=tol * (1 + np.abs(J.T @ c_ref).max()), err_msg=f"seed {seed}")
+    u = np.asarray(pc.psi_prime_grad(p, v, eta))
+    np.testing.assert_allclose(u, ref_psi_prime_grad(p, v, eta), rtol=1e-12, err_msg=f"seed {seed}")
+    # eta = 0 (the default) is eq. 44, a different direction unless v lies on the ray along p.
+    d44 = call(method, J, p, v, lam=lam, eps=0.0, c=0.4)
+    np.testing.assert_array_equal(call(method, J, p, v, lam=lam, eps=0.0, c=0.4, eta=0.0), d44)
+    assert np.abs(d44 - d).max() > 1e-6, f"seed {seed}"
+    # Grouped: the same coefficients per group.
+    groups = np.zeros(J.shape[1], np.int64)
+    dg, C = pc.group_directions(method, J, groups, p[None], v[None], lam=lam, eps=0.0, c=0.4, eta=eta)
+    np.testing.assert_allclose(C[0], c, rtol=0, atol=1e-12 * (1 + np.abs(c).max()), err_msg=f"seed {seed}")
 
 
 @pytest.mark.parametrize("seed", range(30))
@@ -339,6 +374,10 @@ BAD = [
     (lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None], lam=-1.0),
      "lam: expected"),
     (lambda: pc.preco_direction(torch.ones(3, 4, requires_grad=True), GOOD_P, 1.0, GOOD_V), "J: expected an array-like"),
+    (lambda: pc.preco_direction(GOOD_J, GOOD_P, 1.0, GOOD_V, eta=-0.1), "eta: expected 0 (the eq. 44"),
+    (lambda: pc.cagrad_direction(GOOD_J, GOOD_P, GOOD_V, 0.4, eta=float("inf")), "eta: expected"),
+    (lambda: pc.group_directions("epo", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None], eta=-1.0),
+     "eta: expected"),
 ]
 
 

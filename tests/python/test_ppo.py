@@ -215,10 +215,11 @@ def test_pdmorl_style_direction_matches_numpy(seed):
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12, err_msg=f"seed={seed}")
 
 
-@pytest.mark.parametrize("method,norm", [("preco", "none"), ("sdmgrad", "none"), ("epo", "none"), ("cagrad", "none"),
-                                         ("ls", "none"), ("mgda", "none"), ("capql-style", "none"),
-                                         ("preco", "group")])
-def test_direction_of_a_real_update_equals_the_core(method, norm, monkeypatch, tmp_path):
+@pytest.mark.parametrize("method,norm,eta", [("preco", "none", 0.0), ("sdmgrad", "none", 0.0), ("epo", "none", 0.0),
+                                             ("cagrad", "none", 0.0), ("ls", "none", 0.0), ("mgda", "none", 0.0),
+                                             ("capql-style", "none", 0.0), ("preco", "group", 0.0),
+                                             ("preco", "none", 0.1)])
+def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypatch, tmp_path):
     """Spy on a real training run: the d the actor is trained with is the core's d for J, p, v."""
     calls, batches, used = [], [], []
     real_group_directions = pcrl_core.group_directions
@@ -243,7 +244,8 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, monkeypatch, t
     monkeypatch.setattr(ppo, "actor_objective", spy_objective)
     config = TrainConfig(method=method, reward_dim=3, num_preference_samples=4, episodes_per_preference=2,
                          num_envs=2, timesteps_per_update=6, minibatch_size=1000, update_epochs=1,
-                         hidden_units=16, hidden_layers=2, progress=False, direction_normalization=norm)
+                         hidden_units=16, hidden_layers=2, progress=False, direction_normalization=norm,
+                         psi_eta=eta)
     trainer = ppo.PPOTrainer(config, tmp_path / "run")
     trainer.train(progress=False)
     trainer.close()
@@ -262,7 +264,13 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, monkeypatch, t
         # ...and the actor was trained with exactly that d (normalized if asked; up to the minibatch order).
         want = ppo.normalize_direction(torch.as_tensor(d.astype(np.float32)), groups, norm).numpy()
         np.testing.assert_array_equal(np.sort(d_used.numpy()), np.sort(want))
-        assert kw == {"lam": lam, "eps": config.epo_eps, "c": config.cagrad_c}
+        assert kw == {"lam": lam, "eps": config.epo_eps, "c": config.cagrad_c, "eta": eta}
+        if eta > 0:
+            # Group by group, the eq. 38 PreCo direction of the core's single-batch entry point.
+            for g in range(len(P)):
+                cols = groups == g
+                single = pcrl_core.preco_direction(np.ascontiguousarray(J[:, cols]), P[g], lam, V[g], eta=eta)
+                np.testing.assert_allclose(d[cols], single, rtol=1e-12, atol=1e-12)
         assert config.lam_start <= lam <= config.lam_end
 
 

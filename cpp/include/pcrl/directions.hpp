@@ -6,7 +6,9 @@
 /// every method finds m coefficients c and returns the direction d = J^T c, so a direction
 /// costs one pass over J for G = J J^T (gram.hpp), an m x m problem, and one pass for d.
 /// Objectives are maximised: d is an ascent direction. u = psi_grad(p, v) (eq. 44) gives the
-/// similarity gradient g_s = J^T u. The coefficients of each method:
+/// similarity gradient g_s = J^T u; with DirectionParams::eta > 0, u = psi_prime_grad(p, v, eta)
+/// instead (App. F.2, eq. 38: a convex combination of p and the l1-normalised eq. 44, the
+/// variant of Theorem 4.2), for every method that reads v. The coefficients of each method:
 /// - preco   (eq. 6-7):   w* = argmin_w ||J^T w + lam g_s||, c = w* + lam u.
 /// - ls      (App. B.1):  c = p.
 /// - mgda    (eq. 17):    c = argmin_w ||J^T w|| over the simplex.
@@ -53,6 +55,9 @@ struct DirectionParams {
   double eps = 1e-4;
   /// CAGrad's ball radius factor c >= 0 (the paper uses 0 < c < 1).
   double c = 0.5;
+  /// Similarity gradient of preco, epo and cagrad: 0 selects eq. 44 (psi_grad), a temperature
+  /// eta > 0 selects App. F.2's eq. 38 (psi_prime_grad with that eta).
+  double eta = 0.0;
   /// Options of the inner min-norm solver.
   MinNormOptions solver = MinNormOptions();
 };

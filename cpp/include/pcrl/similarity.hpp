@@ -74,6 +74,8 @@ namespace detail {
 void psi_grad_unchecked(const double* p, const double* v, Eigen::Index m, double* out);
 /// Returns the cosine similarity of already validated p and v (0 when v = 0).
 double cosine_unchecked(const double* p, const double* v, Eigen::Index m);
+/// Writes psi_prime_grad(p, v, eta) for already validated p and v of m entries and eta > 0 (no checks).
+void psi_prime_grad_unchecked(const double* p, const double* v, Eigen::Index m, double eta, double* out);
 }  // namespace detail
 
 }  // namespace pcrl

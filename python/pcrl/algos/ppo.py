@@ -134,7 +134,7 @@ def update_direction(config: TrainConfig, batch: Batch, group_prefs: np.ndarray,
         method = "ls"
     if method in CORE_METHODS:
         d, _ = pcrl_core.group_directions(method, J, groups, P, V, lam=lam, eps=config.epo_eps,
-                                          c=config.cagrad_c)
+                                          c=config.cagrad_c, eta=config.psi_eta)
         return torch.as_tensor(np.asarray(d), dtype=torch.float32), J, groups
     # pdmorl-style: LS coefficients plus the cosine-similarity gradient, no conflict avoidance.
     d = pdmorl_style_direction(J, groups, P, V, config.cos_weight)
