@@ -6,6 +6,8 @@ draws, with matplotlib's non-interactive Agg backend:
 - ``values_3d.png``: the values v(p) of the first three objectives in 3-D, coloured by
   the preference, with the rays of a few test preferences (Fig. 4a);
 - ``values_pairs.png``: every pair of objectives in 2-D (Fig. 4b-d for three objectives);
+- runs trained with ``--select-every`` only, ``selection.png``: the test-grid HV and CS of
+  every selection evaluation against env steps, the kept (best) agent marked;
 - MO-Reacher only, ``tip_heatmaps.png``: the density of the fingertip position over 10
   episodes for four preferences (Fig. 6b). The tip is derived from the observation:
   with [cos q0, cos q1, sin q0, sin q1, ...] the tip is
@@ -133,6 +135,30 @@ def plot_tip_heatmaps(agent: Any, config: Any, out_dir: Path, episodes: int = 10
     return path
 
 
+def plot_selection(records: list[dict[str, Any]], best_round: int | None, out_dir: Path, title: str) -> Path:
+    """HV and CS of the selection evaluations (``select/...`` records) against env steps."""
+    plt = _pyplot()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    steps = np.array([r["select/steps"] for r in records], dtype=np.float64)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, key, label in ((axes[0], "select/hypervolume", "hypervolume"),
+                           (axes[1], "select/cosine_similarity", "cosine similarity")):
+        y = np.array([r[key] for r in records], dtype=np.float64)
+        ax.plot(steps, y, marker="o", markersize=3)
+        chosen = [i for i, r in enumerate(records) if r["select/round"] == best_round]
+        if chosen:
+            ax.plot(steps[chosen], y[chosen], marker="*", markersize=12, linestyle="none", color="C3",
+                    label=f"kept (round {best_round})")
+            ax.legend(loc="lower right")
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    path = out_dir / "selection.png"
+    _save(fig, path)
+    return path
+
+
 def _save(fig: Any, path: Path) -> None:
     """Saves a figure atomically as PNG and closes it."""
     import io
@@ -163,9 +189,15 @@ def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Pat
     title = (f"{config.default_run_name()}: HV {payload['eval/hypervolume']:.4g}, "
              f"CS {payload['eval/cosine_similarity']:.3f}")
     written = plot_values(prefs, values, objective_names(config.env, config.reward_dim), out, title)
+    records = [r for r in pio.read_metrics(run_dir) if "select/round" in r]
+    if records:
+        best_path = run_dir / pio.BEST_JSON
+        best_round = pio.read_json(best_path)["round"] if best_path.exists() else None
+        written.append(plot_selection(records, best_round, out,
+                                      f"{config.default_run_name()}: selection by {config.select_metric}"))
     if config.env == "mo-reacher":
         written.append(plot_tip_heatmaps(load(run_dir), config, out))
     return written
 
 
-__all__ = ["objective_names", "reacher_tip_xy", "plot_values", "plot_tip_heatmaps", "plot_run"]
+__all__ = ["objective_names", "reacher_tip_xy", "plot_values", "plot_selection", "plot_tip_heatmaps", "plot_run"]

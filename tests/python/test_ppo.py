@@ -387,6 +387,15 @@ def test_best_agent_selection_keeps_the_best_evaluated_agent(metric, tmp_path):
 
     agent = load(selected, which="best")
     assert evaluate_agent(agent, agent.config).metrics == best["metrics"]
+    # Selection records carry their env steps, increasing; pcrl plot draws them.
+    steps = [r["select/steps"] for r in records]
+    assert steps == sorted(steps) and steps[-1] == 12 * 2 * 4 * 6  # 12 rounds x 2 envs x 4 episodes x depth 6
+    from pcrl.plots import plot_run
+
+    names = [path.name for path in plot_run(selected)]
+    assert "selection.png" in names
+    assert (selected / "figures" / "selection.png").read_bytes()[:4] == b"\x89PNG"
+    assert "selection.png" not in [path.name for path in plot_run(plain)]
     with pytest.raises(FileNotFoundError, match="best.pt"):
         load(plain, which="best")
     with pytest.raises(ValueError, match="which"):

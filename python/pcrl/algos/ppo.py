@@ -21,6 +21,12 @@ This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
    probability-space direction of eq. 31), plus an entropy bonus; the critic regresses the
    returns (eq. 21). Optionally the first ``critic_warmup_rounds`` rounds train the critic only.
 
+With ``select_every`` > 0 the agent is evaluated on the test grid (the run's own protocol)
+every that many rounds and at the end, and the best one by ``select_metric`` (HV or CS) is
+kept as best.pt with its round and metrics in best.json: the paper tests "the best-performing
+agent" of each run (App. D). ``psi_eta`` > 0 gives PreCo, EPO and CAGrad the similarity
+gradient of App. F.2 (eq. 38) in place of eq. 44.
+
 Two baselines reuse the loop: ``capql-style`` (a CAPQL-*style* maximum-entropy LS, not the
 original CAPQL: alpha times the policy entropy is added to every objective's reward, so
 R + E of eq. 20 enters the advantages and the critic targets of eq. 21) and
@@ -290,8 +296,8 @@ class PPOTrainer:
         self.actor.train()
         score = float(result.metrics[SELECT_METRICS[cfg.select_metric]])
         improved = self.best is None or score > self.best["score"]
-        record: dict[str, Any] = {"select/round": self.next_round - 1, "select/score": score,
-                                  "select/improved": improved}
+        record: dict[str, Any] = {"select/round": self.next_round - 1, "select/steps": self.total_steps,
+                                  "select/score": score, "select/improved": improved}
         record.update({"select/" + k.split("/", 1)[1]: v for k, v in result.metrics.items()})
         log.write(record, step=self.total_steps)
         if improved:
