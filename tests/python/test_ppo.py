@@ -396,6 +396,12 @@ def test_best_agent_selection_keeps_the_best_evaluated_agent(metric, tmp_path):
     assert "selection.png" in names
     assert (selected / "figures" / "selection.png").read_bytes()[:4] == b"\x89PNG"
     assert "selection.png" not in [path.name for path in plot_run(plain)]
+    # Records without select/steps (written before it existed) are drawn against the round.
+    from pcrl.plots import plot_selection
+
+    old_records = [{k: v for k, v in r.items() if k != "select/steps"} for r in records]
+    path = plot_selection(old_records, best["round"], tmp_path / "old", "old records")
+    assert path.read_bytes()[:4] == b"\x89PNG"
     with pytest.raises(FileNotFoundError, match="best.pt"):
         load(plain, which="best")
     with pytest.raises(ValueError, match="which"):
