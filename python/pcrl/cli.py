@@ -160,12 +160,11 @@ def cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         log = pio.MetricsLog(run_dir, offset=(run_dir / pio.METRICS_FILE).stat().st_size)
         log.write({**result.metrics, "train_wall_s": train_s})
         log.close()
-        if config.select_every and (run_dir / pio.BEST_MODEL_FILE).exists():
-            best = pio.read_json(run_dir / pio.BEST_JSON)
-            result, stem = _evaluate_run(run_dir, which="best")
-            _print_metrics(f"evaluation of the best agent (round {best['round']}, by {best['metric']}) of {run_dir}",
-                           result.metrics)
-            print(f"wrote {run_dir / (stem + '.json')}")
+    if config.select_every and (run_dir / pio.BEST_JSON).exists():
+        # The selection already evaluated the kept agent and wrote best-eval.json.
+        best = pio.read_json(run_dir / pio.BEST_JSON)
+        _print_metrics(f"evaluation of the best agent (round {best['round']}, by {best['metric']}) of {run_dir}",
+                       best["metrics"])
     if not args.no_plots and not args.no_eval:
         from pcrl.plots import plot_run
 

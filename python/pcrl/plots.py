@@ -139,20 +139,18 @@ def plot_selection(records: list[dict[str, Any]], best_round: int | None, out_di
     """HV and CS of the selection evaluations (``select/...`` records) against env steps."""
     plt = _pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
-    # Records written before select/steps existed fall back to the round index.
-    by_steps = all("select/steps" in r for r in records)
-    steps = np.array([r["select/steps"] if by_steps else r["select/round"] for r in records], dtype=np.float64)
+    steps = np.array([r["select/steps"] for r in records], dtype=np.float64)
+    chosen = [i for i, r in enumerate(records) if r["select/round"] == best_round]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, key, label in ((axes[0], "select/hypervolume", "hypervolume"),
                            (axes[1], "select/cosine_similarity", "cosine similarity")):
         y = np.array([r[key] for r in records], dtype=np.float64)
         ax.plot(steps, y, marker="o", markersize=3)
-        chosen = [i for i, r in enumerate(records) if r["select/round"] == best_round]
         if chosen:
             ax.plot(steps[chosen], y[chosen], marker="*", markersize=12, linestyle="none", color="C3",
                     label=f"kept (round {best_round})")
             ax.legend(loc="lower right")
-        ax.set_xlabel("env steps" if by_steps else "round")
+        ax.set_xlabel("env steps")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     fig.suptitle(title)

@@ -387,6 +387,12 @@ def test_best_agent_selection_keeps_the_best_evaluated_agent(metric, tmp_path):
 
     agent = load(selected, which="best")
     assert evaluate_agent(agent, agent.config).metrics == best["metrics"]
+    # The files the selection wrote are the ones `pcrl eval --agent best` writes.
+    from pcrl import cli
+
+    written = {name: (selected / name).read_bytes() for name in ("best-eval.json", "best-eval.csv")}
+    assert cli.main(["eval", "--agent", "best", str(selected)]) == 0
+    assert {name: (selected / name).read_bytes() for name in written} == written
     # Selection records carry their env steps, increasing; pcrl plot draws them.
     steps = [r["select/steps"] for r in records]
     assert steps == sorted(steps) and steps[-1] == 12 * 2 * 4 * 6  # 12 rounds x 2 envs x 4 episodes x depth 6
@@ -396,12 +402,6 @@ def test_best_agent_selection_keeps_the_best_evaluated_agent(metric, tmp_path):
     assert "selection.png" in names
     assert (selected / "figures" / "selection.png").read_bytes()[:4] == b"\x89PNG"
     assert "selection.png" not in [path.name for path in plot_run(plain)]
-    # Records without select/steps (written before it existed) are drawn against the round.
-    from pcrl.plots import plot_selection
-
-    old_records = [{k: v for k, v in r.items() if k != "select/steps"} for r in records]
-    path = plot_selection(old_records, best["round"], tmp_path / "old", "old records")
-    assert path.read_bytes()[:4] == b"\x89PNG"
     with pytest.raises(FileNotFoundError, match="best.pt"):
         load(plain, which="best")
     with pytest.raises(ValueError, match="which"):

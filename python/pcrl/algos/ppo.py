@@ -23,7 +23,8 @@ This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
 
 With ``select_every`` > 0 the agent is evaluated on the test grid (the run's own protocol)
 every that many rounds and at the end, and the best one by ``select_metric`` (HV or CS) is
-kept as best.pt with its round and metrics in best.json: the paper tests "the best-performing
+kept as best.pt with its round and metrics in best.json and its values in best-eval.json /
+best-eval.csv: the paper tests "the best-performing
 agent" of each run (App. D). ``psi_eta`` > 0 gives PreCo, EPO and CAGrad the similarity
 gradient of App. F.2 (eq. 38) in place of eq. 44.
 
@@ -289,7 +290,7 @@ class PPOTrainer:
         """
         from pcrl.agent import Agent
         from pcrl.config import SELECT_METRICS
-        from pcrl.evaluate import evaluate_agent
+        from pcrl.evaluate import evaluate_agent, write_eval
 
         cfg = self.config
         result = evaluate_agent(Agent(cfg, self.actor), cfg)
@@ -305,6 +306,8 @@ class PPOTrainer:
                          "metric": cfg.select_metric, "score": score, "metrics": dict(result.metrics)}
             pio.atomic_torch_save(self.run_dir / pio.BEST_MODEL_FILE, self._model_state())
             pio.atomic_write_json(self.run_dir / pio.BEST_JSON, self.best)
+            # The kept agent's values on the grid, as `pcrl eval --agent best` would write them.
+            write_eval(self.run_dir, result, "best-eval")
 
     # ---- the loop ----------------------------------------------------------------------
 
