@@ -2,7 +2,8 @@
 
 Every results file and checkpoint is written to a temporary file in the same directory
 and moved into place with ``os.replace``, so a killed run leaves either the old file or
-the new one, never half of one.
+the new one, never half of one. The files get the permissions a plain ``open(path, "w")``
+of a new file would give them (0666 less the umask: 0644 under the usual umask 022).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import csv
 import io
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -28,10 +29,13 @@ FIGURES_DIR = "figures"
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Writes ``data`` to ``path`` through a temporary file and ``os.replace``."""
+    """Writes ``data`` to ``path`` through a temporary file and ``os.replace``.
+
+    The file gets the mode a plain ``open()`` of a new file gives under the current umask.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _create_temp_file(path)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -42,6 +46,24 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _create_temp_file(path: Path) -> tuple[int, str]:
+    """Creates a new, uniquely named temporary file beside ``path``; returns its descriptor and name.
+
+    ``tempfile.mkstemp`` would create it with mode 0600; ``os.open`` with 0666 lets the kernel
+    apply the umask (and a directory's default ACL) exactly as for ``open()``, with no
+    process-wide ``os.umask`` call that other threads could race with.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    # A random name; on the rare clash with an existing file, draw another.
+    for _ in range(100):
+        tmp = str(path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"path: expected a free temporary name beside {str(path)!r}, got 100 clashes")
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
