@@ -74,12 +74,11 @@ int main(int argc, char** argv) {
       for (Eigen::Index i = 0; i < actions.rows(); ++i) actions(i, 0) = static_cast<double>(rng() & 1u);
       std::vector<double> runs;
       for (int r = 0; r < repeats; ++r) {
-        runs.push_back(steps_per_second(
-            [&](long long i) { venv.step(actions.data() + (i % batches) * n); }, static_cast<double>(n),
-            seconds));
+        runs.push_back(steps_per_second([&](long long i) { venv.step(actions.data() + (i % batches) * n); },
+                                        static_cast<double>(n), seconds));
       }
-      std::printf("VectorEnv N=%-6d threads %d depth %d: %12.0f steps/s (median of %d)\n", n, venv.threads(),
-                  depth, median(runs), repeats);
+      std::printf("VectorEnv N=%-6d threads %d depth %d: %12.0f steps/s (median of %d)\n", n, venv.threads(), depth,
+                  median(runs), repeats);
     }
   }
   return 0;

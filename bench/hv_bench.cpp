@@ -57,8 +57,7 @@ pcrl::PointMatrix make_front(const std::string& kind, int n, int d, unsigned see
       double last = 1.0;
       for (int c = 0; c < d - 1; ++c) {
         x(i, c) = u(rng);
-        last -= w[static_cast<std::size_t>(c)] / total *
-                std::pow(x(i, c), e[static_cast<std::size_t>(c)]);
+        last -= w[static_cast<std::size_t>(c)] / total * std::pow(x(i, c), e[static_cast<std::size_t>(c)]);
       }
       x(i, d - 1) = last;
     }
@@ -109,13 +108,12 @@ int main(int argc, char** argv) {
       sizes.clear();
       for (const auto& s : split(argv[++a])) sizes.push_back(std::atoi(s.c_str()));
     } else {
-      std::fprintf(stderr, "usage: %s [--quick] [--dims 3,4] [--fronts linear] [--n 50,100]\n",
-                   argv[0]);
+      std::fprintf(stderr, "usage: %s [--quick] [--dims 3,4] [--fronts linear] [--n 50,100]\n", argv[0]);
       return 2;
     }
   }
-  std::printf("%-10s %2s %5s %14s %14s %8s %22s\n", "front", "d", "n", "pcrl 1 thr ms",
-              "pcrl 2 thr ms", "speedup", "HV");
+  std::printf("%-10s %2s %5s %14s %14s %8s %22s\n", "front", "d", "n", "pcrl 1 thr ms", "pcrl 2 thr ms", "speedup",
+              "HV");
   for (const auto& kind : fronts) {
     for (const int d : dims) {
       for (const int n : sizes) {
@@ -132,8 +130,7 @@ int main(int argc, char** argv) {
         double hv2 = 0.0;
         const double t2 = median_time([&] { hv2 = pcrl::hypervolume(neg, ref, 2); }, reps);
         if (hv2 != hv) std::printf("MISMATCH between 1 and 2 threads: %.17g vs %.17g\n", hv, hv2);
-        std::printf("%-10s %2d %5d %14.3f %14.3f %8.2f %22.15g\n", kind.c_str(), d, n, t1 * 1e3,
-                    t2 * 1e3, t1 / t2, hv);
+        std::printf("%-10s %2d %5d %14.3f %14.3f %8.2f %22.15g\n", kind.c_str(), d, n, t1 * 1e3, t2 * 1e3, t1 / t2, hv);
         std::fflush(stdout);
       }
     }

@@ -141,8 +141,9 @@ int main(int argc, char** argv) {
   const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
   std::printf("# OpenMP threads: %d; threaded kernels from m*B >= %ld\n", omp_get_max_threads(),
               static_cast<long>(pcrl::kGramParallelMinElements));
-  std::printf("# xfloor(gram) = time / one streaming read of J; xfloor(preco) = time / (two reads of J + one\n"
-              "# write of B elements), the reads and writes timed in the same repetition on the same memory\n");
+  std::printf(
+      "# xfloor(gram) = time / one streaming read of J; xfloor(preco) = time / (two reads of J + one\n"
+      "# write of B elements), the reads and writes timed in the same repetition on the same memory\n");
   std::printf("%-7s %2s %9s  %11s %7s  %9s  %11s %7s\n", "dtype", "m", "B", "gram_us", "xfloor", "minnorm_us",
               "preco_us", "xfloor");
   const Eigen::Index Bs[] = {256, 10000, 1000000, 10000000};

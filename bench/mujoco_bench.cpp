@@ -28,9 +28,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // Seconds since `start`.
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 // The median of a few timings.
 double median(std::vector<double> v) {
@@ -121,8 +119,7 @@ double time_raw(const mjModel* m, const Workload& w, const EnvSpec& s, int frame
 }
 
 // The batched env, num_envs copies on `threads` threads, `batches` steps; returns seconds.
-double time_vector(const std::string& id, int num_envs, int threads, int batches,
-                   const std::vector<double>& actions) {
+double time_vector(const std::string& id, int num_envs, int threads, int batches, const std::vector<double>& actions) {
   VectorEnv v(id, num_envs, 0, {}, threads);
   const int dim = v.spec().action_dim;
   const auto start = Clock::now();
@@ -144,8 +141,9 @@ int main(int argc, char** argv) {
   const Case cases[] = {{"mo-reacher-v5", 20000, 16}, {"mo-hopper-v5", 8000, 16}, {"mo-ant-v5", 2500, 16}};
   const int repeats = 5;
   std::printf("MuJoCo %d; %d repetitions, medians; steps/s are env steps per second\n", mj_version(), repeats);
-  std::printf("| env | raw MuJoCo 1 env | pcrl 1 env | pcrl / raw | VectorEnv N=16, 1 thread | per thread / raw | "
-              "VectorEnv N=16, 2 threads | 2 threads / 1 thread |\n|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| env | raw MuJoCo 1 env | pcrl 1 env | pcrl / raw | VectorEnv N=16, 1 thread | per thread / raw | "
+      "VectorEnv N=16, 2 threads | 2 threads / 1 thread |\n|---|---|---|---|---|---|---|---|\n");
   for (const Case& c : cases) {
     const int steps = std::max(100, static_cast<int>(c.steps * scale));
     std::unique_ptr<Env> env = make_env(c.id);

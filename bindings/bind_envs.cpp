@@ -71,13 +71,11 @@ DoubleArray to_action(const EnvSpec& spec, const py::handle& action) {
   DoubleArray a = DoubleArray::ensure(action);
   if (!a) {
     PyErr_Clear();
-    throw py::type_error("action: expected a number or an array of " +
-                         std::to_string(spec.action_dim) + " numbers, got " +
-                         py::cast<std::string>(py::str(py::type::of(action).attr("__name__"))));
+    throw py::type_error("action: expected a number or an array of " + std::to_string(spec.action_dim) +
+                         " numbers, got " + py::cast<std::string>(py::str(py::type::of(action).attr("__name__"))));
   }
   if (a.size() != spec.action_dim) {
-    throw py::value_error("action: expected " + std::to_string(spec.action_dim) +
-                          " value(s), got an array of shape " +
+    throw py::value_error("action: expected " + std::to_string(spec.action_dim) + " value(s), got an array of shape " +
                           py::cast<std::string>(py::str(a.attr("shape"))));
   }
   return a;
@@ -165,10 +163,10 @@ void bind_spec(py::module_& m) {
 void bind_env(py::module_& m) {
   // The single-env interface; make_env returns the most-derived bound class.
   py::class_<Env>(m, "Env", "One native pcrl environment (built with make_env).")
-      .def_property_readonly("spec", &Env::spec, py::return_value_policy::reference_internal,
-                             "The env's static spec.")
-      .def("seed", [](Env& e, std::uint64_t seed) { e.seed(seed); }, py::arg("seed"),
-           "Re-seeds the env's reset stream (used from the next reset on).")
+      .def_property_readonly("spec", &Env::spec, py::return_value_policy::reference_internal, "The env's static spec.")
+      .def(
+          "seed", [](Env& e, std::uint64_t seed) { e.seed(seed); }, py::arg("seed"),
+          "Re-seeds the env's reset stream (used from the next reset on).")
       .def(
           "reset",
           [](Env& e) {
@@ -197,8 +195,7 @@ void bind_env(py::module_& m) {
             }
             return py::make_tuple(obs, reward, res.terminated, res.truncated);
           },
-          py::arg("action"),
-          "Applies one action; returns (obs float64, reward float32, terminated, truncated).")
+          py::arg("action"), "Applies one action; returns (obs float64, reward float32, terminated, truncated).")
       .def("clone", &Env::clone, "Returns a fresh env of the same kind and options, not yet reset.")
       .def_property_readonly("supports_snapshot", &Env::supports_snapshot,
                              "Whether snapshot() and restore() work for this env.")
@@ -206,8 +203,8 @@ void bind_env(py::module_& m) {
       .def("restore", &Env::restore, py::arg("state"), "Restores a state returned by snapshot().");
 
   // Fruit-Tree, with its leaves and Pareto front.
-  py::class_<env::FruitTreeEnv, Env>(m, "FruitTreeEnv",
-                                     "MO-Gymnasium's fruit-tree-v0 (depth 5/6/7), keeping the first reward_dim nutrients.")
+  py::class_<env::FruitTreeEnv, Env>(
+      m, "FruitTreeEnv", "MO-Gymnasium's fruit-tree-v0 (depth 5/6/7), keeping the first reward_dim nutrients.")
       .def(py::init<int, int>(), py::arg("depth") = 6, py::arg("reward_dim") = 6)
       .def_property_readonly("depth", &env::FruitTreeEnv::depth)
       .def_property_readonly("reward_dim", &env::FruitTreeEnv::reward_dim)
@@ -216,18 +213,18 @@ void bind_env(py::module_& m) {
       .def_property_readonly("terminated", &env::FruitTreeEnv::terminated)
       .def_static("leaves", &env::FruitTreeEnv::leaves, py::arg("depth"),
                   "The (2^depth, 6) float64 leaf table, in leaf order.")
-      .def("leaf_returns", py::overload_cast<double>(&env::FruitTreeEnv::leaf_returns, py::const_),
-           py::arg("gamma"), "Every leaf's first reward_dim nutrients times gamma^(depth-1).")
+      .def("leaf_returns", py::overload_cast<double>(&env::FruitTreeEnv::leaf_returns, py::const_), py::arg("gamma"),
+           "Every leaf's first reward_dim nutrients times gamma^(depth-1).")
       .def("pareto_front", &env::FruitTreeEnv::pareto_front, py::arg("gamma"),
            "The non-dominated rows of leaf_returns(gamma), in leaf order.")
-      .def(py::pickle(
-          [](const env::FruitTreeEnv& e) { return py::make_tuple(e.depth(), e.reward_dim(), e.snapshot()); },
-          [](const py::tuple& t) {
-            if (t.size() != 3) throw py::value_error("FruitTreeEnv state: expected a 3-tuple");
-            auto e = std::make_unique<env::FruitTreeEnv>(t[0].cast<int>(), t[1].cast<int>());
-            e->restore(t[2].cast<std::vector<double>>());
-            return e;
-          }));
+      .def(
+          py::pickle([](const env::FruitTreeEnv& e) { return py::make_tuple(e.depth(), e.reward_dim(), e.snapshot()); },
+                     [](const py::tuple& t) {
+                       if (t.size() != 3) throw py::value_error("FruitTreeEnv state: expected a 3-tuple");
+                       auto e = std::make_unique<env::FruitTreeEnv>(t[0].cast<int>(), t[1].cast<int>());
+                       e->restore(t[2].cast<std::vector<double>>());
+                       return e;
+                     }));
 
   // The registry.
   m.def(
@@ -291,50 +288,59 @@ void bind_vector_env(py::module_& m) {
             py::gil_scoped_release release;
             v.step(data);
           },
-          py::arg("actions"),
-          "Steps every env with its row of actions (any numeric dtype, converted once to float64).")
-      .def_property_readonly("obs", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.obs().data(), {v.num_envs(), v.spec().obs_dim});
-      })
-      .def_property_readonly("rewards", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.rewards().data(), {v.num_envs(), v.spec().reward_dim});
-      })
-      .def_property_readonly("terminated", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.terminated().data(), {v.num_envs()});
-      })
-      .def_property_readonly("truncated", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.truncated().data(), {v.num_envs()});
-      })
-      .def_property_readonly("done", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.done().data(), {v.num_envs()});
-      })
-      .def_property_readonly("final_obs", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.final_obs().data(), {v.num_envs(), v.spec().obs_dim});
-      })
-      .def_property_readonly("episode_returns", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.episode_returns().data(), {v.num_envs(), v.spec().reward_dim});
-      })
-      .def_property_readonly("episode_lengths", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.episode_lengths().data(), {v.num_envs()});
-      })
-      .def_property_readonly("final_returns", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.final_returns().data(), {v.num_envs(), v.spec().reward_dim});
-      })
-      .def_property_readonly("final_lengths", [](py::object self) {
-        const auto& v = self.cast<const VectorEnv&>();
-        return view(self, v.final_lengths().data(), {v.num_envs()});
-      })
-      .def("env", py::overload_cast<int>(&VectorEnv::env), py::arg("i"),
-           py::return_value_policy::reference_internal, "Env i of the batch (shares its state).")
+          py::arg("actions"), "Steps every env with its row of actions (any numeric dtype, converted once to float64).")
+      .def_property_readonly("obs",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.obs().data(), {v.num_envs(), v.spec().obs_dim});
+                             })
+      .def_property_readonly("rewards",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.rewards().data(), {v.num_envs(), v.spec().reward_dim});
+                             })
+      .def_property_readonly("terminated",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.terminated().data(), {v.num_envs()});
+                             })
+      .def_property_readonly("truncated",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.truncated().data(), {v.num_envs()});
+                             })
+      .def_property_readonly("done",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.done().data(), {v.num_envs()});
+                             })
+      .def_property_readonly("final_obs",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.final_obs().data(), {v.num_envs(), v.spec().obs_dim});
+                             })
+      .def_property_readonly("episode_returns",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.episode_returns().data(), {v.num_envs(), v.spec().reward_dim});
+                             })
+      .def_property_readonly("episode_lengths",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.episode_lengths().data(), {v.num_envs()});
+                             })
+      .def_property_readonly("final_returns",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.final_returns().data(), {v.num_envs(), v.spec().reward_dim});
+                             })
+      .def_property_readonly("final_lengths",
+                             [](py::object self) {
+                               const auto& v = self.cast<const VectorEnv&>();
+                               return view(self, v.final_lengths().data(), {v.num_envs()});
+                             })
+      .def("env", py::overload_cast<int>(&VectorEnv::env), py::arg("i"), py::return_value_policy::reference_internal,
+           "Env i of the batch (shares its state).")
       .def(py::pickle(
           [](const VectorEnv& v) {
             // Per-env snapshots when the env supports them, else None (rebuilt fresh).
@@ -351,14 +357,13 @@ void bind_vector_env(py::module_& m) {
                       ret.mutable_data());
             py::array_t<std::int64_t> len(v.num_envs());
             std::copy(v.episode_lengths().data(), v.episode_lengths().data() + v.num_envs(), len.mutable_data());
-            return py::make_tuple(v.id(), v.num_envs(), v.base_seed(), v.threads(), from_options(v.options()),
-                                  snaps, obs, ret, len);
+            return py::make_tuple(v.id(), v.num_envs(), v.base_seed(), v.threads(), from_options(v.options()), snaps,
+                                  obs, ret, len);
           },
           [](const py::tuple& t) {
             if (t.size() != 9) throw py::value_error("VectorEnv state: expected a 9-tuple");
-            auto v = std::make_unique<VectorEnv>(t[0].cast<std::string>(), t[1].cast<int>(),
-                                                 t[2].cast<std::uint64_t>(), to_options(t[4].cast<py::dict>()),
-                                                 t[3].cast<int>());
+            auto v = std::make_unique<VectorEnv>(t[0].cast<std::string>(), t[1].cast<int>(), t[2].cast<std::uint64_t>(),
+                                                 to_options(t[4].cast<py::dict>()), t[3].cast<int>());
             if (!t[5].is_none()) {
               const auto snaps = t[5].cast<std::vector<std::vector<double>>>();
               const auto obs = t[6].cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();

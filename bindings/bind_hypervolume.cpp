@@ -28,12 +28,11 @@ DoubleArray as_points(const py::object& obj, const char* name) {
   DoubleArray a = DoubleArray::ensure(obj);
   if (!a) throw py::value_error(std::string(name) + ": expected a 2-D array of numbers");
   if (a.ndim() != 2) {
-    throw py::value_error(std::string(name) + ": expected a 2-D array (n, d), got " +
-                          std::to_string(a.ndim()) + " dimension(s)");
+    throw py::value_error(std::string(name) + ": expected a 2-D array (n, d), got " + std::to_string(a.ndim()) +
+                          " dimension(s)");
   }
   if (a.shape(1) < 1) {
-    throw py::value_error(std::string(name) +
-                          ": expected at least one objective (d >= 1), got d = 0");
+    throw py::value_error(std::string(name) + ": expected at least one objective (d >= 1), got d = 0");
   }
   return a;
 }
@@ -48,8 +47,8 @@ DoubleArray as_ref(const py::object& obj, py::ssize_t d) {
       got += (k ? ", " : "") + std::to_string(a.shape(k));
     }
     got += a.ndim() == 1 ? ",)" : ")";
-    throw py::value_error("ref: expected shape (" + std::to_string(d) +
-                          ",) to match the columns of points, got " + got);
+    throw py::value_error("ref: expected shape (" + std::to_string(d) + ",) to match the columns of points, got " +
+                          got);
   }
   return a;
 }
@@ -63,8 +62,7 @@ Eigen::Map<const PointMatrix> map_points(const DoubleArray& a) {
 int as_threads(const std::optional<int>& threads) {
   if (!threads) return 0;
   if (*threads < 1) {
-    throw py::value_error("threads: expected a positive integer or None, got " +
-                          std::to_string(*threads));
+    throw py::value_error("threads: expected a positive integer or None, got " + std::to_string(*threads));
   }
   return *threads;
 }
@@ -143,8 +141,7 @@ void bind_hypervolume(py::module_& m) {
           arrays.push_back(as_points(fronts[j], name.c_str()));
           if (arrays.back().shape(1) != arrays.front().shape(1)) {
             throw py::value_error(name + ": expected " + std::to_string(arrays.front().shape(1)) +
-                                  " columns like fronts[0], got " +
-                                  std::to_string(arrays.back().shape(1)));
+                                  " columns like fronts[0], got " + std::to_string(arrays.back().shape(1)));
           }
         }
         std::vector<PointsRef> views;

@@ -57,8 +57,7 @@ std::string shape_of(const py::array& a) {
 Eigen::VectorXd vector_arg(py::handle obj, const char* name) {
   py::array a = as_numpy(obj, name);
   check_real(a, name);
-  if (a.ndim() != 1)
-    throw py::value_error(std::string(name) + ": expected a 1-D array, got shape " + shape_of(a));
+  if (a.ndim() != 1) throw py::value_error(std::string(name) + ": expected a 1-D array, got shape " + shape_of(a));
   auto d = py::array_t<double, py::array::forcecast>::ensure(a);
   Eigen::VectorXd out(d.shape(0));
   for (py::ssize_t i = 0; i < d.shape(0); ++i) out[i] = d.at(i);
@@ -69,8 +68,7 @@ Eigen::VectorXd vector_arg(py::handle obj, const char* name) {
 py::array_t<double, py::array::c_style> matrix_arg(py::handle obj, const char* name) {
   py::array a = as_numpy(obj, name);
   check_real(a, name);
-  if (a.ndim() != 2)
-    throw py::value_error(std::string(name) + ": expected a 2-D array, got shape " + shape_of(a));
+  if (a.ndim() != 2) throw py::value_error(std::string(name) + ": expected a 2-D array, got shape " + shape_of(a));
   return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
 }
 
@@ -80,12 +78,11 @@ py::array jacobian_arg(py::handle obj, const char* name = "J") {
   py::array a = as_numpy(obj, name);
   check_real(a, name);
   if (a.ndim() != 2)
-    throw py::value_error(std::string(name) + ": expected a 2-D array of shape (m, B), one row per objective, got shape " +
-                          shape_of(a));
+    throw py::value_error(std::string(name) +
+                          ": expected a 2-D array of shape (m, B), one row per objective, got shape " + shape_of(a));
   if (a.shape(0) < 2)
     throw py::value_error(std::string(name) + ": expected m >= 2 rows (one per objective), got shape " + shape_of(a));
-  if (a.shape(1) < 1)
-    throw py::value_error(std::string(name) + ": expected B >= 1 columns, got shape " + shape_of(a));
+  if (a.shape(1) < 1) throw py::value_error(std::string(name) + ": expected B >= 1 columns, got shape " + shape_of(a));
   if (a.dtype().is(py::dtype::of<float>()))
     return py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(a);
   return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
@@ -177,9 +174,8 @@ void bind_moo(py::module_& m) {
       "p_i = 0. Not the exact derivative of eq. 8 (see psi_exact_grad).");
   m.def(
       "psi_exact_grad",
-      [](py::handle p, py::handle v) { return psi_exact_grad(vector_arg(p, "p"), vector_arg(v, "v")); },
-      py::arg("p"), py::arg("v"),
-      "The exact derivative of eq. 8 in v: psi_grad with -(r.p)/p_k added at the argmax component k.");
+      [](py::handle p, py::handle v) { return psi_exact_grad(vector_arg(p, "p"), vector_arg(v, "v")); }, py::arg("p"),
+      py::arg("v"), "The exact derivative of eq. 8 in v: psi_grad with -(r.p)/p_k added at the argmax component k.");
   m.def(
       "psi_prime_grad",
       [](py::handle p, py::handle v, double eta) {
@@ -242,8 +238,7 @@ void bind_moo(py::module_& m) {
           throw py::value_error("G: expected a square (m, m) array with m >= 2, got shape " + shape_of(G));
         Eigen::VectorXd u = Eigen::VectorXd::Zero(mm);
         if (u_obj.is_none()) {
-          if (lam != 0.0)
-            throw py::value_error("u: required when lam != 0 (the problem is w^T G w + 2 lam w^T G u)");
+          if (lam != 0.0) throw py::value_error("u: required when lam != 0 (the problem is w^T G w + 2 lam w^T G u)");
         } else {
           u = vector_arg(u_obj, "u");
         }

@@ -35,13 +35,12 @@ DoubleArray to_vector(const py::handle& value, py::ssize_t n, const char* name) 
   DoubleArray a = DoubleArray::ensure(value);
   if (!a) {
     PyErr_Clear();
-    throw py::type_error(std::string(name) + ": expected an array of " + std::to_string(n) +
-                         " numbers, got " +
+    throw py::type_error(std::string(name) + ": expected an array of " + std::to_string(n) + " numbers, got " +
                          py::cast<std::string>(py::str(py::type::of(value).attr("__name__"))));
   }
   if (a.ndim() != 1 || a.size() != n) {
-    throw py::value_error(std::string(name) + ": expected shape (" + std::to_string(n) +
-                          ",), got " + py::cast<std::string>(py::str(a.attr("shape"))));
+    throw py::value_error(std::string(name) + ": expected shape (" + std::to_string(n) + ",), got " +
+                          py::cast<std::string>(py::str(a.attr("shape"))));
   }
   return a;
 }
@@ -105,8 +104,8 @@ py::dict model_info(const mjModel& m) {
 }
 
 // The names of MuJoCo's warning kinds, in mjtWarning order.
-const char* const kWarningNames[mjNWARNING] = {"inertia",  "contactfull", "cnstrfull", "vgeomfull",
-                                               "badqpos",  "badqvel",     "badqacc",   "badctrl"};
+const char* const kWarningNames[mjNWARNING] = {"inertia", "contactfull", "cnstrfull", "vgeomfull",
+                                               "badqpos", "badqvel",     "badqacc",   "badctrl"};
 
 }  // namespace
 #endif
@@ -146,18 +145,19 @@ void bind_mujoco(py::module_& m) {
             return out;
           },
           "Returns the observation of the current state.")
-      .def_property_readonly("qpos", [](const MujocoEnv& e) { return copy_array(e.data().qpos, e.nq()); },
-                             "A copy of mjData.qpos.")
-      .def_property_readonly("qvel", [](const MujocoEnv& e) { return copy_array(e.data().qvel, e.nv()); },
-                             "A copy of mjData.qvel.")
+      .def_property_readonly(
+          "qpos", [](const MujocoEnv& e) { return copy_array(e.data().qpos, e.nq()); }, "A copy of mjData.qpos.")
+      .def_property_readonly(
+          "qvel", [](const MujocoEnv& e) { return copy_array(e.data().qvel, e.nv()); }, "A copy of mjData.qvel.")
       .def_property_readonly("nq", &MujocoEnv::nq, "Number of generalized coordinates.")
       .def_property_readonly("nv", &MujocoEnv::nv, "Number of degrees of freedom.")
       .def_property_readonly("nu", &MujocoEnv::nu, "Number of actuators.")
       .def_property_readonly("frame_skip", &MujocoEnv::frame_skip, "Physics steps per env step.")
       .def_property_readonly("dt", &MujocoEnv::dt, "Env step duration: timestep * frame_skip.")
       .def_property_readonly("elapsed_steps", &MujocoEnv::elapsed_steps, "Steps taken in this episode.")
-      .def_property_readonly("model_info", [](const MujocoEnv& e) { return model_info(e.model()); },
-                             "Compiled-model facts (sizes, solver options, masses, inertias, ranges, gears).")
+      .def_property_readonly(
+          "model_info", [](const MujocoEnv& e) { return model_info(e.model()); },
+          "Compiled-model facts (sizes, solver options, masses, inertias, ranges, gears).")
       .def(
           "warning_counts",
           [](const MujocoEnv& e) {

@@ -118,21 +118,18 @@ void bind_toy(py::module_& m) {
 
   // toy_methods() -> list[str]
   m.def(
-      "toy_methods", []() { return toy::methods(); },
-      "Names of the direction methods toy_optimize accepts.");
+      "toy_methods", []() { return toy::methods(); }, "Names of the direction methods toy_optimize accepts.");
 
   // toy_optimize(method, start, p, iterations, lr, seed, lam, *, ...) -> dict
   m.def(
       "toy_optimize",
-      [](const std::string& method, const py::object& start, const py::object& p, int iterations,
-         double lr, std::uint64_t seed, double lam, double lam_start, double noise_std, double eps,
-         double c, int record_every) {
+      [](const std::string& method, const py::object& start, const py::object& p, int iterations, double lr,
+         std::uint64_t seed, double lam, double lam_start, double noise_std, double eps, double c, int record_every) {
         // Validate with the GIL held, then run the loop without it.
         bool known = false;
         for (const auto& name : toy::methods()) known = known || name == method;
         if (!known) {
-          throw py::value_error("method: expected one of preco, mgda, sdmgrad, cagrad, ls, epo, got '" +
-                                method + "'");
+          throw py::value_error("method: expected one of preco, mgda, sdmgrad, cagrad, ls, epo, got '" + method + "'");
         }
         const Eigen::Vector2d x0 = as_pair(start, "start");
         const Eigen::Vector2d pref = as_pair(p, "p");
@@ -141,8 +138,8 @@ void bind_toy(py::module_& m) {
           throw py::value_error("iterations: expected a positive count, got " + std::to_string(iterations));
         }
         // The Python names of the scalar settings (the core's messages use its field names).
-        const std::pair<const char*, double> scalars[] = {{"lam", lam}, {"lam_start", lam_start},
-                                                          {"noise_std", noise_std}, {"eps", eps}, {"c", c}};
+        const std::pair<const char*, double> scalars[] = {
+            {"lam", lam}, {"lam_start", lam_start}, {"noise_std", noise_std}, {"eps", eps}, {"c", c}};
         for (const auto& [name, value] : scalars) {
           if (!(value >= 0.0 && std::isfinite(value))) {
             throw py::value_error(std::string(name) + ": expected a finite number >= 0, got " + std::to_string(value));
@@ -178,10 +175,9 @@ void bind_toy(py::module_& m) {
         out["losses"] = ls;
         return out;
       },
-      py::arg("method"), py::arg("start"), py::arg("p"), py::arg("iterations") = 70000,
-      py::arg("lr") = 0.002, py::arg("seed") = 0, py::arg("lam") = 100.0, py::kw_only(),
-      py::arg("lam_start") = 0.0, py::arg("noise_std") = 0.05, py::arg("eps") = 1e-4, py::arg("c") = 0.5,
-      py::arg("record_every") = 100,
+      py::arg("method"), py::arg("start"), py::arg("p"), py::arg("iterations") = 70000, py::arg("lr") = 0.002,
+      py::arg("seed") = 0, py::arg("lam") = 100.0, py::kw_only(), py::arg("lam_start") = 0.0,
+      py::arg("noise_std") = 0.05, py::arg("eps") = 1e-4, py::arg("c") = 0.5, py::arg("record_every") = 100,
       "Runs Adam (lr, iterations) on the App. G toy problem from start (2,) along the ascent\n"
       "direction of v = -L that method (see toy_methods()) computes from the Jacobian of v plus\n"
       "N(0, noise_std^2) noise per entry (stream seeded by seed), the preference p (2,) on the\n"

@@ -22,8 +22,7 @@ constexpr Eigen::Index kStackM = 16;
 // Checks the scalar parameters the method reads.
 void check_params(Method method, const DirectionParams& params) {
   if (method == Method::preco || method == Method::sdmgrad)
-    PCRL_CHECK(std::isfinite(params.lam) && params.lam >= 0.0, "lam: expected a finite weight >= 0, got ",
-               params.lam);
+    PCRL_CHECK(std::isfinite(params.lam) && params.lam >= 0.0, "lam: expected a finite weight >= 0, got ", params.lam);
   if (method == Method::epo)
     PCRL_CHECK(std::isfinite(params.eps) && params.eps >= 0.0, "eps: expected a finite threshold >= 0, got ",
                params.eps);
@@ -216,7 +215,8 @@ std::vector<double>& group_scratch() {
 
 // The common body of the float32 and float64 grouped directions.
 template <typename T, typename JRef, typename DRef>
-void group_impl(Method method, const JRef& J, const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
+void group_impl(Method method, const JRef& J,
+                const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
                 const Eigen::Ref<const RowMatrixXd>& P, const Eigen::Ref<const RowMatrixXd>& V,
                 const DirectionParams& params, DRef& d, Eigen::Ref<RowMatrixXd> C) {
   const Eigen::Index m = J.rows();
@@ -245,7 +245,9 @@ void group_impl(Method method, const JRef& J, const Eigen::Ref<const Eigen::Matr
         throw_invalid("P[", g, "]", std::string(e.what()).substr(1));
       }
     }
-    if (uses_v) PCRL_CHECK(V.row(g).allFinite(), "V[", g, "]: expected finite entries, got ", format_vector(V.row(g).transpose()));
+    if (uses_v)
+      PCRL_CHECK(V.row(g).allFinite(), "V[", g, "]: expected finite entries, got ",
+                 format_vector(V.row(g).transpose()));
   }
   const T* Jp = J.data();
   const Eigen::Index stride = J.outerStride();
@@ -291,7 +293,8 @@ void group_impl(Method method, const JRef& J, const Eigen::Ref<const Eigen::Matr
     for (int t = 0; t < used && bad < 0; ++t) bad = bad_at[static_cast<size_t>(t)];
     // Thread partial sums combined in thread order.
     for (int t = 1; t < used; ++t)
-      for (Eigen::Index k = 0; k < ng * mm; ++k) scratch[static_cast<size_t>(k)] += scratch[static_cast<size_t>(t * ng * mm + k)];
+      for (Eigen::Index k = 0; k < ng * mm; ++k)
+        scratch[static_cast<size_t>(k)] += scratch[static_cast<size_t>(t * ng * mm + k)];
   }
   PCRL_CHECK(bad < 0, "groups: expected group ids in [0, ", ng, "), got ", bad >= 0 ? gid[bad * gstride] : 0,
              " at column ", bad);
@@ -404,15 +407,15 @@ MinNormStats direction_coeffs(Method method, const Eigen::Ref<const RowMatrixXd>
   return st;
 }
 
-MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXd>& J, const Eigen::Ref<const Eigen::VectorXd>& p,
-                       const Eigen::Ref<const Eigen::VectorXd>& v, const DirectionParams& params,
-                       Eigen::Ref<Eigen::VectorXd> d, Eigen::Ref<Eigen::VectorXd> c) {
+MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXd>& J,
+                       const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                       const DirectionParams& params, Eigen::Ref<Eigen::VectorXd> d, Eigen::Ref<Eigen::VectorXd> c) {
   return detail::direction_impl<double>(method, J, p, v, params, d, c);
 }
 
-MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXf>& J, const Eigen::Ref<const Eigen::VectorXd>& p,
-                       const Eigen::Ref<const Eigen::VectorXd>& v, const DirectionParams& params,
-                       Eigen::Ref<Eigen::VectorXf> d, Eigen::Ref<Eigen::VectorXd> c) {
+MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXf>& J,
+                       const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                       const DirectionParams& params, Eigen::Ref<Eigen::VectorXf> d, Eigen::Ref<Eigen::VectorXd> c) {
   return detail::direction_impl<float>(method, J, p, v, params, d, c);
 }
 

@@ -53,7 +53,8 @@ PCRL_INLINE void pairs_accumulate(const double* rows, Eigen::Index stride, Eigen
 // block while it is in cache.
 PCRL_INLINE void gram_body(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
                            double* acc) {
-  const Eigen::Index width = std::max<Eigen::Index>(kLanes, std::min<Eigen::Index>(kBlockColumns, kBlockBytes / (8 * m)) / kLanes * kLanes);
+  const Eigen::Index width =
+      std::max<Eigen::Index>(kLanes, std::min<Eigen::Index>(kBlockColumns, kBlockBytes / (8 * m)) / kLanes * kLanes);
   for (Eigen::Index b = begin; b < end; b += width) {
     const Eigen::Index n = std::min(width, end - b);
     pairs_accumulate(J + b, stride, m, n, acc);
@@ -111,15 +112,15 @@ PCRL_INLINE void combine_body(const T* J, Eigen::Index stride, Eigen::Index m, c
 // The kernels compiled for AVX2 (chosen at run time when the CPU has it) and for the baseline
 // target. Neither contracts a * b + c into FMA (GCC does not vectorise explicit FMA in these
 // loops, and plain multiply-add keeps both builds bit-identical).
-__attribute__((target("avx2"))) void gram_d_avx2(const double* J, Eigen::Index s, Eigen::Index m,
-                                                     Eigen::Index b, Eigen::Index e, double* acc) {
+__attribute__((target("avx2"))) void gram_d_avx2(const double* J, Eigen::Index s, Eigen::Index m, Eigen::Index b,
+                                                 Eigen::Index e, double* acc) {
   gram_body(J, s, m, b, e, acc);
 }
 void gram_d_base(const double* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
   gram_body(J, s, m, b, e, acc);
 }
 __attribute__((target("avx2"))) void gram_f_avx2(const float* J, Eigen::Index s, Eigen::Index m, Eigen::Index b,
-                                                     Eigen::Index e, double* acc) {
+                                                 Eigen::Index e, double* acc) {
   gram_body(J, s, m, b, e, acc);
 }
 void gram_f_base(const float* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
@@ -270,13 +271,12 @@ void throw_nonfinite_jacobian(const T* J, Eigen::Index stride, Eigen::Index m, E
   // Name the first non-finite entry; a finite J whose products overflow is reported as such.
   for (Eigen::Index i = 0; i < m; ++i)
     for (Eigen::Index b = 0; b < B; ++b)
-      PCRL_CHECK(std::isfinite(static_cast<double>(J[i * stride + b])), arg,
-                 ": expected finite entries, got ", static_cast<double>(J[i * stride + b]), " at [", i, ", ", b, "]");
+      PCRL_CHECK(std::isfinite(static_cast<double>(J[i * stride + b])), arg, ": expected finite entries, got ",
+                 static_cast<double>(J[i * stride + b]), " at [", i, ", ", b, "]");
   throw_invalid(arg, ": expected entries whose products fit in double, got a Gram matrix J J^T that overflows");
 }
 
-template void throw_nonfinite_jacobian<double>(const double*, Eigen::Index, Eigen::Index, Eigen::Index,
-                                               const char*);
+template void throw_nonfinite_jacobian<double>(const double*, Eigen::Index, Eigen::Index, Eigen::Index, const char*);
 template void throw_nonfinite_jacobian<float>(const float*, Eigen::Index, Eigen::Index, Eigen::Index, const char*);
 
 }  // namespace detail

@@ -53,8 +53,7 @@ struct Slot {
 // d >= 5, the slicing sets from k = 5 on, and the limit sets of dimension 0 (sort scratch),
 // 3 (the 4-D sweeps' scratch), 4 and up, and d (the prepared input).
 struct HvWorkspace {
-  HvWorkspace(Eigen::Index n, int d)
-      : slots(4 * static_cast<std::size_t>(d + 1)), keys(static_cast<std::size_t>(n)) {
+  HvWorkspace(Eigen::Index n, int d) : slots(4 * static_cast<std::size_t>(d + 1)), keys(static_cast<std::size_t>(n)) {
     const std::size_t ks_count = static_cast<std::size_t>(d + 1);
     raw = slots.data();
     sorted = raw + ks_count;
@@ -96,16 +95,16 @@ struct HvWorkspace {
     arena.reset(new double[layout(nullptr)]);
     layout(arena.get());
   }
-  std::unique_ptr<double[]> arena;            // the memory of every buffer below
-  std::vector<Slot> slots;                    // raw, sorted, set_lo and set_hi, d + 1 each
-  Slot* raw = nullptr;                        // limit sets of dimension k (raw[0]: sort scratch)
-  Slot* sorted = nullptr;                     // the same, sorted and filtered
-  Slot* set_lo = nullptr;                     // the sets of hv_slices, per dimension
+  std::unique_ptr<double[]> arena;  // the memory of every buffer below
+  std::vector<Slot> slots;          // raw, sorted, set_lo and set_hi, d + 1 each
+  Slot* raw = nullptr;              // limit sets of dimension k (raw[0]: sort scratch)
+  Slot* sorted = nullptr;           // the same, sorted and filtered
+  Slot* set_lo = nullptr;           // the sets of hv_slices, per dimension
   Slot* set_hi = nullptr;
-  std::vector<std::pair<double, int>> keys;   // (sort key, row) pairs
-  Slot stair_x, stair_y;                      // a 2-D staircase
-  Slot set_a, set_b, set_c;                   // the 4-D sweep's two copies of its set, scratch
-  Slot columns;                               // the 5-D filter's kept points, by column
+  std::vector<std::pair<double, int>> keys;  // (sort key, row) pairs
+  Slot stair_x, stair_y;                     // a 2-D staircase
+  Slot set_a, set_b, set_c;                  // the 4-D sweep's two copies of its set, scratch
+  Slot columns;                              // the 5-D filter's kept points, by column
 };
 
 // Product of the first k coordinates: the volume of the box [0, x].
@@ -132,8 +131,7 @@ double hv2(const double* x, int m) {
 // Inserts (px, py) into a 2-D staircase of s points (x ascending, y descending, mutually
 // non-dominated) and returns the area the union of boxes [0, q] gains. Sets *covered (when
 // given) if a point of the staircase already covers the new one.
-inline double stair_insert(double* sx, double* sy, int& s, double px, double py,
-                           bool* covered = nullptr) {
+inline double stair_insert(double* sx, double* sy, int& s, double px, double py, bool* covered = nullptr) {
   // First point with x >= px; if it also has y >= py, the new point adds nothing. Small
   // staircases (the common case) are searched by a branch-free count.
   int pos = 0;
@@ -218,7 +216,7 @@ PCRL_HV_ALIGNED double hv4_scan(const double* x, int m, HvWorkspace& ws) {
   double* sxs = ws.set_a.data();  // x of the set, then y, then z, each `cap` long
   double* sys = sxs + cap;
   double* szs = sys + cap;
-  double* tx = ws.set_b.data();   // the kept points of the lower walk, same layout
+  double* tx = ws.set_b.data();  // the kept points of the lower walk, same layout
   double* ty = tx + cap;
   double* tz = ty + cap;
   int size = 0;
@@ -463,8 +461,7 @@ PCRL_HV_ALIGNED double hv4(const double* x, int m, HvWorkspace& ws) {
     }
     // In the z-ordered copy, [0, b) holds the points with z >= pz; those at z == pz that
     // the new one dominates (ties are common in limit sets) leave.
-    int b = static_cast<int>(
-        std::partition_point(zz, zz + size, [pz](double z) { return z >= pz; }) - zz);
+    int b = static_cast<int>(std::partition_point(zz, zz + size, [pz](double z) { return z >= pz; }) - zz);
     int removed = 0;
     {
       int r0 = b;
@@ -590,8 +587,8 @@ inline bool covers(const double* a, const double* b, int k) {
 // out + m * k; returns the first kept point and sets m to the number kept. `scratch` holds m
 // pairs and `columns` 4 * m doubles. K > 0 fixes k at compile time (the hot 5-D case).
 template <int K>
-double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
-                           std::pair<double, int>* scratch, double* columns) {
+double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out, std::pair<double, int>* scratch,
+                           double* columns) {
   const int k = K > 0 ? K : k_runtime;
   const int last = k - 1;
   double* const end = out + m * k;
@@ -630,10 +627,8 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
     const double* c2 = c1 + cap;
     const double* c3 = c2 + cap;
     auto pair_covers = [&](int j) {
-      const __m128d g01 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c0 + j), p0),
-                                     _mm_cmpge_pd(_mm_loadu_pd(c1 + j), p1));
-      const __m128d g23 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c2 + j), p2),
-                                     _mm_cmpge_pd(_mm_loadu_pd(c3 + j), p3));
+      const __m128d g01 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c0 + j), p0), _mm_cmpge_pd(_mm_loadu_pd(c1 + j), p1));
+      const __m128d g23 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c2 + j), p2), _mm_cmpge_pd(_mm_loadu_pd(c3 + j), p3));
       return _mm_and_pd(g01, g23);
     };
     int j = n_kept;
@@ -686,8 +681,7 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
 }
 
 // Dispatches filter_sorted_impl() on the dimension.
-double* filter_sorted(const double* in, int& m, int k, double* out,
-                      std::pair<double, int>* scratch, double* columns) {
+double* filter_sorted(const double* in, int& m, int k, double* out, std::pair<double, int>* scratch, double* columns) {
   if (k == 5) return filter_sorted_impl<5>(in, m, k, out, scratch, columns);
   if (k == 6) return filter_sorted_impl<6>(in, m, k, out, scratch, columns);
   return filter_sorted_impl<0>(in, m, k, out, scratch, columns);
@@ -706,8 +700,7 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
     std::copy(raw + keys[j].second * k, raw + keys[j].second * k + k, sorted + j * k);
   }
   if (k < 5) return sorted;
-  return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data(),
-                       ws.keys.data(), ws.columns.data());
+  return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data(), ws.columns.data());
 }
 
 // HV of a limit set: m k-dimensional points sorted by the last coordinate ascending, not yet
@@ -717,8 +710,7 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
 double hv_limited(double* x, int m, int k, HvWorkspace& ws) {
   if ((k >= 5 && m > 2) || (k == 4 && m > 64)) {
     const double* kept =
-        filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data(),
-                      ws.columns.data());
+        filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data(), ws.columns.data());
     return hv_sorted(kept, m, k, ws);
   }
   return hv_sorted(x, m, k, ws);
@@ -726,8 +718,7 @@ double hv_limited(double* x, int m, int k, HvWorkspace& ws) {
 
 // Exclusive HV of the first k coordinates of p against the t points of `others` (stored with
 // stride `stride`, using their first k coordinates, in any order).
-double exclusive(const double* p, const double* others, int t, int stride, int k,
-                 HvWorkspace& ws) {
+double exclusive(const double* p, const double* others, int t, int stride, int k, HvWorkspace& ws) {
   const double volume = box_volume(p, k);
   if (t == 0) return volume;
   // Limit every other point to p's box; one that covers p leaves nothing exclusive.
@@ -869,28 +860,23 @@ double hv_sorted(const double* x, int m, int k, HvWorkspace& ws) {
 }
 
 // Validates the shapes and the thread count shared by hypervolume() and hv_contributions().
-void check_hv_shapes(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref,
-                     int threads) {
-  PCRL_CHECK(points.cols() >= 1, "points: expected at least one objective (column), got ",
-             points.cols());
-  PCRL_CHECK(ref.size() == points.cols(), "ref: expected ", points.cols(),
-             " entries (one per column of points), got ", ref.size());
-  PCRL_CHECK(threads >= 0, "threads: expected a positive count (or 0 for the default), got ",
-             threads);
+void check_hv_shapes(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref, int threads) {
+  PCRL_CHECK(points.cols() >= 1, "points: expected at least one objective (column), got ", points.cols());
+  PCRL_CHECK(ref.size() == points.cols(), "ref: expected ", points.cols(), " entries (one per column of points), got ",
+             ref.size());
+  PCRL_CHECK(threads >= 0, "threads: expected a positive count (or 0 for the default), got ", threads);
 }
 
 // Validates that ref is finite.
 void check_finite_ref(const Eigen::Ref<const Eigen::VectorXd>& ref) {
   for (Eigen::Index c = 0; c < ref.size(); ++c) {
-    PCRL_CHECK(std::isfinite(ref[c]), "ref: expected finite values, got ", ref[c], " at [", c,
-               "]");
+    PCRL_CHECK(std::isfinite(ref[c]), "ref: expected finite values, got ", ref[c], " at [", c, "]");
   }
 }
 
 // Validates every argument of hypervolume() and hv_contributions(), in this order: shapes,
 // thread count, finite points, finite ref.
-void check_hv_arguments(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref,
-                        int threads) {
+void check_hv_arguments(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref, int threads) {
   check_hv_shapes(points, ref, threads);
   check_finite_points(points, "points");
   check_finite_ref(ref);
@@ -902,8 +888,7 @@ void check_hv_arguments(PointsRef points, const Eigen::Ref<const Eigen::VectorXd
 // same pass checks that the points are finite (x - x is 0 only for finite x): if one is
 // not, the full check runs and throws its message naming the entry, and so does the check of
 // ref, so the errors are those of check_hv_arguments() in the same order.
-const double* prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref, int& m,
-                      HvWorkspace& ws) {
+const double* prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>& ref, int& m, HvWorkspace& ws) {
   const Eigen::Index n = points.rows();
   const int d = static_cast<int>(points.cols());
   double* raw = ws.raw[static_cast<std::size_t>(d)].data();
@@ -1019,8 +1004,8 @@ double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int 
   return detail::hv_top(set.data(), m, d, detail::resolve_threads(threads));
 }
 
-void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref,
-                      Eigen::Ref<Eigen::VectorXd> out, int threads) {
+void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, Eigen::Ref<Eigen::VectorXd> out,
+                      int threads) {
   detail::check_hv_arguments(points, ref, threads);
   const Eigen::Index n = points.rows();
   PCRL_CHECK(out.size() == n, "out: expected ", n, " entries, got ", out.size());
@@ -1067,8 +1052,7 @@ void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref,
   }
 }
 
-Eigen::VectorXd hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref,
-                                 int threads) {
+Eigen::VectorXd hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int threads) {
   Eigen::VectorXd out(points.rows());
   hv_contributions(points, ref, out, threads);
   return out;

@@ -98,8 +98,8 @@ Gradient gradient(Eigen::Index m, const double* G, const double* b, const double
 }
 
 // Wolfe's method on f(w) = w^T G w + 2 b^T w, b in the range of G; w has m entries.
-MinNormStats wolfe(Eigen::Index m, const double* G, const double* b, double scale, double* w,
-                   const MinNormOptions& opt, Scratch& s) {
+MinNormStats wolfe(Eigen::Index m, const double* G, const double* b, double scale, double* w, const MinNormOptions& opt,
+                   Scratch& s) {
   MinNormStats st;
   const double tol = std::max(opt.tol, 64.0 * kEps) * scale;
   // Start at the vertex of smallest shifted norm, H_ii = G_ii + 2 b_i + const (smallest index on ties).

@@ -16,8 +16,8 @@ void check_finite_points(PointsRef points, const char* name) {
   // One pass over the entries; report the first bad one by position.
   for (Eigen::Index i = 0; i < points.rows(); ++i) {
     for (Eigen::Index c = 0; c < points.cols(); ++c) {
-      PCRL_CHECK(std::isfinite(points(i, c)), name, ": expected finite values, got ",
-                 points(i, c), " at [", i, ", ", c, "]");
+      PCRL_CHECK(std::isfinite(points(i, c)), name, ": expected finite values, got ", points(i, c), " at [", i, ", ", c,
+                 "]");
     }
   }
 }
@@ -112,8 +112,7 @@ void onr(const std::vector<PointsRef>& fronts, Eigen::Ref<Eigen::VectorXd> out) 
   PCRL_CHECK(d >= 1, "fronts[0]: expected at least one objective (column), got ", d);
   Eigen::Index total = 0;
   for (Eigen::Index j = 0; j < m; ++j) {
-    PCRL_CHECK(fronts[j].cols() == d, "fronts[", j, "]: expected ", d, " columns, got ",
-               fronts[j].cols());
+    PCRL_CHECK(fronts[j].cols() == d, "fronts[", j, "]: expected ", d, " columns, got ", fronts[j].cols());
     const std::string name = "fronts[" + std::to_string(j) + "]";
     detail::check_finite_points(fronts[j], name.c_str());
     total += fronts[j].rows();
@@ -173,8 +172,7 @@ void onr(const std::vector<PointsRef>& fronts, Eigen::Ref<Eigen::VectorXd> out) 
   for (Eigen::Index j = 0; j < m; ++j) {
     const Eigen::Index n = fronts[j].rows();
     out[j] = n == 0 ? std::numeric_limits<double>::quiet_NaN()
-                    : static_cast<double>(count[static_cast<std::size_t>(j)]) /
-                          static_cast<double>(n);
+                    : static_cast<double>(count[static_cast<std::size_t>(j)]) / static_cast<double>(n);
   }
 }
 

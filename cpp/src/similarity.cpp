@@ -130,15 +130,14 @@ void psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref
   out[k] -= rp / p[k];
 }
 
-Eigen::VectorXd psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
-                               const Eigen::Ref<const Eigen::VectorXd>& v) {
+Eigen::VectorXd psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
   Eigen::VectorXd out(p.size());
   psi_exact_grad(p, v, out);
   return out;
 }
 
-void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
-                    double eta, Eigen::Ref<Eigen::VectorXd> out) {
+void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v, double eta,
+                    Eigen::Ref<Eigen::VectorXd> out) {
   detail::check_pair(p, v);
   detail::check_out(out, p.size());
   PCRL_CHECK(std::isfinite(eta) && eta > 0.0, "eta: expected a finite temperature > 0, got ", eta);
@@ -146,8 +145,8 @@ void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref
   detail::psi_prime_grad_unchecked(p.data(), v.data(), p.size(), eta, out.data());
 }
 
-Eigen::VectorXd psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
-                               const Eigen::Ref<const Eigen::VectorXd>& v, double eta) {
+Eigen::VectorXd psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                               double eta) {
   Eigen::VectorXd out(p.size());
   psi_prime_grad(p, v, eta, out);
   return out;
@@ -158,8 +157,8 @@ double cosine_similarity(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen
   return detail::cosine(p, v);
 }
 
-void cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
-                            const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Ref<Eigen::VectorXd> out) {
+void cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                            Eigen::Ref<Eigen::VectorXd> out) {
   detail::check_pair(p, v);
   detail::check_out(out, p.size());
   const double nv = v.norm();

@@ -76,13 +76,13 @@ void check_preference(const Eigen::Ref<const Eigen::VectorXd>& p, const char* ar
   double sum = 0.0;
   for (Eigen::Index i = 0; i < p.size(); ++i) {
     PCRL_CHECK(std::isfinite(p[i]) && p[i] >= 0.0, arg,
-               ": expected a preference on the simplex (finite entries >= 0), got entry ", i, " = ", p[i],
-               " in ", detail::format_vector(p));
+               ": expected a preference on the simplex (finite entries >= 0), got entry ", i, " = ", p[i], " in ",
+               detail::format_vector(p));
     sum += p[i];
   }
   PCRL_CHECK(std::abs(sum - 1.0) <= kSimplexTolerance, arg,
-             ": expected a preference on the simplex (entries summing to 1 within ", kSimplexTolerance,
-             "), got sum ", sum, " for ", detail::format_vector(p));
+             ": expected a preference on the simplex (entries summing to 1 within ", kSimplexTolerance, "), got sum ",
+             sum, " for ", detail::format_vector(p));
 }
 
 void project_simplex(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<Eigen::VectorXd> out) {
@@ -154,8 +154,8 @@ Eigen::Index preference_grid_size(Eigen::Index m, double resolution) {
 
 RowMatrixXd preference_grid(Eigen::Index m, double resolution) {
   const Eigen::Index rows = preference_grid_size(m, resolution);
-  PCRL_CHECK(rows <= 10000000, "resolution: expected a grid of at most 10^7 points, got ", rows,
-             " points for m = ", m, " and resolution ", resolution);
+  PCRL_CHECK(rows <= 10000000, "resolution: expected a grid of at most 10^7 points, got ", rows, " points for m = ", m,
+             " and resolution ", resolution);
   const Eigen::Index k = detail::grid_steps(resolution);
   RowMatrixXd grid(rows, m);
   // Integer compositions a of k into m parts, in ascending lexicographic order.

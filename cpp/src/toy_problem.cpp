@@ -15,8 +15,8 @@ namespace detail {
 
 /// The pieces of the losses at one point and their derivatives (see toy_problem.hpp).
 struct Pieces {
-  double f1, f2, df1, df2;         // gates and their d/dx2
-  double g1, g2, h1, h2;           // the four branch losses
+  double f1, f2, df1, df2;  // gates and their d/dx2
+  double g1, g2, h1, h2;    // the four branch losses
   double dg1[2], dg2[2], dh1[2], dh2[2];
 };
 
@@ -106,8 +106,8 @@ class NormalStream {
 
 /// Checks that x holds finite numbers.
 inline void check_point(const Eigen::Ref<const Eigen::Vector2d>& x, const char* name) {
-  PCRL_CHECK(std::isfinite(x[0]) && std::isfinite(x[1]), name,
-             ": expected finite coordinates, got (", x[0], ", ", x[1], ")");
+  PCRL_CHECK(std::isfinite(x[0]) && std::isfinite(x[1]), name, ": expected finite coordinates, got (", x[0], ", ", x[1],
+             ")");
 }
 
 }  // namespace detail
@@ -219,8 +219,8 @@ int num_records(int iterations, int record_every) {
 }
 
 void optimize(const std::string& method, const Eigen::Ref<const Eigen::Vector2d>& start,
-              const Eigen::Ref<const Eigen::Vector2d>& p, const OptimizeOptions& options,
-              Eigen::Ref<Points> trajectory, Eigen::Ref<Eigen::VectorXi> steps) {
+              const Eigen::Ref<const Eigen::Vector2d>& p, const OptimizeOptions& options, Eigen::Ref<Points> trajectory,
+              Eigen::Ref<Eigen::VectorXi> steps) {
   // Validate everything before the loop starts.
   bool known = false;
   for (const auto& name : methods()) known = known || name == method;
@@ -231,8 +231,7 @@ void optimize(const std::string& method, const Eigen::Ref<const Eigen::Vector2d>
   const int records = num_records(options.iterations, options.record_every);
   PCRL_CHECK(trajectory.rows() == records, "trajectory: expected ", records, " rows, got ", trajectory.rows());
   PCRL_CHECK(steps.size() == records, "steps: expected ", records, " entries, got ", steps.size());
-  PCRL_CHECK(options.lr > 0.0 && std::isfinite(options.lr), "lr: expected a positive finite number, got ",
-             options.lr);
+  PCRL_CHECK(options.lr > 0.0 && std::isfinite(options.lr), "lr: expected a positive finite number, got ", options.lr);
   PCRL_CHECK(options.beta1 >= 0.0 && options.beta1 < 1.0, "beta1: expected a number in [0, 1), got ", options.beta1);
   PCRL_CHECK(options.beta2 >= 0.0 && options.beta2 < 1.0, "beta2: expected a number in [0, 1), got ", options.beta2);
   PCRL_CHECK(options.adam_eps > 0.0 && std::isfinite(options.adam_eps),
@@ -241,10 +240,10 @@ void optimize(const std::string& method, const Eigen::Ref<const Eigen::Vector2d>
              "noise_std: expected a finite number >= 0, got ", options.noise_std);
   PCRL_CHECK(options.lam_start >= 0.0 && std::isfinite(options.lam_start),
              "lam_start: expected a finite number >= 0, got ", options.lam_start);
-  PCRL_CHECK(options.lam_end >= 0.0 && std::isfinite(options.lam_end),
-             "lam_end: expected a finite number >= 0, got ", options.lam_end);
-  PCRL_CHECK(options.epo_eps >= 0.0 && std::isfinite(options.epo_eps),
-             "epo_eps: expected a finite number >= 0, got ", options.epo_eps);
+  PCRL_CHECK(options.lam_end >= 0.0 && std::isfinite(options.lam_end), "lam_end: expected a finite number >= 0, got ",
+             options.lam_end);
+  PCRL_CHECK(options.epo_eps >= 0.0 && std::isfinite(options.epo_eps), "epo_eps: expected a finite number >= 0, got ",
+             options.epo_eps);
   PCRL_CHECK(options.cagrad_c >= 0.0 && std::isfinite(options.cagrad_c),
              "cagrad_c: expected a finite number >= 0, got ", options.cagrad_c);
 

@@ -357,8 +357,8 @@ TEST_CASE("directions reject bad input", "[directions]") {
   groups[7] = -1;
   CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::ls, J, groups, P, V); }, "got -1 at column 7"));
   groups[7] = 1;
-  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::ls, J, groups.head(19), P, V); },
-                    "groups: expected 20"));
+  CHECK(
+      throws_with([&] { pcrl::group_directions(pcrl::Method::ls, J, groups.head(19), P, V); }, "groups: expected 20"));
   pcrl::RowMatrixXd Pbad = P;
   Pbad(1, 0) += 0.1;
   CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::ls, J, groups, Pbad, V); }, "P[1]: expected"));

@@ -120,8 +120,8 @@ TEST_CASE("fruit-tree rejects bad construction, actions and finished episodes", 
   double obs[2];
   float reward[6];
   env.reset(obs);
-  for (double bad : {2.0, -1.0, 0.5, std::numeric_limits<double>::quiet_NaN(),
-                     std::numeric_limits<double>::infinity()}) {
+  for (double bad :
+       {2.0, -1.0, 0.5, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
     CHECK_THROWS_AS(env.step(&bad, obs, reward), std::invalid_argument);
   }
   // A rejected action leaves the env at the root.
@@ -181,8 +181,8 @@ TEST_CASE("fruit-tree Pareto front: sizes of the non-dominated sets and the disc
   for (int i = 0; i < f3.rows(); ++i) {
     for (int j = 0; j < f3.rows(); ++j) {
       if (i == j) continue;
-      const bool dominates = (f3.row(j).array() >= f3.row(i).array()).all() &&
-                             (f3.row(j).array() > f3.row(i).array()).any();
+      const bool dominates =
+          (f3.row(j).array() >= f3.row(i).array()).all() && (f3.row(j).array() > f3.row(i).array()).any();
       CHECK_FALSE(dominates);
     }
   }

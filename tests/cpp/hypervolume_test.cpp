@@ -16,8 +16,8 @@
 
 namespace {
 
-using pcrl::PointMatrix;
 using Eigen::VectorXd;
+using pcrl::PointMatrix;
 
 // Builds a row-major matrix from rows written inline.
 PointMatrix rows(std::initializer_list<std::initializer_list<double>> r) {
@@ -89,8 +89,7 @@ TEST_CASE("hypervolume: hand-checked golden values", "[hypervolume]") {
   // Three such boxes, one per axis: 3 * 2 - 3 * 1 + 1.
   CHECK(pcrl::hypervolume(rows({{2, 1, 1}, {1, 2, 1}, {1, 1, 2}}), VectorXd::Zero(3)) == 4.0);
   // The same three boxes in 4-D with a unit fourth side, and a 4-D/5-D/6-D cross.
-  CHECK(pcrl::hypervolume(rows({{2, 1, 1, 1}, {1, 2, 1, 1}, {1, 1, 2, 1}}), VectorXd::Zero(4)) ==
-        4.0);
+  CHECK(pcrl::hypervolume(rows({{2, 1, 1, 1}, {1, 2, 1, 1}, {1, 1, 2, 1}}), VectorXd::Zero(4)) == 4.0);
   for (int d = 4; d <= 6; ++d) {
     // d boxes, each 2 long on its own axis and 1 elsewhere: d * 2 - (d - 1) overlap.
     PointMatrix cross = PointMatrix::Ones(d, d) + PointMatrix::Identity(d, d);
@@ -117,8 +116,7 @@ TEST_CASE("hypervolume: one point is the product of its box, for every d", "[hyp
 
 TEST_CASE("hypervolume: 1-D and 2-D closed forms", "[hypervolume]") {
   // 1-D: the longest segment above ref; points at or below ref count for nothing.
-  CHECK(pcrl::hypervolume(rows({{0.5}, {2.5}, {-1.0}, {2.5}}), VectorXd::Constant(1, 0.5)) ==
-        2.0);
+  CHECK(pcrl::hypervolume(rows({{0.5}, {2.5}, {-1.0}, {2.5}}), VectorXd::Constant(1, 0.5)) == 2.0);
   CHECK(pcrl::hypervolume(rows({{-3.0}}), VectorXd::Constant(1, 0.0)) == 0.0);
   // 2-D: for a staircase sorted by x ascending, sum (x_i - x_{i-1}) * y_i.
   for (unsigned seed = 0; seed < 20; ++seed) {
@@ -141,8 +139,7 @@ TEST_CASE("hypervolume: 1-D and 2-D closed forms", "[hypervolume]") {
   }
 }
 
-TEST_CASE("hypervolume: empty sets and points that do not strictly dominate ref",
-          "[hypervolume]") {
+TEST_CASE("hypervolume: empty sets and points that do not strictly dominate ref", "[hypervolume]") {
   CHECK(pcrl::hypervolume(PointMatrix(0, 3), VectorXd::Zero(3)) == 0.0);
   // Equal to ref in one coordinate: no volume.
   CHECK(pcrl::hypervolume(rows({{1, 0, 1}, {0, 2, 2}}), VectorXd::Zero(3)) == 0.0);
@@ -197,8 +194,7 @@ double hv_grid_cells(const PointMatrix& p, int g) {
   return static_cast<double>(covered) / cells;
 }
 
-TEST_CASE("hypervolume: larger tied sets agree with grid-cell counting for d = 3..5",
-          "[hypervolume]") {
+TEST_CASE("hypervolume: larger tied sets agree with grid-cell counting for d = 3..5", "[hypervolume]") {
   // n from 20 to 400 crosses the size at which the 4-D sweep changes method; the points lie
   // on a grid of step 1/8, so ties in every coordinate, duplicates and dominated points are
   // common. Odd seeds use points near a scaled simplex (mostly non-dominated), even seeds
@@ -220,8 +216,7 @@ TEST_CASE("hypervolume: larger tied sets agree with grid-cell counting for d = 3
   }
 }
 
-TEST_CASE("hypervolume: 4-D top blocks of 1 to 40 points agree with grid-cell counting",
-          "[hypervolume]") {
+TEST_CASE("hypervolume: 4-D top blocks of 1 to 40 points agree with grid-cell counting", "[hypervolume]") {
   // The small-set 4-D sweep orders the block of points sharing the largest 4th coordinate
   // by counting ranks up to 16 points, by insertion up to 32 and by std::sort beyond; on a
   // grid of step 1/8 the block has many ties in its sort key. The other points lie below
@@ -263,8 +258,7 @@ TEST_CASE("hypervolume: tied 6-D sets agree with grid-cell counting", "[hypervol
   }
 }
 
-TEST_CASE("hypervolume: HV(P) = HV(non_dominated(P)), order and duplicates do not matter",
-          "[hypervolume]") {
+TEST_CASE("hypervolume: HV(P) = HV(non_dominated(P)), order and duplicates do not matter", "[hypervolume]") {
   for (int d = 2; d <= 6; ++d) {
     for (unsigned seed = 0; seed < 10; ++seed) {
       std::mt19937_64 rng(77u * d + seed);
@@ -304,16 +298,14 @@ TEST_CASE("hypervolume: one and several threads agree bit for bit", "[hypervolum
   }
 }
 
-TEST_CASE("hv_contributions: HV(P) - HV(P without i), zero for duplicates and dominated",
-          "[hypervolume]") {
+TEST_CASE("hv_contributions: HV(P) - HV(P without i), zero for duplicates and dominated", "[hypervolume]") {
   // Hand case: the 2-D staircase; each step owns a unit square.
   const VectorXd c = pcrl::hv_contributions(rows({{1, 3}, {2, 2}, {3, 1}}), VectorXd::Zero(2));
   CHECK(c[0] == 1.0);
   CHECK(c[1] == 1.0);
   CHECK(c[2] == 1.0);
   // A duplicate, a dominated point and one outside the reference box all get zero.
-  const VectorXd z = pcrl::hv_contributions(rows({{2, 2}, {2, 2}, {1, 1}, {5, -1}, {3, 1}}),
-                                            VectorXd::Zero(2));
+  const VectorXd z = pcrl::hv_contributions(rows({{2, 2}, {2, 2}, {1, 1}, {5, -1}, {3, 1}}), VectorXd::Zero(2));
   CHECK(z[0] == 0.0);
   CHECK(z[1] == 0.0);
   CHECK(z[2] == 0.0);
@@ -352,11 +344,9 @@ TEST_CASE("hypervolume: bad input throws std::invalid_argument", "[hypervolume]"
   inf(0, 1) = std::numeric_limits<double>::infinity();
   CHECK_THROWS_AS(pcrl::hypervolume(nan, VectorXd::Zero(2)), std::invalid_argument);
   CHECK_THROWS_AS(pcrl::hypervolume(inf, VectorXd::Zero(2)), std::invalid_argument);
-  CHECK_THROWS_AS(pcrl::hypervolume(good, VectorXd::Constant(2, std::nan(""))),
-                  std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hypervolume(good, VectorXd::Constant(2, std::nan(""))), std::invalid_argument);
   CHECK_THROWS_AS(pcrl::hypervolume(good, VectorXd::Zero(3)), std::invalid_argument);
-  CHECK_THROWS_AS(pcrl::hypervolume(PointMatrix(2, 0), VectorXd::Zero(0)),
-                  std::invalid_argument);
+  CHECK_THROWS_AS(pcrl::hypervolume(PointMatrix(2, 0), VectorXd::Zero(0)), std::invalid_argument);
   CHECK_THROWS_AS(pcrl::hypervolume(good, VectorXd::Zero(2), -1), std::invalid_argument);
   CHECK_THROWS_AS(pcrl::hv_contributions(nan, VectorXd::Zero(2)), std::invalid_argument);
   CHECK_THROWS_AS(pcrl::hv_contributions(good, VectorXd::Zero(1)), std::invalid_argument);
@@ -377,15 +367,12 @@ TEST_CASE("hypervolume: the finiteness check inside the preparation pass", "[hyp
     p.row(29).setConstant(-1.0);
     p(29, d - 1) = std::numeric_limits<double>::quiet_NaN();
     const std::string at = "[29, " + std::to_string(d - 1) + "]";
-    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Zero(d)),
-                      Catch::Contains("points") && Catch::Contains(at));
-    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Constant(d, std::nan(""))),
-                      Catch::Contains("points"));
+    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Zero(d)), Catch::Contains("points") && Catch::Contains(at));
+    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Constant(d, std::nan(""))), Catch::Contains("points"));
     p(29, d - 1) = -std::numeric_limits<double>::infinity();
     CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Zero(d)), Catch::Contains("points"));
     p(29, d - 1) = -1.0;
-    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Constant(d, std::nan(""))),
-                      Catch::Contains("ref"));
+    CHECK_THROWS_WITH(pcrl::hypervolume(p, VectorXd::Constant(d, std::nan(""))), Catch::Contains("ref"));
     CHECK(pcrl::hypervolume(p, VectorXd::Zero(d)) > 0.0);
   }
   // Finite entries whose difference with ref overflows are valid input (the box is infinite).

@@ -31,8 +31,8 @@ pcrl::RowMatrixXd random_jacobian(Eigen::Index m, Eigen::Index B, std::mt19937_6
 double kkt_residual(const pcrl::RowMatrixXd& G, const Eigen::VectorXd& u, double lam, const Eigen::VectorXd& w) {
   const Eigen::VectorXd q = G * w + lam * (G * u);
   const double mu = w.dot(q);
-  const double scale = std::max(1e-300, std::max(G.diagonal().maxCoeff(), (G * u).cwiseAbs().maxCoeff() * lam +
-                                                                            lam * lam * u.dot(G * u)));
+  const double scale = std::max(
+      1e-300, std::max(G.diagonal().maxCoeff(), (G * u).cwiseAbs().maxCoeff() * lam + lam * lam * u.dot(G * u)));
   double res = std::abs(w.sum() - 1.0) + std::max(0.0, -w.minCoeff());
   res = std::max(res, (mu - q.minCoeff()) / scale);
   for (Eigen::Index i = 0; i < w.size(); ++i)

@@ -11,8 +11,8 @@
 #include <fstream>
 #include <random>
 #include <sstream>
-#include <thread>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "pcrl/env/mo_ant.hpp"
@@ -37,10 +37,11 @@ std::string reference_site_packages() {
       if (fs::is_directory(site / "gymnasium", ec)) return site.string();
     }
   }
-  FAIL("the MuJoCo reference venv is missing: create it with\n"
-       "  python3.11 -m venv .venv-ref && .venv-ref/bin/pip install mo-gymnasium==1.3.2 "
-       "mujoco==2.3.3 'numpy<2' imageio packaging\n"
-       "in the repository root (or set PCRL_REF_SITE_PACKAGES to its site-packages)");
+  FAIL(
+      "the MuJoCo reference venv is missing: create it with\n"
+      "  python3.11 -m venv .venv-ref && .venv-ref/bin/pip install mo-gymnasium==1.3.2 "
+      "mujoco==2.3.3 'numpy<2' imageio packaging\n"
+      "in the repository root (or set PCRL_REF_SITE_PACKAGES to its site-packages)");
   return {};
 }
 
@@ -51,13 +52,13 @@ std::shared_ptr<const mjModel> pcrl_model(const char* name) {
 
 // Array fields that only name, draw or annotate things: they do not enter the physics.
 bool is_cosmetic(const std::string& field) {
-  static const char* const prefixes[] = {"name_", "names", "cam_", "light_", "tex", "mat_",
-                                         "skin_", "key_", "numeric_", "text_", "tuple_"};
+  static const char* const prefixes[] = {"name_", "names", "cam_",     "light_", "tex",   "mat_",
+                                         "skin_", "key_",  "numeric_", "text_",  "tuple_"};
   for (const char* p : prefixes) {
     if (field.rfind(p, 0) == 0) return true;
   }
-  static const char* const exact[] = {"geom_rgba", "geom_matid", "geom_group", "site_rgba",
-                                      "site_matid", "site_group", "jnt_group", "actuator_group",
+  static const char* const exact[] = {"geom_rgba",    "geom_matid",   "geom_group", "site_rgba",
+                                      "site_matid",   "site_group",   "jnt_group",  "actuator_group",
                                       "tendon_group", "tendon_matid", "tendon_rgba"};
   for (const char* e : exact) {
     if (field == e) return true;
@@ -89,18 +90,16 @@ void compare_field(const char* field, const T* a, const T* b, long long n_a, lon
 std::vector<std::string> model_differences(const mjModel* a, const mjModel* b) {
   std::vector<std::string> diffs;
   // Sizes, except those of names, textures, materials, lights, cameras, keys, custom data.
-#define X(name)                                                                              \
-  if (!is_cosmetic(#name) && std::string(#name) != "nnames" && std::string(#name) != "nbuffer" && \
-      std::string(#name) != "ntex" && std::string(#name) != "ntexdata" &&                      \
-      std::string(#name) != "nmat" && std::string(#name) != "nlight" &&                        \
-      std::string(#name) != "ncam" && std::string(#name) != "nnumeric" &&                      \
-      std::string(#name) != "nnumericdata" && a->name != b->name)                              \
+#define X(name)                                                                                             \
+  if (!is_cosmetic(#name) && std::string(#name) != "nnames" && std::string(#name) != "nbuffer" &&           \
+      std::string(#name) != "ntex" && std::string(#name) != "ntexdata" && std::string(#name) != "nmat" &&   \
+      std::string(#name) != "nlight" && std::string(#name) != "ncam" && std::string(#name) != "nnumeric" && \
+      std::string(#name) != "nnumericdata" && a->name != b->name)                                           \
     diffs.push_back(std::string(#name) + ": " + std::to_string(a->name) + " vs " + std::to_string(b->name));
   MJMODEL_INTS
 #undef X
   // Solver options, scalar and vector.
-#define X(type, name) \
-  compare_field("opt." #name, &a->opt.name, &b->opt.name, 1, 1, diffs);
+#define X(type, name) compare_field("opt." #name, &a->opt.name, &b->opt.name, 1, 1, diffs);
   MJOPTION_SCALARS
 #undef X
 #define X(name, n) compare_field("opt." #name, a->opt.name, b->opt.name, n, n, diffs);
@@ -117,7 +116,7 @@ std::vector<std::string> model_differences(const mjModel* a, const mjModel* b) {
     const mjModel* m = a;
     MJMODEL_POINTERS_PREAMBLE(m)
 #define X(type, name, nr, nc) \
-  compare_field(#name, a->name, b->name, (long long)a->nr * (nc), (long long)b->nr * (nc), diffs);
+  compare_field(#name, a->name, b->name, (long long)a->nr*(nc), (long long)b->nr*(nc), diffs);
     MJMODEL_POINTERS
 #undef X
   }
@@ -389,8 +388,7 @@ TEST_CASE("equal seeds give bitwise equal rollouts; clones share the model", "[m
     if (std::string(id) == "mo-ant-v5") a.reset(new MoAnt(true));
     if (std::string(id) == "mo-ant-2obj-v5") a.reset(new MoAnt(false));
     b = a->clone();
-    CHECK(dynamic_cast<MujocoEnv&>(*a).shared_model().get() ==
-          dynamic_cast<MujocoEnv&>(*b).shared_model().get());
+    CHECK(dynamic_cast<MujocoEnv&>(*a).shared_model().get() == dynamic_cast<MujocoEnv&>(*b).shared_model().get());
     CHECK(&dynamic_cast<MujocoEnv&>(*a).data() != &dynamic_cast<MujocoEnv&>(*b).data());
     for (std::uint64_t seed : {0u, 1u, 12345u}) {
       INFO("seed " << seed);

@@ -40,8 +40,7 @@ std::vector<double> onr_brute(const std::vector<PointMatrix>& fronts) {
       bool dominated = false;
       for (const PointMatrix& g : fronts) {
         for (Eigen::Index j = 0; j < g.rows() && !dominated; ++j) {
-          dominated = (g.row(j).array() >= f.row(i).array()).all() &&
-                      (g.row(j).array() > f.row(i).array()).any();
+          dominated = (g.row(j).array() >= f.row(i).array()).all() && (g.row(j).array() > f.row(i).array()).any();
         }
       }
       count += dominated ? 0 : 1;

@@ -120,8 +120,8 @@ TEST_CASE("zero preference entries and v = 0 follow the documented convention", 
   CHECK(g[2] == Approx(-2.0));
   CHECK(pcrl::psi(p, v) == Approx(-0.5 * 8.0));
   // The exact derivative there still matches finite differences.
-  const Eigen::VectorXd fd = fd_grad([&](const Eigen::VectorXd& x) { return pcrl::psi(p, x); },
-                                     Eigen::VectorXd(v), 1e-6);
+  const Eigen::VectorXd fd =
+      fd_grad([&](const Eigen::VectorXd& x) { return pcrl::psi(p, x); }, Eigen::VectorXd(v), 1e-6);
   CHECK((pcrl::psi_exact_grad(p, v) - fd).cwiseAbs().maxCoeff() < 1e-6);
   // A vertex preference: only the ratio of its own objective counts.
   Eigen::Vector3d e0(1.0, 0.0, 0.0);
@@ -203,8 +203,7 @@ TEST_CASE("similarity functions reject bad input", "[similarity]") {
   CHECK(throws_with([&] { pcrl::psi(Eigen::Vector3d(-0.2, 0.7, 0.5), v); }, "p: expected"));
   CHECK(throws_with([&] { pcrl::psi(p, Eigen::Vector2d(1.0, 2.0)); }, "v: expected 3 entries"));
   CHECK(throws_with([&] { pcrl::psi_grad(p, Eigen::Vector3d(1.0, INFINITY, 0.0)); }, "v: expected finite"));
-  CHECK(throws_with([&] { pcrl::psi_exact_grad(Eigen::VectorXd::Ones(1), Eigen::VectorXd::Ones(1)); },
-                    "m >= 2"));
+  CHECK(throws_with([&] { pcrl::psi_exact_grad(Eigen::VectorXd::Ones(1), Eigen::VectorXd::Ones(1)); }, "m >= 2"));
   CHECK(throws_with([&] { pcrl::psi_prime_grad(p, v, 0.0); }, "eta: expected"));
   CHECK(throws_with([&] { pcrl::psi_prime_grad(p, v, std::nan("")); }, "eta: expected"));
   CHECK(throws_with([&] { pcrl::cosine_similarity(p, Eigen::Vector3d(std::nan(""), 0, 0)); }, "v: expected finite"));

@@ -74,8 +74,7 @@ class RandomWalkEnv final : public Env {
 // Registers the test env once per process.
 void register_test_env() {
   static const bool done = [] {
-    pcrl::env::register_env("test-random-walk",
-                            [](const EnvOptions&) { return std::make_unique<RandomWalkEnv>(); });
+    pcrl::env::register_env("test-random-walk", [](const EnvOptions&) { return std::make_unique<RandomWalkEnv>(); });
     return true;
   }();
   (void)done;
@@ -97,8 +96,8 @@ BatchMatrixXd random_actions(const EnvSpec& s, int n, std::mt19937_64& rng) {
 }
 
 // Compares a VectorEnv with N single envs stepped in a loop with SAME_STEP autoreset.
-void check_against_loop(const std::string& id, const EnvOptions& options, int n, std::uint64_t seed,
-                        int threads, int steps, std::uint64_t action_seed) {
+void check_against_loop(const std::string& id, const EnvOptions& options, int n, std::uint64_t seed, int threads,
+                        int steps, std::uint64_t action_seed) {
   INFO("id " << id << " n " << n << " seed " << seed << " threads " << threads << " action_seed " << action_seed);
   VectorEnv venv(id, n, seed, options, threads);
   const EnvSpec& s = venv.spec();
@@ -126,7 +125,8 @@ void check_against_loop(const std::string& id, const EnvOptions& options, int n,
       REQUIRE(venv.truncated()(i) == r.truncated);
       REQUIRE(venv.done()(i) == (r.terminated || r.truncated));
       REQUIRE(std::memcmp(reward.data(), venv.rewards().row(i).data(), sizeof(float) * s.reward_dim) == 0);
-      for (int j = 0; j < s.reward_dim; ++j) ret[static_cast<std::size_t>(i * s.reward_dim + j)] += reward[static_cast<std::size_t>(j)];
+      for (int j = 0; j < s.reward_dim; ++j)
+        ret[static_cast<std::size_t>(i * s.reward_dim + j)] += reward[static_cast<std::size_t>(j)];
       len[static_cast<std::size_t>(i)] += 1;
       if (r.terminated || r.truncated) {
         ++episodes;

@@ -27,8 +27,8 @@ template <typename... Parts>
 
 /// Throws std::invalid_argument built from the message parts when `cond` is false.
 /// Write the parts so they read "arg: expected X, got Y".
-#define PCRL_CHECK(cond, ...)                          \
-  do {                                                 \
+#define PCRL_CHECK(cond, ...)                                \
+  do {                                                       \
     if (!(cond)) ::pcrl::detail::throw_invalid(__VA_ARGS__); \
   } while (0)
 

@@ -27,11 +27,10 @@ double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int 
 /// zero for a point that does not strictly dominate ref, that is weakly dominated by another
 /// row, or that has a duplicate. `out` must have points.rows() entries. Same checks and
 /// `threads` meaning as hypervolume().
-void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref,
-                      Eigen::Ref<Eigen::VectorXd> out, int threads = 0);
+void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, Eigen::Ref<Eigen::VectorXd> out,
+                      int threads = 0);
 
 /// Returns the exclusive contribution of each row; see the overload above.
-Eigen::VectorXd hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref,
-                                 int threads = 0);
+Eigen::VectorXd hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int threads = 0);
 
 }  // namespace pcrl

@@ -64,12 +64,12 @@ struct MinNormResult {
 /// returns its statistics. G is m x m symmetric positive semi-definite (m >= 2, finite),
 /// u has m finite entries, lam >= 0 is finite. Allocation-free for m <= 16.
 /// Ties between equally good weights are broken towards the smallest index.
-MinNormStats min_norm(const Eigen::Ref<const RowMatrixXd>& G, const Eigen::Ref<const Eigen::VectorXd>& u,
-                      double lam, Eigen::Ref<Eigen::VectorXd> w, const MinNormOptions& options = MinNormOptions());
+MinNormStats min_norm(const Eigen::Ref<const RowMatrixXd>& G, const Eigen::Ref<const Eigen::VectorXd>& u, double lam,
+                      Eigen::Ref<Eigen::VectorXd> w, const MinNormOptions& options = MinNormOptions());
 
 /// Returns the minimiser of w^T G w + 2 lam w^T G u over the simplex with its statistics.
-MinNormResult min_norm(const Eigen::Ref<const RowMatrixXd>& G, const Eigen::Ref<const Eigen::VectorXd>& u,
-                       double lam, const MinNormOptions& options = MinNormOptions());
+MinNormResult min_norm(const Eigen::Ref<const RowMatrixXd>& G, const Eigen::Ref<const Eigen::VectorXd>& u, double lam,
+                       const MinNormOptions& options = MinNormOptions());
 
 /// Returns the MGDA weights: the minimiser of w^T G w over the simplex (lam = 0).
 MinNormResult min_norm(const Eigen::Ref<const RowMatrixXd>& G, const MinNormOptions& options = MinNormOptions());

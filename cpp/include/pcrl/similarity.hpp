@@ -41,8 +41,7 @@ void psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref
                     Eigen::Ref<Eigen::VectorXd> out);
 
 /// Returns the exact derivative of eq. 8 (see the overload above).
-Eigen::VectorXd psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
-                               const Eigen::Ref<const Eigen::VectorXd>& v);
+Eigen::VectorXd psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v);
 
 /// Writes into `out` the convex-coefficient similarity gradient of App. F.2 (eq. 38), as the
 /// text intends: a p + (1 - a) r / ||r||_1 with a = exp(-(1 - CS(p, v)) / eta) in (0, 1], so the
@@ -50,20 +49,20 @@ Eigen::VectorXd psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
 /// not a convex weight). r is psi_grad with its negative components (possible only where
 /// p_i = 0 and v_i > 0) clipped to 0; when r is 0 the normalised term is replaced by p.
 /// The result is always on the simplex. Requires eta > 0.
-void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
-                    double eta, Eigen::Ref<Eigen::VectorXd> out);
+void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v, double eta,
+                    Eigen::Ref<Eigen::VectorXd> out);
 
 /// Returns the App. F.2 convex-coefficient similarity gradient (see the overload above).
-Eigen::VectorXd psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
-                               const Eigen::Ref<const Eigen::VectorXd>& v, double eta);
+Eigen::VectorXd psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                               double eta);
 
 /// Returns the cosine similarity p.v / (||p|| ||v||) in [-1, 1], and 0 when v = 0.
 double cosine_similarity(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v);
 
 /// Writes into `out` the derivative of cosine_similarity(p, v) with respect to v:
 /// p / (||p|| ||v||) - CS(p, v) v / ||v||^2; the zero vector when v = 0.
-void cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,
-                            const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Ref<Eigen::VectorXd> out);
+void cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
+                            Eigen::Ref<Eigen::VectorXd> out);
 
 /// Returns the derivative of cosine_similarity(p, v) with respect to v (see the overload above).
 Eigen::VectorXd cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,

@@ -121,8 +121,8 @@ int num_records(int iterations, int record_every);
 /// indices into `steps`. Throws std::invalid_argument for an unknown method, a p that is
 /// not on the simplex, non-finite inputs, or non-positive iterations / lr / record_every.
 void optimize(const std::string& method, const Eigen::Ref<const Eigen::Vector2d>& start,
-              const Eigen::Ref<const Eigen::Vector2d>& p, const OptimizeOptions& options,
-              Eigen::Ref<Points> trajectory, Eigen::Ref<Eigen::VectorXi> steps);
+              const Eigen::Ref<const Eigen::Vector2d>& p, const OptimizeOptions& options, Eigen::Ref<Points> trajectory,
+              Eigen::Ref<Eigen::VectorXi> steps);
 
 /// What the convenience optimize() returns.
 struct Trajectory {

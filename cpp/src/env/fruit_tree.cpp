@@ -262,8 +262,7 @@ int integer_option(const EnvOptions& options, const char* name, int fallback) {
   const auto it = options.numbers.find(name);
   if (it == options.numbers.end()) return fallback;
   const double v = it->second;
-  PCRL_CHECK(std::isfinite(v) && v == std::floor(v) && std::abs(v) < 1e9, name,
-             ": expected an integer, got ", v);
+  PCRL_CHECK(std::isfinite(v) && v == std::floor(v) && std::abs(v) < 1e9, name, ": expected an integer, got ", v);
   return static_cast<int>(v);
 }
 
@@ -272,15 +271,11 @@ int integer_option(const EnvOptions& options, const char* name, int fallback) {
 // ---- construction ----
 
 FruitTreeEnv::FruitTreeEnv(int depth, int reward_dim)
-    : leaves_(detail::leaf_table(depth)),
-      depth_(depth),
-      reward_dim_(reward_dim),
-      spec_(make_spec(depth, reward_dim)) {}
+    : leaves_(detail::leaf_table(depth)), depth_(depth), reward_dim_(reward_dim), spec_(make_spec(depth, reward_dim)) {}
 
 EnvSpec FruitTreeEnv::make_spec(int depth, int reward_dim) {
   PCRL_CHECK(depth == 5 || depth == 6 || depth == 7, "depth: expected 5, 6 or 7, got ", depth);
-  PCRL_CHECK(reward_dim >= 3 && reward_dim <= kNutrients,
-             "reward_dim: expected an integer in 3..6, got ", reward_dim);
+  PCRL_CHECK(reward_dim >= 3 && reward_dim <= kNutrients, "reward_dim: expected an integer in 3..6, got ", reward_dim);
   EnvSpec s;
   s.id = "fruit-tree-v0";
   // Observation [row, col]; one bound 2^d - 1 covers both entries, as in the reference.
@@ -304,8 +299,8 @@ EnvSpec FruitTreeEnv::make_spec(int depth, int reward_dim) {
 std::unique_ptr<Env> FruitTreeEnv::from_options(const EnvOptions& options) {
   for (const auto& [name, value] : options.numbers) {
     (void)value;
-    PCRL_CHECK(name == "depth" || name == "reward_dim",
-               "options: fruit-tree-v0 takes depth and reward_dim, got ", name);
+    PCRL_CHECK(name == "depth" || name == "reward_dim", "options: fruit-tree-v0 takes depth and reward_dim, got ",
+               name);
   }
   PCRL_CHECK(options.strings.empty(), "options: fruit-tree-v0 takes no string option, got ",
              options.strings.begin()->first);
@@ -313,9 +308,7 @@ std::unique_ptr<Env> FruitTreeEnv::from_options(const EnvOptions& options) {
                                         detail::integer_option(options, "reward_dim", kNutrients));
 }
 
-std::unique_ptr<Env> FruitTreeEnv::clone() const {
-  return std::make_unique<FruitTreeEnv>(depth_, reward_dim_);
-}
+std::unique_ptr<Env> FruitTreeEnv::clone() const { return std::make_unique<FruitTreeEnv>(depth_, reward_dim_); }
 
 // ---- the MDP ----
 
@@ -329,8 +322,7 @@ void FruitTreeEnv::reset(double* obs) {
 
 StepResult FruitTreeEnv::step(const double* action, double* obs, float* reward) {
   if (terminated_) {
-    throw std::logic_error(
-        "fruit-tree-v0: step() called after the episode terminated at a leaf; call reset() first");
+    throw std::logic_error("fruit-tree-v0: step() called after the episode terminated at a leaf; call reset() first");
   }
   const double a = action[0];
   PCRL_CHECK(a == 0.0 || a == 1.0, "action: expected 0 (left) or 1 (right), got ", a);
@@ -360,15 +352,14 @@ std::vector<double> FruitTreeEnv::snapshot() const {
 }
 
 void FruitTreeEnv::restore(const std::vector<double>& state) {
-  PCRL_CHECK(state.size() == 3, "state: expected [row, col, terminated] (3 numbers), got ",
-             state.size(), " numbers");
+  PCRL_CHECK(state.size() == 3, "state: expected [row, col, terminated] (3 numbers), got ", state.size(), " numbers");
   const double row = state[0], col = state[1], term = state[2];
-  PCRL_CHECK(row >= 0 && row <= depth_ && row == std::floor(row), "state: row expected an integer in 0..",
-             depth_, ", got ", row);
+  PCRL_CHECK(row >= 0 && row <= depth_ && row == std::floor(row), "state: row expected an integer in 0..", depth_,
+             ", got ", row);
   PCRL_CHECK(col >= 0 && col < std::ldexp(1.0, static_cast<int>(row)) && col == std::floor(col),
              "state: col expected an integer in [0, 2^row), got ", col);
-  PCRL_CHECK((term == 1.0) == (row == depth_) && (term == 0.0 || term == 1.0),
-             "state: terminated expected ", row == depth_ ? 1 : 0, " at row ", row, ", got ", term);
+  PCRL_CHECK((term == 1.0) == (row == depth_) && (term == 0.0 || term == 1.0), "state: terminated expected ",
+             row == depth_ ? 1 : 0, " at row ", row, ", got ", term);
   row_ = static_cast<int>(row);
   col_ = static_cast<int>(col);
   terminated_ = term == 1.0;
@@ -383,12 +374,11 @@ FruitMatrix FruitTreeEnv::leaves(int depth) {
 }
 
 void FruitTreeEnv::leaf_returns(double gamma, Eigen::Ref<FruitMatrix> out) const {
-  PCRL_CHECK(std::isfinite(gamma) && gamma >= 0.0, "gamma: expected a finite number >= 0, got ",
-             gamma);
+  PCRL_CHECK(std::isfinite(gamma) && gamma >= 0.0, "gamma: expected a finite number >= 0, got ", gamma);
   const int n = 1 << depth_;
   const int k = spec_.reward_dim;
-  PCRL_CHECK(out.rows() == n && out.cols() == k, "out: expected shape (", n, ", ", k, "), got (",
-             out.rows(), ", ", out.cols(), ")");
+  PCRL_CHECK(out.rows() == n && out.cols() == k, "out: expected shape (", n, ", ", k, "), got (", out.rows(), ", ",
+             out.cols(), ")");
   // The leaf reward arrives on step d (t = d - 1), hence the factor gamma^(d-1).
   const double factor = std::pow(gamma, depth_ - 1);
   const Eigen::Map<const FruitMatrix> table(leaves_, n, kNutrients);

@@ -72,8 +72,7 @@ std::unique_ptr<Env> make_env(const std::string& id, const EnvOptions& options) 
     if (it == table.end()) {
       std::ostringstream known;
       for (const auto& entry : table) known << (known.tellp() > 0 ? ", " : "") << entry.first;
-      pcrl::detail::throw_invalid("id: expected a registered env id (", known.str(), "), got \"", id,
-                            "\"");
+      pcrl::detail::throw_invalid("id: expected a registered env id (", known.str(), "), got \"", id, "\"");
     }
     factory = it->second;
   }
@@ -110,8 +109,7 @@ void check_action(const EnvSpec& spec, const double* action, const char* where) 
     return;
   }
   for (int j = 0; j < spec.action_dim; ++j) {
-    PCRL_CHECK(std::isfinite(action[j]), where, ": expected finite action entries, got ", action[j],
-               " at index ", j);
+    PCRL_CHECK(std::isfinite(action[j]), where, ": expected finite action entries, got ", action[j], " at index ", j);
   }
 }
 

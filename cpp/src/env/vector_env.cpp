@@ -26,8 +26,7 @@ int choose_threads(int requested, int num_envs, const EnvSpec& spec) {
 
 // ---- construction ----
 
-VectorEnv::VectorEnv(const std::string& id, int num_envs, std::uint64_t seed,
-                     const EnvOptions& options, int threads)
+VectorEnv::VectorEnv(const std::string& id, int num_envs, std::uint64_t seed, const EnvOptions& options, int threads)
     : id_(id), options_(options), seed_(seed) {
   PCRL_CHECK(num_envs >= 1, "num_envs: expected an integer >= 1, got ", num_envs);
   // Build one env from the registry and clone it N - 1 times (clones share immutable data).
@@ -51,9 +50,7 @@ VectorEnv::VectorEnv(const std::string& id, int num_envs, std::uint64_t seed,
   reset();
 }
 
-void VectorEnv::set_threads(int threads) {
-  threads_ = detail::choose_threads(threads, num_envs(), spec());
-}
+void VectorEnv::set_threads(int threads) { threads_ = detail::choose_threads(threads, num_envs(), spec()); }
 
 Env& VectorEnv::env(int i) {
   PCRL_CHECK(i >= 0 && i < num_envs(), "i: expected an env index in [0, ", num_envs(), "), got ", i);
@@ -73,8 +70,7 @@ void VectorEnv::seed(std::uint64_t seed) {
 }
 
 void VectorEnv::seed(const std::vector<std::uint64_t>& seeds) {
-  PCRL_CHECK(seeds.size() == envs_.size(), "seeds: expected ", envs_.size(), " seeds, got ",
-             seeds.size());
+  PCRL_CHECK(seeds.size() == envs_.size(), "seeds: expected ", envs_.size(), " seeds, got ", seeds.size());
   if (!seeds.empty()) seed_ = seeds.front();
   for (std::size_t i = 0; i < envs_.size(); ++i) envs_[i]->seed(seeds[i]);
 }
@@ -105,8 +101,7 @@ void VectorEnv::reset() {
   episode_lengths_.setZero();
 }
 
-void VectorEnv::restore_row(int i, const double* obs, const double* episode_return,
-                            std::int64_t episode_length) {
+void VectorEnv::restore_row(int i, const double* obs, const double* episode_return, std::int64_t episode_length) {
   PCRL_CHECK(i >= 0 && i < num_envs(), "i: expected an env index in [0, ", num_envs(), "), got ", i);
   const EnvSpec& s = spec();
   for (int j = 0; j < s.obs_dim; ++j) obs_(i, j) = obs[j];
@@ -119,9 +114,8 @@ void VectorEnv::restore_row(int i, const double* obs, const double* episode_retu
 
 void VectorEnv::step(Eigen::Ref<const BatchMatrixXd> actions) {
   const EnvSpec& s = spec();
-  PCRL_CHECK(actions.rows() == num_envs() && actions.cols() == s.action_dim,
-             "actions: expected shape (", num_envs(), ", ", s.action_dim, "), got (",
-             actions.rows(), ", ", actions.cols(), ")");
+  PCRL_CHECK(actions.rows() == num_envs() && actions.cols() == s.action_dim, "actions: expected shape (", num_envs(),
+             ", ", s.action_dim, "), got (", actions.rows(), ", ", actions.cols(), ")");
   step(actions.data());
 }
 
@@ -175,8 +169,8 @@ void VectorEnv::step_range(int begin, int end, const double* actions) {
     const int e_end = std::min(end, b + kBlock);
     // Pass 1: step the envs.
     for (int i = b; i < e_end; ++i) {
-      const StepResult r = envs_[static_cast<std::size_t>(i)]->step(
-          actions + static_cast<std::ptrdiff_t>(i) * a_dim, obs_.data() + i * od, rewards_.data() + i * rd);
+      const StepResult r = envs_[static_cast<std::size_t>(i)]->step(actions + static_cast<std::ptrdiff_t>(i) * a_dim,
+                                                                    obs_.data() + i * od, rewards_.data() + i * rd);
       terminated_(i) = r.terminated;
       truncated_(i) = r.truncated;
       done_(i) = r.terminated || r.truncated;

@@ -79,9 +79,9 @@ bool call_trapped(void (*fn)(void*), void* ctx, std::string* message);
 /// buffer: the header (stack pointer, statistics, diagnostics, constraint counts, time,
 /// energy), every array mj_forward reads without writing (qpos = qpos0, qvel, act, ctrl,
 /// applied forces, qacc, the warm start, act_dot, user and sensor data, mocap poses) and
-/// the outputs of mj_rnePostConstraint (cacc, cfrc_int, cfrc_ext) get mj_resetData's values. The rest of the buffer is recomputed by mj_forward before it is
-/// read (MuJoCo's mj_resetDataDebug exists to check exactly that), so the simulation is
-/// bitwise the same; clearing MuJoCo 2.2's default 3 MB buffer would cost ~200 us a reset.
+/// the outputs of mj_rnePostConstraint (cacc, cfrc_int, cfrc_ext) get mj_resetData's values. The rest of the buffer is
+/// recomputed by mj_forward before it is read (MuJoCo's mj_resetDataDebug exists to check exactly that), so the
+/// simulation is bitwise the same; clearing MuJoCo 2.2's default 3 MB buffer would cost ~200 us a reset.
 void reset_state(const mjModel* m, mjData* d);
 
 /// pcrl's reset random stream (see the file comment).
@@ -168,8 +168,7 @@ struct MujocoOptions {
 
 /// Reads model_path and max_episode_steps from `options` (default time limit
 /// `default_max_steps`) and rejects any other option, naming env `id`.
-MujocoOptions parse_mujoco_options(const std::string& id, const EnvOptions& options,
-                                   int default_max_steps);
+MujocoOptions parse_mujoco_options(const std::string& id, const EnvOptions& options, int default_max_steps);
 
 /// A MuJoCo environment: shared compiled model, own mjData, pcrl's reset stream and the
 /// time limit. Subclasses say how to sample the initial state, how to act and reward, and

@@ -31,8 +31,7 @@ class VectorEnv {
   /// Builds `num_envs` envs of the registered `id` with `options`, seeds env i with
   /// seed + i and resets them. `threads` <= 0 picks a count from the spec's
   /// min_envs_per_thread and the OpenMP maximum; 1 steps serially.
-  VectorEnv(const std::string& id, int num_envs, std::uint64_t seed, const EnvOptions& options = {},
-            int threads = 0);
+  VectorEnv(const std::string& id, int num_envs, std::uint64_t seed, const EnvOptions& options = {}, int threads = 0);
 
   /// Returns the spec shared by every env of the batch.
   const EnvSpec& spec() const { return envs_.front()->spec(); }
@@ -78,15 +77,11 @@ class VectorEnv {
   /// The undiscounted return of each env's current episode so far (N x reward_dim).
   const BatchMatrixXd& episode_returns() const { return episode_returns_; }
   /// The number of steps of each env's current episode so far.
-  const Eigen::Array<std::int64_t, Eigen::Dynamic, 1>& episode_lengths() const {
-    return episode_lengths_;
-  }
+  const Eigen::Array<std::int64_t, Eigen::Dynamic, 1>& episode_lengths() const { return episode_lengths_; }
   /// The return of the episode each env finished in the last step (valid where done()).
   const BatchMatrixXd& final_returns() const { return final_returns_; }
   /// The length of the episode each env finished in the last step (valid where done()).
-  const Eigen::Array<std::int64_t, Eigen::Dynamic, 1>& final_lengths() const {
-    return final_lengths_;
-  }
+  const Eigen::Array<std::int64_t, Eigen::Dynamic, 1>& final_lengths() const { return final_lengths_; }
 
   /// Returns env i (for inspection and snapshots).
   Env& env(int i);
@@ -94,8 +89,7 @@ class VectorEnv {
   const Env& env(int i) const;
   /// Overwrites the observation row and episode statistics of env i (used when restoring a
   /// pickled batch after env(i).restore()).
-  void restore_row(int i, const double* obs, const double* episode_return,
-                   std::int64_t episode_length);
+  void restore_row(int i, const double* obs, const double* episode_return, std::int64_t episode_length);
 
  private:
   // Steps envs [begin, end) (actions already checked), then autoresets the ones that ended.

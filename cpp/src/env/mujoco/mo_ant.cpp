@@ -66,11 +66,10 @@ MoAnt::MoAnt(bool cost_objective, const MujocoOptions& options)
     : MoAnt(cost_objective, ant_model(options), options.max_episode_steps) {}
 
 MoAnt::MoAnt(bool cost_objective, std::shared_ptr<const mjModel> model, int max_episode_steps)
-    : MujocoEnv(make_spec(cost_objective, max_episode_steps), std::move(model), 5),
-      cost_objective_(cost_objective) {
+    : MujocoEnv(make_spec(cost_objective, max_episode_steps), std::move(model), 5), cost_objective_(cost_objective) {
   check_model_dims(ant_id(cost_objective), this->model(), kNq, kNv, kNu);
-  PCRL_CHECK(this->model().nbody == kNbody, "model_path: ", ant_id(cost_objective),
-             " expects a model with ", kNbody, " bodies, got ", this->model().nbody);
+  PCRL_CHECK(this->model().nbody == kNbody, "model_path: ", ant_id(cost_objective), " expects a model with ", kNbody,
+             " bodies, got ", this->model().nbody);
 }
 
 std::unique_ptr<Env> MoAnt::clone() const { return std::unique_ptr<Env>(new MoAnt(*this)); }

@@ -21,9 +21,7 @@ constexpr double kResetNoise = 5e-3;
 constexpr double kCtrlCostWeight = 1e-3;
 
 // The id of either version.
-const char* hopper_id(bool cost_objective) {
-  return cost_objective ? "mo-hopper-v5" : "mo-hopper-2obj-v5";
-}
+const char* hopper_id(bool cost_objective) { return cost_objective ? "mo-hopper-v5" : "mo-hopper-2obj-v5"; }
 
 // Loads the user's model or pcrl's own.
 std::shared_ptr<const mjModel> hopper_model(const MujocoOptions& o) {
@@ -53,16 +51,13 @@ EnvSpec MoHopper::make_spec(bool cost_objective, int max_episode_steps) {
 }
 
 MoHopper::MoHopper(bool cost_objective, const EnvOptions& options)
-    : MoHopper(cost_objective,
-               parse_mujoco_options(hopper_id(cost_objective), options, kDefaultMaxSteps)) {}
+    : MoHopper(cost_objective, parse_mujoco_options(hopper_id(cost_objective), options, kDefaultMaxSteps)) {}
 
 MoHopper::MoHopper(bool cost_objective, const MujocoOptions& options)
     : MoHopper(cost_objective, hopper_model(options), options.max_episode_steps) {}
 
-MoHopper::MoHopper(bool cost_objective, std::shared_ptr<const mjModel> model,
-                   int max_episode_steps)
-    : MujocoEnv(make_spec(cost_objective, max_episode_steps), std::move(model), 4),
-      cost_objective_(cost_objective) {
+MoHopper::MoHopper(bool cost_objective, std::shared_ptr<const mjModel> model, int max_episode_steps)
+    : MujocoEnv(make_spec(cost_objective, max_episode_steps), std::move(model), 4), cost_objective_(cost_objective) {
   check_model_dims(hopper_id(cost_objective), this->model(), 6, 6, 3);
 }
 

@@ -47,11 +47,9 @@ EnvSpec MoReacher::make_spec(int max_episode_steps) {
   return s;
 }
 
-MoReacher::MoReacher(const EnvOptions& options)
-    : MoReacher(parse_mujoco_options(kId, options, kDefaultMaxSteps)) {}
+MoReacher::MoReacher(const EnvOptions& options) : MoReacher(parse_mujoco_options(kId, options, kDefaultMaxSteps)) {}
 
-MoReacher::MoReacher(const MujocoOptions& options)
-    : MoReacher(reacher_model(options), options.max_episode_steps) {}
+MoReacher::MoReacher(const MujocoOptions& options) : MoReacher(reacher_model(options), options.max_episode_steps) {}
 
 MoReacher::MoReacher(std::shared_ptr<const mjModel> model, int max_episode_steps)
     : MujocoEnv(make_spec(max_episode_steps), std::move(model), 2) {
@@ -62,9 +60,7 @@ MoReacher::MoReacher(std::shared_ptr<const mjModel> model, int max_episode_steps
   for (int i = 0; i < 4; ++i) targets_[i] = require_body(kId, this->model(), names[i]);
 }
 
-std::unique_ptr<Env> MoReacher::clone() const {
-  return std::unique_ptr<Env>(new MoReacher(*this));
-}
+std::unique_ptr<Env> MoReacher::clone() const { return std::unique_ptr<Env>(new MoReacher(*this)); }
 
 void MoReacher::sample_initial_state(double* qpos, double* qvel) {
   // Arm at (0, 3.1415 / 2), targets at their coordinates.

@@ -1,8 +1,8 @@
 // The MuJoCo env base: error handlers and trap, model loading, reset / step loop.
 #include "pcrl/env/mujoco_env.hpp"
 
-#include <csetjmp>
 #include <cmath>
+#include <csetjmp>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -166,9 +166,9 @@ std::size_t ResetRng::load(const std::vector<double>& in, std::size_t pos) {
   std::ostringstream os;
   for (std::size_t k = 0; k < static_cast<std::size_t>(count); ++k) {
     const double hi = in[pos + 3 + 2 * k], lo = in[pos + 4 + 2 * k];
-    PCRL_CHECK(hi >= 0 && lo >= 0 && hi < 4294967296.0 && lo < 4294967296.0 && hi == std::floor(hi) &&
-                   lo == std::floor(lo),
-               "state: expected 32-bit engine halves, got ", hi, " and ", lo);
+    PCRL_CHECK(
+        hi >= 0 && lo >= 0 && hi < 4294967296.0 && lo < 4294967296.0 && hi == std::floor(hi) && lo == std::floor(lo),
+        "state: expected 32-bit engine halves, got ", hi, " and ", lo);
     os << ((static_cast<std::uint64_t>(hi) << 32) | static_cast<std::uint64_t>(lo)) << ' ';
   }
   std::istringstream is(os.str());
@@ -197,8 +197,8 @@ std::shared_ptr<const mjModel> load_model(const std::string& path) {
     raw = mj_loadXML(path.c_str(), nullptr, error, sizeof(error));
   }
   if (raw == nullptr) {
-    throw MujocoError("MuJoCo could not load '" + path + "': " +
-                      (error[0] != '\0' ? std::string(error) : std::string("unknown error")));
+    throw MujocoError("MuJoCo could not load '" + path +
+                      "': " + (error[0] != '\0' ? std::string(error) : std::string("unknown error")));
   }
   return std::shared_ptr<const mjModel>(raw, detail::ModelDeleter{});
 }
@@ -226,8 +226,7 @@ std::string last_mujoco_error() { return detail::tl_last_error; }
 
 std::string last_mujoco_warning() { return detail::tl_last_warning; }
 
-MujocoOptions parse_mujoco_options(const std::string& id, const EnvOptions& options,
-                                   int default_max_steps) {
+MujocoOptions parse_mujoco_options(const std::string& id, const EnvOptions& options, int default_max_steps) {
   MujocoOptions parsed;
   parsed.max_episode_steps = default_max_steps;
   // Numbers: only max_episode_steps, a non-negative integer.
@@ -240,8 +239,7 @@ MujocoOptions parse_mujoco_options(const std::string& id, const EnvOptions& opti
   }
   // Strings: only model_path.
   for (const auto& [name, value] : options.strings) {
-    PCRL_CHECK(name == "model_path", id, ": unknown option '", name,
-               "' (expected max_episode_steps or model_path)");
+    PCRL_CHECK(name == "model_path", id, ": unknown option '", name, "' (expected max_episode_steps or model_path)");
     parsed.model_path = value;
   }
   return parsed;
@@ -271,8 +269,7 @@ MujocoEnv::MujocoEnv(EnvSpec spec, std::shared_ptr<const mjModel> model, int fra
   data_.reset(ctx.d);
 }
 
-MujocoEnv::MujocoEnv(const MujocoEnv& other)
-    : MujocoEnv(other.spec_, other.model_, other.frame_skip_) {}
+MujocoEnv::MujocoEnv(const MujocoEnv& other) : MujocoEnv(other.spec_, other.model_, other.frame_skip_) {}
 
 void MujocoEnv::forward() {
   struct Ctx {
@@ -363,8 +360,8 @@ std::vector<double> MujocoEnv::snapshot() const {
   const mjModel& m = *model_;
   const mjData& d = *data_;
   // Header: version, sizes, episode position, time.
-  std::vector<double> out = {kSnapshotVersion, double(m.nq), double(m.nv), double(m.na), double(m.nu),
-                             double(m.nbody), double(elapsed_), running_ ? 1.0 : 0.0, d.time};
+  std::vector<double> out = {kSnapshotVersion, double(m.nq),     double(m.nv),         double(m.na), double(m.nu),
+                             double(m.nbody),  double(elapsed_), running_ ? 1.0 : 0.0, d.time};
   // The physics state, the warm start and the body positions the next reward reads.
   append(out, d.qpos, m.nq);
   append(out, d.qvel, m.nv);
@@ -441,9 +438,9 @@ void MujocoEnv::simulate(const double* ctrl) {
 StepResult MujocoEnv::step(const double* action, double* obs, float* reward) {
   // The episode must be running, and the action valid for the spec.
   if (!running_) {
-    throw std::logic_error(spec_.id + ": step() called " +
-                           (elapsed_ == 0 ? std::string("before reset()")
-                                          : std::string("after the episode ended; call reset()")));
+    throw std::logic_error(
+        spec_.id + ": step() called " +
+        (elapsed_ == 0 ? std::string("before reset()") : std::string("after the episode ended; call reset()")));
   }
   check_action(spec_, action, "action");
   // Env-specific action, physics and reward.
@@ -458,9 +455,8 @@ StepResult MujocoEnv::step(const double* action, double* obs, float* reward) {
 }
 
 void MujocoEnv::check_model_dims(const std::string& id, const mjModel& m, int nq, int nv, int nu) {
-  PCRL_CHECK(m.nq == nq && m.nv == nv && m.nu == nu, "model_path: ", id,
-             " expects a model with nq=", nq, ", nv=", nv, ", nu=", nu, ", got nq=", m.nq,
-             ", nv=", m.nv, ", nu=", m.nu);
+  PCRL_CHECK(m.nq == nq && m.nv == nv && m.nu == nu, "model_path: ", id, " expects a model with nq=", nq, ", nv=", nv,
+             ", nu=", nu, ", got nq=", m.nq, ", nv=", m.nv, ", nu=", m.nu);
 }
 
 int MujocoEnv::require_body(const std::string& id, const mjModel& m, const char* name) {
