@@ -45,6 +45,13 @@ if(PCRL_WITH_MUJOCO)
   target_sources(pcrl PRIVATE ${PCRL_MUJOCO_SOURCES})
   target_link_libraries(pcrl PUBLIC mujoco::mujoco)
   target_compile_definitions(pcrl PUBLIC PCRL_WITH_MUJOCO=1)
+  # Parity with the MuJoCo reference (MO-Gymnasium's numpy rewards) needs every a*b+c rounded
+  # twice: no FMA contraction in the MuJoCo env sources. Set here once for that list only: on the
+  # whole library it would change the machine code of gram, min_norm, directions, ... in builds
+  # with FMA instructions (PCRL_NATIVE), though not in the default x86-64 build.
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    set_source_files_properties(${PCRL_MUJOCO_SOURCES} PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+  endif()
 endif()
 
 # ---- the Python module pcrl_core ----

@@ -6,13 +6,6 @@
 
 #include "pcrl/check.hpp"
 
-// Parity with the reference needs a*b+c rounded twice, as numpy does: no FMA contraction.
-#if defined(__clang__)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
-#endif
-
 namespace pcrl::env {
 namespace {
 
