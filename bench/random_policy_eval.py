@@ -15,25 +15,19 @@ import argparse
 
 import numpy as np
 
-from pcrl.config import TrainConfig, preset_for
+from pcrl.config import build_config
 from pcrl.evaluate import evaluate
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="mo-reacher", help="fruit-tree or mo-reacher")
+    parser.add_argument("--env", default="mo-reacher", help="an env profile with discrete actions (fruit-tree, mo-reacher)")
     parser.add_argument("--reward-dim", type=int, default=None, help="objectives (fruit-tree: 3..6)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the actions and the env resets")
     parser.add_argument("--episodes", type=int, default=None, help="episodes per test preference")
     args = parser.parse_args(argv)
-    values = preset_for(args.env, None)
-    if args.reward_dim is not None:
-        values["reward_dim"] = args.reward_dim
-    config = TrainConfig(**{**values, "seed": args.seed})
-    config.validate()
-    import pcrl.envs
-
-    probe = pcrl.envs.make_vec(config.env_id, 1, seed=0, **config.env_options())
+    config = build_config(args.env, None, {"reward_dim": args.reward_dim, "seed": args.seed})
+    probe = config.profile.make_vec(config, 1, 0)
     num_actions = int(probe.single_action_space.n)
     probe.close()
     rng = np.random.default_rng(args.seed)

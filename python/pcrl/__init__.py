@@ -20,9 +20,20 @@ def load(run_dir, which="final"):
 
     ``which="best"`` loads the best agent of a run trained with ``--select-every``.
     """
-    from pcrl.agent import load as _l
+    from pcrl.loading import load as _load
 
-    return _l(run_dir, which)
+    return _load(run_dir, which)
 
 
-__all__ = sorted([*__all__, "load"])
+def train(config, run_dir=None, **kwargs):
+    """Trains one run into a run directory and returns its ``pcrl.run.TrainResult`` (imports torch).
+
+    ``config`` is a ``pcrl.config.RunConfig`` (``pcrl.config.make_config(env="fruit-tree", ...)``);
+    see ``pcrl.run.train`` for the keyword arguments and the errors it raises.
+    """
+    from pcrl.run import train as _train
+
+    return _train(config, run_dir, **kwargs)
+
+
+__all__ = sorted([*__all__, "load", "train"])

@@ -1,17 +1,19 @@
-"""Hyper-parameters of a pcrl training run, their presets, and the CLI built from them.
+"""The settings of a pcrl training run: a run config plus one config per training algorithm.
 
-``TrainConfig`` is a dataclass with a one-line docstring under every field. The
-``pcrl train`` command builds one ``--flag`` per field and takes its help text from that
-docstring (read with ``ast`` from this file's source), so the two never drift apart.
+``RunConfig`` holds what every trainer shares: the env and its options, the update method and its
+parameters, the seed, evaluation, best-agent selection, checkpoints and threads. Its ``algo_config``
+holds the chosen algorithm's own hyper-parameters (``PPOConfig`` for PCRL-PPO). Every class is a
+dataclass with a one-line docstring under each field; the ``pcrl train`` command builds one
+``--flag`` per field of all of them and takes its help text from that docstring (read with ``ast``
+from this file's source), so the two never drift apart.
 
-Presets follow the paper's hyper-parameter tables (App. D): ``fruit-tree`` is Table 13 and
-``mo-reacher`` is Table 12. Where a table is silent (the λ schedule for Fruit-Tree, the
-number of parallel envs), the choice is pcrl's own and says so in the field's docstring.
-Two values differ from Table 13 on purpose: the entropy coefficient (0.3, not 0.001) and the
-per-preference normalization of d. With Table 13's values every method here collapses to
-one deterministic leaf within a few rounds (bench/RESULTS.md, issue 6); the exact table is
-kept as the preset ``fruit-tree-table13``.
-``quick`` is a small Fruit-Tree budget that finishes in a few minutes on two cores.
+Settings are given flat (``{"lr": 1e-3, "seed": 2}``, as presets and flags give them) and sorted
+into the run config or the algorithm's config by name (``make_config``). Presets live in
+``pcrl.presets``; env facts (reward_dim choices, the default algorithm) in ``pcrl.envs.profiles``;
+method names in ``pcrl.methods``.
+
+config.json holds ``{"version": 2, <run fields>, "<algo>": {<algo fields>}}``; the flat files of
+pcrl 0.1 (version 1, PPO only) are read too.
 """
 
 from __future__ import annotations
@@ -25,32 +27,33 @@ import textwrap
 from dataclasses import dataclass, fields
 from typing import Any
 
-#: Update methods of the PCRL scheme (the MOO core's directions plus two baselines).
-METHODS = ("preco", "ls", "sdmgrad", "epo", "cagrad", "mgda", "capql-style", "pdmorl-style")
+from pcrl.envs.profiles import PROFILES, get_profile
+from pcrl.methods import METHOD_NAMES, get_method
+from pcrl.presets import preset_settings
+
+#: The config.json format written by this version.
+CONFIG_VERSION = 2
 
 #: Metrics that can pick a run's best agent, and the eval/... key each one reads.
 SELECT_METRICS = {"hv": "eval/hypervolume", "cs": "eval/cosine_similarity"}
 
-#: Environments the trainer knows, by short name, with their pcrl gymnasium ids.
-ENV_IDS = {"fruit-tree": "pcrl/fruit-tree-v0", "mo-reacher": "pcrl/mo-reacher-v5"}
+#: Observation transforms of the networks (``auto``: the env profile's).
+OBS_FEATURES = ("auto", "identity", "fruit-tree", "fruit-tree-path")
+
+#: Normalizations of the policy-level direction d.
+DIRECTION_NORMALIZATIONS = ("group", "batch", "none")
+
+
+def _need(config: Any, ok: bool, name: str, expected: str) -> None:
+    # Raises the standard error of a field: its name, what was expected and what it holds.
+    if not ok:
+        raise ValueError(f"{name}: expected {expected}, got {getattr(config, name)!r}")
 
 
 @dataclass
-class TrainConfig:
-    """Every setting of one PCRL-PPO run (defaults: the paper's Fruit-Tree table 13, two changes noted)."""
+class PPOConfig:
+    """PCRL-PPO's hyper-parameters (defaults: the paper's Fruit-Tree table 13, two changes noted)."""
 
-    env: str = "fruit-tree"
-    """Environment short name: fruit-tree or mo-reacher."""
-    method: str = "preco"
-    """Update method: preco, ls, sdmgrad, epo, cagrad, mgda, capql-style or pdmorl-style."""
-    seed: int = 0
-    """Seed of everything random in the run (networks, actions, preferences, env resets)."""
-    reward_dim: int = 6
-    """Number of objectives; Fruit-Tree uses the first k nutrients (3 to 6), MO-Reacher has 4."""
-    depth: int = 6
-    """Fruit-Tree depth (5, 6 or 7); ignored by other envs."""
-    max_episode_steps: int = 0
-    """Episode step limit passed to the env (0: the env's own default; MO-Reacher preset 250)."""
     gamma: float = 0.99
     """Discount factor of the training returns."""
     gae_lambda: float = 1.0
@@ -85,6 +88,74 @@ class TrainConfig:
     """Weight of the critic's squared error (the critic has its own optimizer)."""
     max_grad_norm: float = 0.0
     """Gradient-norm clipping of both networks (0: off, as in the paper's tables)."""
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field whose value is out of range."""
+        need = lambda ok, name, expected: _need(self, ok, name, expected)  # noqa: E731
+        need(0.0 < self.gamma <= 1.0, "gamma", "a value in (0, 1]")
+        need(0.0 <= self.gae_lambda <= 1.0, "gae_lambda", "a value in [0, 1]")
+        need(self.lr > 0, "lr", "> 0")
+        need(self.hidden_layers >= 1, "hidden_layers", ">= 1")
+        need(self.hidden_units >= 1, "hidden_units", ">= 1")
+        need(self.num_preference_samples >= 1, "num_preference_samples", ">= 1")
+        need(self.episodes_per_preference >= 1, "episodes_per_preference", ">= 1")
+        need(self.num_envs >= 1, "num_envs", ">= 1")
+        need(self.timesteps_per_update >= self.num_envs, "timesteps_per_update", f">= num_envs ({self.num_envs})")
+        need(self.minibatch_size >= 1, "minibatch_size", ">= 1")
+        need(self.update_epochs >= 1, "update_epochs", ">= 1")
+        need(self.clip_eps > 0, "clip_eps", "> 0")
+        need(self.entropy_coef >= 0, "entropy_coef", ">= 0")
+        need(self.direction_normalization in DIRECTION_NORMALIZATIONS, "direction_normalization",
+             ", ".join(DIRECTION_NORMALIZATIONS))
+        need(self.critic_warmup_rounds >= 0, "critic_warmup_rounds", ">= 0")
+        need(self.value_coef > 0, "value_coef", "> 0")
+        need(self.max_grad_norm >= 0, "max_grad_norm", ">= 0")
+
+
+@dataclass(frozen=True)
+class AlgoSpec:
+    """One training algorithm: its hyper-parameter config, its module and the actions it trains."""
+
+    name: str
+    """The ``--algo`` name."""
+    config: type
+    """Its hyper-parameter dataclass."""
+    module: str
+    """The module holding its ``Trainer`` and ``load_agent`` (imported only when it trains or loads)."""
+    action_family: str
+    """The action-space family (``EnvProfile.action_family``) it trains."""
+    description: str
+    """One line for help texts."""
+
+
+#: Every training algorithm, by ``--algo`` name: the one table of them.
+ALGOS: dict[str, AlgoSpec] = {
+    "ppo": AlgoSpec("ppo", PPOConfig, "pcrl.algos.ppo", "discrete",
+                    "PCRL-PPO: a preference-conditioned categorical policy with a policy-level MOO update"),
+}
+
+#: The hyper-parameter config of each training algorithm.
+ALGO_CONFIGS: dict[str, type] = {name: spec.config for name, spec in ALGOS.items()}
+
+
+@dataclass
+class RunConfig:
+    """Every setting of one pcrl run that does not belong to the training algorithm."""
+
+    env: str = "fruit-tree"
+    """Environment short name (an env profile: fruit-tree, mo-reacher, mo-hopper, mo-hopper-2obj, mo-ant, mo-ant-2obj)."""
+    algo: str = "auto"
+    """Training algorithm: auto (the one that fits the env's action space) or ppo."""
+    method: str = "preco"
+    """Update method: preco, ls, sdmgrad, epo, cagrad, mgda, capql-style or pdmorl-style."""
+    seed: int = 0
+    """Seed of everything random in the run (networks, actions, preferences, env resets)."""
+    reward_dim: int = 0
+    """Number of objectives (0: the env's default); Fruit-Tree uses the first k nutrients (3 to 6), MO-Reacher has 4."""
+    depth: int = 6
+    """Fruit-Tree depth (5, 6 or 7); ignored by other envs."""
+    max_episode_steps: int = 0
+    """Episode step limit passed to the env (0: the env's own default; MO-Reacher preset 250)."""
     lam_start: float = 1.0
     """Lambda of PreCo and SDMGrad at the first update (Fruit-Tree value is pcrl's choice; the paper is silent)."""
     lam_end: float = 5.0
@@ -100,7 +171,7 @@ class TrainConfig:
     cos_weight: float = 1.0
     """pdmorl-style: weight of the cosine-similarity gradient added to the LS coefficients (scaled by |v|)."""
     obs_features: str = "auto"
-    """Network input: auto (Fruit-Tree: fruit-tree-path, else identity), fruit-tree-path, fruit-tree or identity."""
+    """Network input: auto (the env's: Fruit-Tree fruit-tree-path, else identity), fruit-tree-path, fruit-tree or identity."""
     eval_episodes: int = 1
     """Evaluation episodes per test preference (1 suffices for a greedy policy on deterministic Fruit-Tree)."""
     eval_resolution: float = 0.1
@@ -125,42 +196,43 @@ class TrainConfig:
     """Show a progress bar."""
     tensorboard: bool = False
     """Also log to TensorBoard when the tensorboard package is installed (never required)."""
+    algo_config: Any = None
+    """The training algorithm's hyper-parameters (a PPOConfig for ppo; filled in by resolve())."""
+
+    # ---- resolution and checks ---------------------------------------------------------------
+
+    def resolve(self) -> "RunConfig":
+        """Fills in what "auto" and 0 leave to the env (algo, reward_dim, algo_config) and validates."""
+        if self.env not in PROFILES:
+            raise ValueError(f"env: expected one of {', '.join(PROFILES)}, got {self.env!r}")
+        profile = get_profile(self.env)
+        if self.algo == "auto":
+            self.algo = profile.default_algo
+        if self.algo not in ALGO_CONFIGS:
+            if self.algo == profile.default_algo:
+                raise ValueError(f"algo: {self.env} has {profile.action_family} actions, which need {self.algo}; "
+                                 f"this pcrl trains only {', '.join(ALGO_CONFIGS)} so far")
+            raise ValueError(f"algo: expected auto or one of {', '.join(ALGO_CONFIGS)}, got {self.algo!r}")
+        if self.reward_dim == 0:
+            self.reward_dim = profile.default_reward_dim
+        if self.algo_config is None:
+            self.algo_config = ALGO_CONFIGS[self.algo]()
+        self.validate()
+        return self
 
     def validate(self) -> None:
         """Raises ValueError naming the first field whose value is out of range."""
-        def need(ok: bool, name: str, expected: str) -> None:
-            if not ok:
-                raise ValueError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
-
-        need(self.env in ENV_IDS, "env", " or ".join(ENV_IDS))
-        need(self.method in METHODS, "method", ", ".join(METHODS))
-        need(self.seed >= 0, "seed", "a non-negative integer")
-        if self.env == "fruit-tree":
-            need(3 <= self.reward_dim <= 6, "reward_dim", "3..6 for fruit-tree")
-            need(self.depth in (5, 6, 7), "depth", "5, 6 or 7")
-        else:
-            need(self.reward_dim == 4, "reward_dim", "4 for mo-reacher")
+        need = lambda ok, name, expected: _need(self, ok, name, expected)  # noqa: E731
+        need(self.env in PROFILES, "env", ", ".join(PROFILES))
+        profile = get_profile(self.env)
+        need(self.algo in ALGO_CONFIGS, "algo", ", ".join(ALGO_CONFIGS) + " (after resolve())")
+        if ALGOS[self.algo].action_family != profile.action_family:
+            raise ValueError(f"algo: {self.env} has {profile.action_family} actions, which {self.algo} cannot "
+                             f"train (it needs {ALGOS[self.algo].action_family} actions)")
+        get_method(self.method)
+        need(isinstance(self.seed, int) and self.seed >= 0, "seed", "a non-negative integer")
+        profile.validate(self)
         need(self.max_episode_steps >= 0, "max_episode_steps", ">= 0")
-        need(0.0 < self.gamma <= 1.0, "gamma", "a value in (0, 1]")
-        need(0.0 <= self.gae_lambda <= 1.0, "gae_lambda", "a value in [0, 1]")
-        need(self.lr > 0, "lr", "> 0")
-        need(self.hidden_layers >= 1, "hidden_layers", ">= 1")
-        need(self.hidden_units >= 1, "hidden_units", ">= 1")
-        need(self.num_preference_samples >= 1, "num_preference_samples", ">= 1")
-        need(self.episodes_per_preference >= 1, "episodes_per_preference", ">= 1")
-        need(self.num_envs >= 1, "num_envs", ">= 1")
-        need(self.timesteps_per_update >= self.num_envs, "timesteps_per_update", f">= num_envs ({self.num_envs})")
-        need(self.minibatch_size >= 1, "minibatch_size", ">= 1")
-        need(self.update_epochs >= 1, "update_epochs", ">= 1")
-        need(self.clip_eps > 0, "clip_eps", "> 0")
-        need(self.entropy_coef >= 0, "entropy_coef", ">= 0")
-        need(self.obs_features in ("auto", "identity", "fruit-tree", "fruit-tree-path"), "obs_features",
-             "auto, identity, fruit-tree or fruit-tree-path")
-        need(self.direction_normalization in ("group", "batch", "none"), "direction_normalization",
-             "group, batch or none")
-        need(self.critic_warmup_rounds >= 0, "critic_warmup_rounds", ">= 0")
-        need(self.value_coef > 0, "value_coef", "> 0")
-        need(self.max_grad_norm >= 0, "max_grad_norm", ">= 0")
         need(self.lam_start >= 0, "lam_start", ">= 0")
         need(self.lam_end >= 0, "lam_end", ">= 0")
         need(math.isfinite(self.psi_eta) and self.psi_eta >= 0, "psi_eta", "0 (eq. 44) or a finite eta > 0 (eq. 38)")
@@ -168,6 +240,7 @@ class TrainConfig:
         need(0.0 < self.cagrad_c < 1.0, "cagrad_c", "a value in (0, 1)")
         need(self.entropy_alpha >= 0, "entropy_alpha", ">= 0")
         need(self.cos_weight >= 0, "cos_weight", ">= 0")
+        need(self.obs_features in OBS_FEATURES, "obs_features", ", ".join(OBS_FEATURES))
         need(self.eval_episodes >= 1, "eval_episodes", ">= 1")
         need(0.0 < self.eval_resolution <= 1.0, "eval_resolution", "a value in (0, 1]")
         need(0.0 < self.eval_gamma <= 1.0, "eval_gamma", "a value in (0, 1]")
@@ -177,92 +250,115 @@ class TrainConfig:
         need(self.checkpoint_every >= 1, "checkpoint_every", ">= 1")
         need(self.torch_threads >= 1, "torch_threads", ">= 1")
         need(self.env_threads >= 1, "env_threads", ">= 1")
+        expected = ALGO_CONFIGS[self.algo]
+        if not isinstance(self.algo_config, expected):
+            raise ValueError(f"algo_config: expected a {expected.__name__} for algo {self.algo}, "
+                             f"got {type(self.algo_config).__name__}")
+        self.algo_config.validate()
+
+    # ---- derived facts -----------------------------------------------------------------------
+
+    @property
+    def profile(self) -> Any:
+        """The env profile (``pcrl.envs.profiles``)."""
+        return get_profile(self.env)
 
     @property
     def env_id(self) -> str:
         """The gymnasium id of the env."""
-        return ENV_IDS[self.env]
+        return self.profile.env_id
 
     def env_options(self) -> dict[str, Any]:
         """Constructor options of the native env (passed to ``pcrl.envs.make_vec``)."""
-        if self.env == "fruit-tree":
-            return {"depth": self.depth, "reward_dim": self.reward_dim}
-        options: dict[str, Any] = {}
-        if self.max_episode_steps:
-            options["max_episode_steps"] = self.max_episode_steps
-        return options
+        return self.profile.env_options(self)
 
     def default_run_name(self) -> str:
         """The run directory name, e.g. ``fruit-tree-6d-preco-s0``."""
         return f"{self.env}-{self.reward_dim}d-{self.method}-s{self.seed}"
 
+    # ---- serialization -----------------------------------------------------------------------
+
     def to_dict(self) -> dict[str, Any]:
-        """The config as a JSON-ready dict."""
-        return dataclasses.asdict(self)
+        """The config as a JSON-ready dict: the run fields, and the algorithm's under its name."""
+        data: dict[str, Any] = {"version": CONFIG_VERSION}
+        data.update({f.name: getattr(self, f.name) for f in fields(self) if f.name != "algo_config"})
+        if self.algo_config is not None:
+            data[self.algo] = dataclasses.asdict(self.algo_config)
+        return data
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
-        """Builds a config from a dict; unknown keys are an error naming them."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+    def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
+        """Builds and validates a config from ``to_dict()``'s output (or a version-1 flat dict)."""
+        if not isinstance(data, dict):
+            raise ValueError(f"config: expected a JSON object, got {type(data).__name__}")
+        data = dict(data)
+        version = data.pop("version", 1)
+        if version == 1:
+            # pcrl 0.1 wrote one flat PPO config.
+            return make_config(**{"algo": "ppo", **data})
+        if version != CONFIG_VERSION:
+            raise ValueError(f"config: expected version 1 or {CONFIG_VERSION}, got {version!r}")
+        algo = data.get("algo")
+        if algo not in ALGO_CONFIGS:
+            raise ValueError(f"config: algo expected one of {', '.join(ALGO_CONFIGS)}, got {algo!r}")
+        algo_data = data.pop(algo, {})
+        run_names = {f.name for f in fields(cls)} - {"algo_config"}
+        unknown = sorted(set(data) - run_names)
         if unknown:
             raise ValueError(f"config: unknown field(s) {unknown}")
-        config = cls(**data)
-        config.validate()
-        return config
+        algo_cls = ALGO_CONFIGS[algo]
+        unknown = sorted(set(algo_data) - {f.name for f in fields(algo_cls)})
+        if unknown:
+            raise ValueError(f"config: unknown {algo} field(s) {unknown}")
+        return cls(**data, algo_config=algo_cls(**algo_data)).resolve()
 
     def to_json(self) -> str:
         """The config as indented JSON text."""
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
-
-#: Overrides of the defaults per preset (paper tables 13 and 12, and a small budget).
-PRESETS: dict[str, dict[str, Any]] = {
-    # Table 13 (Fruit-Tree) with pcrl's two changes: entropy 0.3 and per-preference normalized d.
-    "fruit-tree": {},
-    # Table 13 exactly (entropy 0.001, d as it comes from the core): collapses to one leaf here.
-    "fruit-tree-table13": {"entropy_coef": 0.001, "direction_normalization": "none"},
-    # Table 12 (MO-Reacher): 250-step episodes, 40 episodes x 600 preferences, lambda 10 -> 20, c = 0.1
-    # (entropy and d normalization as pcrl's Fruit-Tree preset).
-    "mo-reacher": {
-        "env": "mo-reacher",
-        "reward_dim": 4,
-        "max_episode_steps": 250,
-        "num_preference_samples": 600,
-        "episodes_per_preference": 40,
-        "minibatch_size": 250,
-        "lam_start": 10.0,
-        "lam_end": 20.0,
-        "cagrad_c": 0.1,
-        "eval_episodes": 10,
-        "eval_envs": 286,
-        "checkpoint_every": 1,
-    },
-    # A third of the Fruit-Tree budget, for a first run and for the README (under a minute on two cores).
-    "quick": {
-        "num_preference_samples": 1000,
-        "episodes_per_preference": 20,
-        "checkpoint_every": 5,
-    },
-}
+    def flat(self) -> dict[str, Any]:
+        """Every setting by name, run and algorithm fields together (what flags and presets set)."""
+        data = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "algo_config"}
+        if self.algo_config is not None:
+            data.update(dataclasses.asdict(self.algo_config))
+        return data
 
 
-def preset_for(env: str, name: str | None) -> dict[str, Any]:
-    """The overrides of a named preset, or the env's paper preset when name is None."""
-    if name is None:
-        name = env
-    if name not in PRESETS:
-        raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
-    values = dict(PRESETS[name])
-    if name == "fruit-tree-table13" and env != "fruit-tree":
-        raise ValueError(f"preset: 'fruit-tree-table13' is a fruit-tree preset, got env {env!r}")
-    if name == "quick" and env != "fruit-tree":
-        values = {**PRESETS[env], "num_preference_samples": 40, "episodes_per_preference": 2}
-    values.setdefault("env", env)
-    return values
+def run_fields() -> tuple[str, ...]:
+    """Names of the run config's settings."""
+    return tuple(f.name for f in fields(RunConfig) if f.name != "algo_config")
 
 
-def field_docs(cls: type = TrainConfig) -> dict[str, str]:
+def make_config(**settings: Any) -> RunConfig:
+    """A resolved, validated config from flat settings (run fields and the algorithm's together).
+
+    ``make_config(env="fruit-tree", reward_dim=3, num_envs=2)`` sorts ``num_envs`` into the PPO
+    config; a name that neither the run config nor the chosen algorithm has is an error naming it.
+    """
+    run_names = set(run_fields())
+    run = {k: v for k, v in settings.items() if k in run_names}
+    rest = {k: v for k, v in settings.items() if k not in run_names}
+    if "algo_config" in rest:
+        raise ValueError("algo_config: give the algorithm's settings flat (make_config(lr=...)), not a config object")
+    config = RunConfig(**run)
+    if config.env not in PROFILES:
+        raise ValueError(f"env: expected one of {', '.join(PROFILES)}, got {config.env!r}")
+    algo = config.algo if config.algo != "auto" else get_profile(config.env).default_algo
+    if algo not in ALGO_CONFIGS:
+        config.resolve()  # raises the error that says which algorithm is missing
+    algo_cls = ALGO_CONFIGS[algo]
+    algo_names = {f.name for f in fields(algo_cls)}
+    unknown = sorted(set(rest) - algo_names)
+    if unknown:
+        others = [name for name, cls in ALGO_CONFIGS.items() if set(unknown) & {f.name for f in fields(cls)}]
+        hint = f" (settings of {', '.join(others)})" if others else ""
+        raise ValueError(f"settings: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not a setting of "
+                         f"the run or of algo {algo}{hint}")
+    config.algo_config = algo_cls(**rest)
+    return config.resolve()
+
+
+def field_docs(cls: type = RunConfig) -> dict[str, str]:
     """Maps each dataclass field to the docstring written under it in the source."""
     tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     body = tree.body[0].body  # type: ignore[attr-defined]
@@ -275,54 +371,86 @@ def field_docs(cls: type = TrainConfig) -> dict[str, str]:
     return docs
 
 
+def setting_fields() -> dict[str, tuple[dataclasses.Field, str, tuple[str, ...]]]:
+    """Every flat setting: its dataclass field, its docstring and the algorithms that have it ("run": all)."""
+    out: dict[str, tuple[dataclasses.Field, str, tuple[str, ...]]] = {}
+    docs = field_docs(RunConfig)
+    for f in fields(RunConfig):
+        if f.name != "algo_config":
+            out[f.name] = (f, docs[f.name], ("run",))
+    for algo, cls in ALGO_CONFIGS.items():
+        docs = field_docs(cls)
+        for f in fields(cls):
+            if f.name in out:
+                field_, doc, owners = out[f.name]
+                out[f.name] = (field_, doc, owners + (algo,))
+            else:
+                out[f.name] = (f, docs[f.name], (algo,))
+    return out
+
+
+#: The choices of the settings that have a fixed list of values (for --flag choices).
+SETTING_CHOICES: dict[str, tuple[str, ...]] = {
+    "method": METHOD_NAMES,
+    "algo": ("auto", *ALGO_CONFIGS),
+    "obs_features": OBS_FEATURES,
+    "direction_normalization": DIRECTION_NORMALIZATIONS,
+    "select_metric": tuple(SELECT_METRICS),
+}
+
+
 def add_config_arguments(parser: Any, skip: tuple[str, ...] = ()) -> None:
-    """Adds one ``--field`` option per config field, help text from the field's docstring.
+    """Adds one ``--setting`` option per setting of the run and of every algorithm, help from its docstring.
 
     Every option defaults to None so that the caller can tell which ones the user set.
     """
     import argparse
 
-    docs = field_docs()
-    defaults = TrainConfig()
-    for f in fields(TrainConfig):
-        if f.name in skip:
+    run_defaults = RunConfig()
+    for name, (f, doc, owners) in setting_fields().items():
+        if name in skip:
             continue
-        flag = "--" + f.name.replace("_", "-")
-        help_text = f"{docs[f.name]} (default: {getattr(defaults, f.name)!r}, or the preset's)"
+        flag = "--" + name.replace("_", "-")
+        if owners == ("run",):
+            default = getattr(run_defaults, name)
+            where = ""
+        else:
+            default = getattr(ALGO_CONFIGS[owners[0]](), name)
+            where = f"{', '.join(owners)} only; "
+        help_text = f"{doc} ({where}default: {default!r}, or the preset's)"
         if f.type in ("bool", bool):
-            parser.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=help_text)
+            parser.add_argument(flag, dest=name, action=argparse.BooleanOptionalAction, default=None, help=help_text)
             continue
         kind = {"int": int, "float": float, "str": str}.get(f.type if isinstance(f.type, str) else f.type.__name__, str)
-        kwargs: dict[str, Any] = {"dest": f.name, "type": kind, "default": None, "help": help_text}
-        if f.name == "method":
-            kwargs["choices"] = METHODS
-        if f.name == "obs_features":
-            kwargs["choices"] = ("auto", "identity", "fruit-tree", "fruit-tree-path")
-        if f.name == "direction_normalization":
-            kwargs["choices"] = ("group", "batch", "none")
-        if f.name == "select_metric":
-            kwargs["choices"] = tuple(SELECT_METRICS)
+        kwargs: dict[str, Any] = {"dest": name, "type": kind, "default": None, "help": help_text}
+        if name in SETTING_CHOICES:
+            kwargs["choices"] = SETTING_CHOICES[name]
         parser.add_argument(flag, **kwargs)
 
 
-def build_config(env: str, preset: str | None, overrides: dict[str, Any]) -> TrainConfig:
-    """Builds a validated config: dataclass defaults, then the preset, then explicit overrides."""
-    values = preset_for(env, preset)
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    values["env"] = env
-    config = TrainConfig(**values)
-    config.validate()
-    return config
+def build_config(env: str, preset: str | None, overrides: dict[str, Any]) -> RunConfig:
+    """Builds a validated config: the defaults, then the preset (the env's paper table when None), then overrides."""
+    settings = preset_settings(env, preset)
+    settings.update({k: v for k, v in overrides.items() if v is not None})
+    settings["env"] = env
+    return make_config(**settings)
 
 
 __all__ = [
-    "METHODS",
+    "CONFIG_VERSION",
     "SELECT_METRICS",
-    "ENV_IDS",
-    "PRESETS",
-    "TrainConfig",
-    "preset_for",
+    "OBS_FEATURES",
+    "DIRECTION_NORMALIZATIONS",
+    "ALGO_CONFIGS",
+    "AlgoSpec",
+    "ALGOS",
+    "SETTING_CHOICES",
+    "PPOConfig",
+    "RunConfig",
+    "run_fields",
+    "make_config",
     "field_docs",
+    "setting_fields",
     "add_config_arguments",
     "build_config",
 ]

@@ -8,16 +8,15 @@ MO-Reacher (random initial joint velocities) uses 10. ``stochastic=True`` sample
 
 Metrics (logged as ``eval/...``):
 
-- ``eval/hypervolume``: HV of the set {v(p)} against the reference point (maximization).
-  Fruit-Tree: the origin. MO-Reacher: every objective's lowest possible return, the
-  per-step minimum 1 - 4 * 0.35 = -0.4 (tip 0.21 m from the centre on the far side of a
-  target 0.14 m out) summed over the episode with the evaluation discount: a lower bound
-  every return attains or exceeds.
+- ``eval/hypervolume``: HV of the set {v(p)} against the env profile's reference point
+  (maximization; ``pcrl.envs.profiles``). Fruit-Tree: the origin. MO-Reacher: every
+  objective's lowest possible return (-0.4 per step over the episode, discounted like the
+  evaluation), a lower bound every return attains or exceeds.
 - ``eval/cosine_similarity``: the mean over test preferences of cos(p, v(p)).
 - ``eval/distinct_values``: the number of distinct value vectors (rounded to 1e-6).
-- ``eval/hv_fraction``: HV divided by the best HV possible, where known: for Fruit-Tree the
-  HV of the non-dominated leaves for the first k nutrients (envs.md §1.1), computed here
-  from the env itself. That is the most a greedy (mode) evaluation can reach; the mean
+- ``eval/hv_fraction``: HV divided by the best HV possible, where the profile knows it: for
+  Fruit-Tree the HV of the non-dominated leaves for the first k nutrients (envs.md §1.1),
+  computed from the env itself. That is the most a greedy (mode) evaluation can reach; the mean
   returns of a stochastic evaluation (``stochastic=True``, several episodes) are mixtures of
   leaves, not dominated by any single leaf, so their HV can exceed it (fraction above 1).
 - ``eval/onr`` (several runs only): eq. 22, ``pcrl_core.onr`` over the runs' value sets.
@@ -31,14 +30,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 import pcrl_core
-from pcrl.config import TrainConfig
+from pcrl.envs.profiles import REACHER_MIN_STEP_REWARD
+from pcrl.seeding import EVAL_KEY, derive_seed
 
 #: A policy for evaluation: (obs (n, obs_dim) float64, p (n, m) float64) -> actions (n,) int.
 PolicyFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
-
-#: MO-Reacher's lowest possible per-step reward: 1 - 4 * (0.21 m reach + 0.14 m target offset).
-REACHER_MIN_STEP_REWARD = 1.0 - 4.0 * (0.21 + 0.14)
-
 
 @dataclass
 class EvalResult:
@@ -99,44 +95,14 @@ def rollout_values(policy: PolicyFn, make_envs: Callable[[int], Any], prefs: np.
     return totals / episodes
 
 
-def reference_point(config: TrainConfig) -> np.ndarray:
-    """The HV reference point of a run's env (see the module docstring)."""
-    m = config.reward_dim
-    if config.env == "fruit-tree":
-        return np.zeros(m)
-    steps = config.max_episode_steps or 50
-    horizon = sum(config.eval_gamma ** t for t in range(steps))
-    return np.full(m, REACHER_MIN_STEP_REWARD * horizon)
+def reference_point(config: Any) -> np.ndarray:
+    """The HV reference point of a run's env (its profile's)."""
+    return config.profile.reference_point(config)
 
 
-def fruit_tree_leaves(config: TrainConfig) -> np.ndarray:
-    """Every leaf's return vector (first k nutrients, evaluation discount), read from the env."""
-    from pcrl.algos.ppo import make_envs
-
-    depth = config.depth
-    n = 2 ** depth
-    envs = make_envs(config, n, 0)
-    try:
-        envs.reset()
-        leaves = np.zeros((n, config.reward_dim))
-        bits = np.arange(n)
-        # Leaf i is reached by the binary digits of i, most significant first (0 = left).
-        for t in range(depth):
-            actions = (bits >> (depth - 1 - t)) & 1
-            _, rewards, _, _, _ = envs.step(actions.astype(np.int64))
-            leaves += config.eval_gamma ** t * np.asarray(rewards, dtype=np.float64)
-    finally:
-        envs.close()
-    return leaves
-
-
-def best_hypervolume(config: TrainConfig) -> float | None:
-    """The largest HV any deterministic policy set can reach, where known (Fruit-Tree)."""
-    if config.env != "fruit-tree":
-        return None
-    leaves = fruit_tree_leaves(config)
-    front = leaves[np.asarray(pcrl_core.non_dominated(leaves))]
-    return float(pcrl_core.hypervolume(np.ascontiguousarray(front), reference_point(config)))
+def best_hypervolume(config: Any) -> float | None:
+    """The largest HV any deterministic policy set can reach, where the env profile knows it."""
+    return config.profile.best_hypervolume(config)
 
 
 def compute_metrics(prefs: np.ndarray, values: np.ndarray, ref: np.ndarray, best_hv: float | None = None
@@ -158,32 +124,33 @@ def compute_metrics(prefs: np.ndarray, values: np.ndarray, ref: np.ndarray, best
     return metrics
 
 
-def evaluate(policy: PolicyFn, config: TrainConfig, *, episodes: int | None = None,
+def evaluate(policy: PolicyFn, config: Any, *, episodes: int | None = None,
              resolution: float | None = None) -> EvalResult:
     """Runs ``policy`` on the test grid of a run's env and computes the metrics."""
-    from pcrl.algos.ppo import derive_seed, make_envs
-
     prefs = np.asarray(pcrl_core.preference_grid(config.reward_dim, resolution or config.eval_resolution))
     episodes = episodes or config.eval_episodes
-    seed = derive_seed(config.seed, 1 << 20, 5)
-    values = rollout_values(policy, lambda n: make_envs(config, n, seed), prefs, episodes,
+    seed = derive_seed(config.seed, EVAL_KEY, 5)
+    profile = config.profile
+    values = rollout_values(policy, lambda n: profile.make_vec(config, n, seed), prefs, episodes,
                             config.eval_gamma, config.eval_envs)
     metrics = compute_metrics(prefs, values, reference_point(config), best_hypervolume(config))
     metrics["eval/episodes_per_preference"] = episodes
     return EvalResult(prefs=prefs, values=values, metrics=metrics)
 
 
-def evaluate_agent(agent: Any, config: TrainConfig, *, stochastic: bool | None = None, episodes: int | None = None,
+def evaluate_agent(agent: Any, config: Any, *, stochastic: bool | None = None, episodes: int | None = None,
                    resolution: float | None = None) -> EvalResult:
     """Evaluates a ``pcrl.Agent`` under a run's protocol, or under the one given.
 
-    ``stochastic`` None means the run's own (``config.eval_stochastic``). A sampling policy
-    on Fruit-Tree gets 10 episodes per preference unless ``episodes`` says otherwise (Table
-    13); its samples come from a generator seeded with the run seed, so the result repeats.
+    ``stochastic`` None means the run's own (``config.eval_stochastic``, with the run's
+    ``eval_episodes``). A sampling evaluation asked for on a run whose own protocol is greedy gets
+    the env profile's ``stochastic_eval_episodes`` (Fruit-Tree: 10, Table 13) unless ``episodes``
+    says otherwise. Samples come from a generator seeded with the run seed, so the result repeats.
     """
     sample = config.eval_stochastic if stochastic is None else bool(stochastic)
-    if sample and episodes is None and config.env == "fruit-tree":
-        episodes = 10
+    default = config.profile.stochastic_eval_episodes
+    if sample and not config.eval_stochastic and episodes is None and default is not None:
+        episodes = default
     result = evaluate(agent.policy_fn(deterministic=not sample, seed=config.seed), config,
                       episodes=episodes, resolution=resolution)
     result.metrics["eval/stochastic"] = sample
@@ -196,7 +163,7 @@ def onr_across(value_sets: Sequence[np.ndarray]) -> list[float]:
     return [float(x) for x in pcrl_core.onr(fronts)]
 
 
-def eval_stem(config: TrainConfig, stochastic: bool, episodes: int | None, resolution: float | None) -> str:
+def eval_stem(config: Any, stochastic: bool, episodes: int | None, resolution: float | None) -> str:
     """File stem of an evaluation: ``eval`` for the run's own protocol, else one naming the protocol.
 
     A re-evaluation under another protocol (``pcrl eval --stochastic --episodes 10``) thus
@@ -209,6 +176,25 @@ def eval_stem(config: TrainConfig, stochastic: bool, episodes: int | None, resol
             and resolution == config.eval_resolution):
         return "eval"
     return f"eval-{'stochastic' if stochastic else 'mode'}-e{episodes}-r{resolution:g}"
+
+
+def evaluate_run(run_dir: Any, *, episodes: int | None = None, stochastic: bool | None = None,
+                 resolution: float | None = None, which: str = "final") -> tuple[EvalResult, str]:
+    """Evaluates the agent of a run directory; returns the result and its file stem (``eval_stem``).
+
+    ``which="best"`` evaluates the best agent of a run trained with ``select_every``; its stem is
+    ``best-<stem>``. Nothing is written (``write_eval(run_dir, result, stem)`` does that).
+    """
+    from pcrl.loading import load
+
+    agent = load(run_dir, which=which)
+    config = agent.config
+    result = evaluate_agent(agent, config, stochastic=stochastic, episodes=episodes, resolution=resolution)
+    stem = eval_stem(config, result.metrics["eval/stochastic"], int(result.metrics["eval/episodes_per_preference"]),
+                     resolution)
+    if which == "best":
+        stem = "best-" + stem
+    return result, stem
 
 
 def write_eval(run_dir: Any, result: EvalResult, stem: str = "eval") -> None:
@@ -241,12 +227,12 @@ __all__ = [
     "REACHER_MIN_STEP_REWARD",
     "rollout_values",
     "reference_point",
-    "fruit_tree_leaves",
     "best_hypervolume",
     "compute_metrics",
     "evaluate",
     "evaluate_agent",
     "eval_stem",
+    "evaluate_run",
     "onr_across",
     "write_eval",
 ]

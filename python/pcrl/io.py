@@ -95,9 +95,12 @@ def atomic_torch_save(path: str | os.PathLike, obj: Any) -> None:
 
 
 def read_json(path: str | os.PathLike) -> Any:
-    """Reads a JSON file."""
+    """Reads a JSON file; a truncated or corrupt one gets a RunFileError naming it."""
     with open(path, encoding="utf-8") as handle:
-        return json.load(handle)
+        try:
+            return json.load(handle)
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise RunFileError(f"{path}: truncated or corrupt JSON ({error})") from None
 
 
 class MetricsLog:
@@ -142,8 +145,92 @@ def read_metrics(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
     path = Path(run_dir) / METRICS_FILE
     if not path.exists():
         return []
+    records = []
     with open(path, encoding="utf-8") as handle:
-        return [json.loads(line) for line in handle if line.strip()]
+        for number, line in enumerate(handle, 1):
+            if not line.strip():
+                continue
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError as error:
+                raise RunFileError(f"{path}: line {number} is truncated or corrupt ({error})") from None
+    return records
+
+
+class RunFileError(ValueError):
+    """A file of a run directory is missing, truncated, corrupt or unsafe to load; the message names it."""
+
+
+def load_torch(path: str | os.PathLike) -> Any:
+    """Reads a checkpoint or model file with ``torch.load(..., weights_only=True)``.
+
+    Only tensors and plain data (dicts, lists, tuples, numbers, strings) load: a file that holds
+    anything else (a pickled callable, say) is refused and runs no code. A truncated or corrupt
+    file gets a RunFileError naming it.
+    """
+    import pickle
+
+    import torch
+
+    path = Path(path)
+    try:
+        return torch.load(path, weights_only=True, map_location="cpu")
+    except FileNotFoundError:
+        raise
+    except pickle.UnpicklingError as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise RunFileError(f"{path}: refused to load, it holds objects other than tensors and plain data "
+                           f"({first})") from None
+    except (RuntimeError, EOFError, OSError, ValueError, KeyError, AttributeError) as error:
+        raise RunFileError(f"{path}: truncated or corrupt, cannot be read ({type(error).__name__}: {error})") from None
+
+
+class RunLock:
+    """An exclusive lock on a run directory (``.lock`` inside it), so that one process trains it at a time.
+
+    ``flock`` locks die with their process, so a killed run never leaves a stale lock. The file
+    holds the owner's pid for the error message of the process that is refused.
+    """
+
+    FILE = ".lock"
+
+    def __init__(self, run_dir: str | os.PathLike):
+        self.path = Path(run_dir) / self.FILE
+        self._fd: int | None = None
+
+    def acquire(self) -> None:
+        """Takes the lock; RunLockedError if another process holds it."""
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+            os.close(fd)
+            raise RunLockedError(f"run_dir: {str(self.path.parent)!r} is in use by another pcrl process "
+                                 f"(pid {owner}); wait for it to finish or stop it") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+        self._fd = fd
+
+    def release(self) -> None:
+        """Releases the lock (closing the file releases it)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> "RunLock":
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.release()
+
+
+class RunLockedError(RuntimeError):
+    """Another process is training into the same run directory."""
 
 
 def _tensorboard_writer(log_dir: Path) -> Any:
@@ -173,4 +260,8 @@ __all__ = [
     "read_json",
     "MetricsLog",
     "read_metrics",
+    "RunFileError",
+    "RunLockedError",
+    "RunLock",
+    "load_torch",
 ]

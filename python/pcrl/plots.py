@@ -8,11 +8,12 @@ draws, with matplotlib's non-interactive Agg backend:
 - ``values_pairs.png``: every pair of objectives in 2-D (Fig. 4b-d for three objectives);
 - runs trained with ``--select-every`` only, ``selection.png``: the test-grid HV and CS of
   every selection evaluation against env steps, the kept (best) agent marked;
-- MO-Reacher only, ``tip_heatmaps.png``: the density of the fingertip position over 10
-  episodes for four preferences (Fig. 6b). The tip is derived from the observation:
-  with [cos q0, cos q1, sin q0, sin q1, ...] the tip is
-  0.1 (cos q0, sin q0) + 0.11 (cos(q0 + q1), sin(q0 + q1)): the first link is 0.1 m long and
-  the fingertip sits 0.11 m along the second (its 0.1 m link plus the 0.01 m tip offset).
+- envs whose profile has position heatmaps (MO-Reacher), ``tip_heatmaps.png``: the density
+  of the position the profile reads from the observation (the fingertip) over 10 episodes for
+  the profile's preferences (Fig. 6b), with its landmarks (the targets) marked.
+
+Objective names, heatmap preferences and positions come from the env profile
+(``pcrl.envs.profiles``).
 """
 
 from __future__ import annotations
@@ -25,16 +26,6 @@ import numpy as np
 
 from pcrl import io as pio
 
-#: Objective names of Fruit-Tree, in reward order.
-FRUIT_TREE_OBJECTIVES = ("Protein", "Carbs", "Fats", "Vitamins", "Minerals", "Water")
-
-#: MO-Reacher's targets (world xy), in reward order.
-REACHER_TARGETS = ((0.14, 0.0), (-0.14, 0.0), (0.0, 0.14), (0.0, -0.14))
-
-#: The four preferences of Fig. 6b.
-REACHER_HEATMAP_PREFS = ((0.0, 1.0, 0.0, 0.0), (0.0, 0.67, 0.33, 0.0), (0.0, 0.33, 0.67, 0.0), (0.0, 0.0, 1.0, 0.0))
-
-
 def _pyplot() -> Any:
     """matplotlib.pyplot on the Agg backend."""
     import matplotlib
@@ -46,19 +37,17 @@ def _pyplot() -> Any:
 
 
 def objective_names(env: str, m: int) -> list[str]:
-    """Axis labels of the objectives."""
-    if env == "fruit-tree":
-        return list(FRUIT_TREE_OBJECTIVES[:m])
-    return [f"target {i + 1} {REACHER_TARGETS[i]}" if i < 4 else f"objective {i}" for i in range(m)]
+    """Axis labels of the objectives (the env profile's names)."""
+    from pcrl.envs.profiles import get_profile
+
+    return get_profile(env).objective_names(m)
 
 
 def reacher_tip_xy(obs: np.ndarray) -> np.ndarray:
-    """Fingertip xy (n, 2) from MO-Reacher observations (n, 6)."""
-    obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
-    c0, c1, s0, s1 = obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3]
-    c01 = c0 * c1 - s0 * s1
-    s01 = s0 * c1 + c0 * s1
-    return np.stack((0.1 * c0 + 0.11 * c01, 0.1 * s0 + 0.11 * s01), axis=-1)
+    """Fingertip xy (n, 2) from MO-Reacher observations (n, 6) (the mo-reacher profile's position_xy)."""
+    from pcrl.envs.profiles import get_profile
+
+    return get_profile("mo-reacher").position_xy(obs)
 
 
 def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir: Path, title: str) -> list[Path]:
@@ -104,28 +93,30 @@ def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir
 
 
 def plot_tip_heatmaps(agent: Any, config: Any, out_dir: Path, episodes: int = 10) -> Path:
-    """Fig. 6b: fingertip density of ``episodes`` episodes for each of four preferences."""
-    from pcrl.algos.ppo import derive_seed, make_envs
+    """Fig. 6b: density of the profile's position over ``episodes`` episodes for each heatmap preference."""
+    from pcrl.seeding import PLOT_KEY, derive_seed
 
     plt = _pyplot()
-    prefs = np.asarray(REACHER_HEATMAP_PREFS, dtype=np.float64)
+    profile = config.profile
+    prefs = np.asarray(profile.heatmap_prefs, dtype=np.float64)
     prefs = prefs / prefs.sum(1, keepdims=True)
+    extent = profile.heatmap_extent
     fig, axes = plt.subplots(1, len(prefs), figsize=(4 * len(prefs), 4), squeeze=False)
     for ax, p in zip(axes.flat, prefs):
-        envs = make_envs(config, episodes, derive_seed(config.seed, 1 << 21, 6))
+        envs = profile.make_vec(config, episodes, derive_seed(config.seed, PLOT_KEY, 6))
         obs, _ = envs.reset()
         tips = []
         alive = np.ones(episodes, dtype=bool)
-        # Every env runs one episode; the tip of every visited state is recorded.
+        # Every env runs one episode; the position of every visited state is recorded.
         while alive.any():
-            tips.append(reacher_tip_xy(obs)[alive])
+            tips.append(profile.position_xy(obs)[alive])
             actions = agent.act(np.asarray(obs, dtype=np.float64), p)
             obs, _, term, trunc, _ = envs.step(actions)
             alive &= ~(np.asarray(term, dtype=bool) | np.asarray(trunc, dtype=bool))
         envs.close()
         xy = np.concatenate(tips)
-        ax.hist2d(xy[:, 0], xy[:, 1], bins=40, range=[[-0.22, 0.22], [-0.22, 0.22]], cmap="jet")
-        for tx, ty in REACHER_TARGETS:
+        ax.hist2d(xy[:, 0], xy[:, 1], bins=40, range=[[-extent, extent], [-extent, extent]], cmap="jet")
+        for tx, ty in profile.landmarks:
             ax.plot(tx, ty, marker="o", color="white", markeredgecolor="black")
         ax.set_aspect("equal")
         ax.set_title("p = [" + ", ".join(f"{x:.2f}" for x in p) + "]")
@@ -172,30 +163,28 @@ def _save(fig: Any, path: Path) -> None:
 
 def plot_run(run_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
     """Draws every figure of a run (evaluating it first when eval.json is missing)."""
-    from pcrl.agent import load
-    from pcrl.config import TrainConfig
+    from pcrl.loading import load, read_config
 
     run_dir = Path(run_dir)
     out = Path(out_dir) if out_dir else run_dir / pio.FIGURES_DIR
-    config = TrainConfig.from_dict(pio.read_json(run_dir / pio.CONFIG_FILE))
+    config = read_config(run_dir)
     eval_path = run_dir / pio.EVAL_JSON
     if not eval_path.exists():
-        from pcrl.evaluate import evaluate, write_eval
+        from pcrl.evaluate import evaluate_agent, write_eval
 
-        agent = load(run_dir)
-        write_eval(run_dir, evaluate(agent.policy_fn(), config))
+        write_eval(run_dir, evaluate_agent(load(run_dir), config))
     payload = pio.read_json(eval_path)
     prefs, values = np.asarray(payload["prefs"]), np.asarray(payload["values"])
     title = (f"{config.default_run_name()}: HV {payload['eval/hypervolume']:.4g}, "
              f"CS {payload['eval/cosine_similarity']:.3f}")
-    written = plot_values(prefs, values, objective_names(config.env, config.reward_dim), out, title)
+    written = plot_values(prefs, values, config.profile.objective_names(config.reward_dim), out, title)
     records = [r for r in pio.read_metrics(run_dir) if "select/round" in r]
     if records:
         best_path = run_dir / pio.BEST_JSON
         best_round = pio.read_json(best_path)["round"] if best_path.exists() else None
         written.append(plot_selection(records, best_round, out,
                                       f"{config.default_run_name()}: selection by {config.select_metric}"))
-    if config.env == "mo-reacher":
+    if config.profile.heatmap_prefs:
         written.append(plot_tip_heatmaps(load(run_dir), config, out))
     return written
 

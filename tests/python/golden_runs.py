@@ -2,8 +2,9 @@
 
 The cases were recorded with the PPO trainer as it stood before the run layer (issue 11) and must keep
 giving identical results: the round records (returns, losses, lambda; wall time left out), every value of the
-final evaluation, and the best agent's record where the run keeps one. ``python tests/python/golden_runs.py``
-re-records them (only for a change that is meant to alter results; say so in the commit).
+final evaluation, and the best agent's record where the run keeps one (test_golden_runs.py).
+``python tests/python/golden_runs.py --record`` re-records them: only for a change that is meant to alter
+results, said so in its commit.
 
 Recorded with torch 2.13.0 (CPU) on x86-64; training runs single-threaded with deterministic algorithms.
 """
@@ -77,4 +78,6 @@ def record() -> None:
 
 
 if __name__ == "__main__":
+    if sys.argv[1:] != ["--record"]:
+        sys.exit("usage: python tests/python/golden_runs.py --record   (rewrites tests/python/data/golden_runs.json)")
     record()

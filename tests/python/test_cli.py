@@ -12,7 +12,8 @@ import pytest
 
 from pcrl import cli
 from pcrl import io as pio
-from pcrl.config import PRESETS, TrainConfig, build_config, field_docs
+from pcrl.config import PPOConfig, RunConfig, build_config, field_docs, make_config
+from pcrl.presets import PRESETS
 
 
 def _env() -> dict[str, str]:
@@ -21,11 +22,20 @@ def _env() -> dict[str, str]:
     return env
 
 
-def test_every_field_has_a_docstring():
-    docs = field_docs()
-    names = [f.name for f in dataclasses.fields(TrainConfig)]
+@pytest.mark.parametrize("cls", [RunConfig, PPOConfig])
+def test_every_field_has_a_docstring(cls):
+    docs = field_docs(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
     assert sorted(docs) == sorted(names)
     assert all(len(doc) > 10 and doc.endswith((".", ")")) for doc in docs.values())
+
+
+def _exit_code(argv) -> int:
+    # argparse errors exit (SystemExit 2); the commands' own errors return 2.
+    try:
+        return cli.main(argv)
+    except SystemExit as exit_info:
+        return exit_info.code
 
 
 def test_help_text_comes_from_the_docstrings(capsys):
@@ -33,37 +43,59 @@ def test_help_text_comes_from_the_docstrings(capsys):
         cli.main(["train", "--help"])
     assert exit_info.value.code == 0
     out = " ".join(capsys.readouterr().out.split())
-    for name, doc in field_docs().items():
-        if name == "env":
-            continue
-        assert "--" + name.replace("_", "-") in out
-        assert " ".join(doc.split()[:6]) in out, name
+    for cls in (RunConfig, PPOConfig):
+        for name, doc in field_docs(cls).items():
+            if name in ("env", "algo_config"):
+                continue
+            assert "--" + name.replace("_", "-") in out
+            assert " ".join(doc.split()[:6]) in out, name
+    # The epilog says what each preset sets.
+    for name in PRESETS:
+        assert f"{name}:" in out
+    assert "entropy_coef=0.001" in out and "max_episode_steps=250" in out
 
 
 def test_presets_follow_the_paper_tables():
-    tree = build_config("fruit-tree", None, {})
+    tree_run = build_config("fruit-tree", None, {})
+    tree = tree_run.algo_config
+    assert tree_run.algo == "ppo" and tree_run.reward_dim == 6
     assert (tree.lr, tree.hidden_layers, tree.hidden_units, tree.clip_eps) == (3e-4, 3, 256, 0.001)
     assert (tree.entropy_coef, tree.direction_normalization) == (0.3, "group")
-    table13 = build_config("fruit-tree", "fruit-tree-table13", {})
+    table13 = build_config("fruit-tree", "fruit-tree-table13", {}).algo_config
     assert (table13.entropy_coef, table13.direction_normalization) == (0.001, "none")
     with pytest.raises(ValueError, match="fruit-tree preset"):
         build_config("mo-reacher", "fruit-tree-table13", {})
     assert (tree.update_epochs, tree.timesteps_per_update, tree.episodes_per_preference) == (3, 100, 20)
     assert tree.num_preference_samples == 3000 and tree.gamma == 0.99
     reacher = build_config("mo-reacher", None, {"method": "epo", "seed": 1})
-    assert (reacher.max_episode_steps, reacher.episodes_per_preference, reacher.num_preference_samples) == (250, 40, 600)
+    hp = reacher.algo_config
+    assert (reacher.max_episode_steps, hp.episodes_per_preference, hp.num_preference_samples) == (250, 40, 600)
     assert (reacher.lam_start, reacher.lam_end, reacher.cagrad_c, reacher.eval_episodes) == (10.0, 20.0, 0.1, 10)
     assert reacher.default_run_name() == "mo-reacher-4d-epo-s1"
     quick = build_config("fruit-tree", "quick", {"reward_dim": 5})
-    assert quick.num_preference_samples < tree.num_preference_samples and quick.reward_dim == 5
+    assert quick.algo_config.num_preference_samples < tree.num_preference_samples and quick.reward_dim == 5
+    quick_reacher = build_config("mo-reacher", "quick", {})
+    assert (quick_reacher.max_episode_steps, quick_reacher.algo_config.num_preference_samples) == (250, 40)
     assert set(PRESETS) == {"fruit-tree", "fruit-tree-table13", "mo-reacher", "quick"}
+
+
+def test_presets_command_lists_what_each_preset_sets(capsys):
+    assert cli.main(["presets"]) == 0
+    out = capsys.readouterr().out
+    for preset in PRESETS.values():
+        assert out.count(f"{preset.name}: {preset.description}") == 1
+        for env, settings in preset.settings.items():
+            for key, value in settings.items():
+                assert f"{key}={value!r}" in out
 
 
 def test_config_round_trips_and_rejects_unknown_fields():
     config = build_config("fruit-tree", "quick", {"method": "ls", "seed": 4})
-    assert TrainConfig.from_dict(json.loads(config.to_json())) == config
+    assert RunConfig.from_dict(json.loads(config.to_json())) == config
     with pytest.raises(ValueError, match="unknown field"):
-        TrainConfig.from_dict({**config.to_dict(), "learning_rate": 1.0})
+        RunConfig.from_dict({**config.to_dict(), "learning_rate": 1.0})
+    with pytest.raises(ValueError, match="unknown ppo field"):
+        RunConfig.from_dict({**config.to_dict(), "ppo": {"learning_rate": 1.0}})
 
 
 @pytest.mark.parametrize("field,value,match", [
@@ -74,38 +106,38 @@ def test_config_round_trips_and_rejects_unknown_fields():
     ("psi_eta", -0.1, "psi_eta"), ("psi_eta", float("nan"), "psi_eta"),
 ])
 def test_validate_names_the_field(field, value, match):
-    config = TrainConfig(**{field: value})
     with pytest.raises(ValueError, match=match):
-        config.validate()
+        make_config(**{field: value})
 
 
 @pytest.mark.parametrize("argv,message", [
     (["train", "fruit-tree", "--method", "sgd"], "invalid choice: 'sgd'"),
     (["train", "fruit-tree", "--seed", "abc"], "invalid int value: 'abc'"),
-    (["train", "fruit-tree", "--reward-dim", "9"], "reward_dim: expected 3..6"),
+    (["train", "fruit-tree", "--reward-dim", "9"], "reward_dim: expected 3, 4, 5, 6 for fruit-tree, got 9"),
     (["train", "fruit-tree", "--gamma", "0"], "gamma: expected a value in (0, 1]"),
     (["train", "pong"], "invalid choice: 'pong'"),
     (["train"], "give an ENV"),
-    (["train", "--resume", "/nonexistent/run"], "not a pcrl run directory"),
-    (["eval", "/nonexistent/run"], "not a pcrl run directory"),
-    (["plot", "/nonexistent/run"], "not a pcrl run directory"),
+    (["train", "--resume", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
+    (["eval", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
+    (["plot", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
+    (["train", "mo-ant"], "mo-ant has continuous actions, which need td3"),
     (["eval", "x", "--episodes", "0"], "expected a positive integer"),
     (["train", "fruit-tree", "--select-metric", "onr"], "invalid choice: 'onr'"),
     (["eval", "x", "--agent", "worst"], "invalid choice: 'worst'"),
     (["frobnicate"], "invalid choice"),
 ])
-def test_bad_input_is_a_clear_argparse_error(argv, message, capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(argv)
-    assert exit_info.value.code == 2
-    assert message in capsys.readouterr().err
+def test_bad_input_is_a_clear_error(argv, message, capsys):
+    assert _exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    if "invalid" not in message and "positive integer" not in message:
+        # The commands' own errors are one line, without the usage text.
+        assert "usage:" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_resume_rejects_new_settings(tmp_path, capsys):
-    (tmp_path / pio.CONFIG_FILE).write_text(TrainConfig().to_json())
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(["train", "--resume", str(tmp_path), "--seed", "2"])
-    assert exit_info.value.code == 2
+    (tmp_path / pio.CONFIG_FILE).write_text(make_config().to_json())
+    assert _exit_code(["train", "--resume", str(tmp_path), "--seed", "2"]) == 2
     assert "give no ENV" in capsys.readouterr().err
 
 
@@ -113,9 +145,9 @@ def test_existing_run_is_not_overwritten_silently(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
     (run / "config.json").write_text("{}")
-    with pytest.raises(SystemExit):
-        cli.main(["train", "fruit-tree", "--run-dir", str(run)])
-    assert "already exists" in capsys.readouterr().err
+    assert _exit_code(["train", "fruit-tree", "--run-dir", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a run" in err and "--resume" in err and "--overwrite" in err
     assert (run / "config.json").read_text() == "{}"
 
 
@@ -150,9 +182,7 @@ def test_eval_and_plot_of_a_trained_run(tmp_path, capsys):
     assert other_protocol["eval/stochastic"] is True and other_protocol["eval/episodes_per_preference"] == 2
     assert (run / "eval-stochastic-e2-r0.5.csv").exists()
     # A run trained without --select-every has no best agent: a clear error, no file written.
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(["eval", "--agent", "best", str(run)])
-    assert exit_info.value.code == 2
+    assert _exit_code(["eval", "--agent", "best", str(run)]) == 2
     assert "has no best.pt" in capsys.readouterr().err
     assert not list(run.glob("best-*"))
     assert cli.main(["plot", str(run)]) == 0

@@ -8,9 +8,10 @@ import torch
 
 import pcrl_core
 from pcrl import evaluate as ev
-from pcrl.agent import Agent, load
+from pcrl.agent import Agent
+from pcrl.loading import load
 from pcrl.algos.networks import Actor, Critic
-from pcrl.config import TrainConfig
+from pcrl.config import make_config
 from pcrl.plots import reacher_tip_xy
 
 #: Depth-6 leaves of the reference Fruit-Tree (MO-Gymnasium's table), 6 nutrients each.
@@ -32,7 +33,7 @@ def _always(action: int):
 
 @pytest.mark.parametrize("action,leaf", [(0, 0), (1, 63)])
 def test_fixed_leaf_policy_metrics_by_hand(action, leaf):
-    config = TrainConfig(reward_dim=3, eval_envs=16)
+    config = make_config(reward_dim=3, eval_envs=16)
     result = ev.evaluate(_always(action), config)
     value = _leaf(leaf, 3)
     assert result.prefs.shape == (66, 3)
@@ -55,7 +56,7 @@ def test_episode_mean_and_discount():
         calls["n"] += 1
         return np.where(obs[:, 0] == 0, p[:, 0] > 0.5, 0).astype(np.int64)
 
-    config = TrainConfig(reward_dim=3, eval_envs=3, eval_gamma=0.5)
+    config = make_config(reward_dim=3, eval_envs=3, eval_gamma=0.5)
     prefs = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     values = ev.rollout_values(policy, lambda n: ev_make(config, n), prefs, episodes=2, gamma=0.5, num_envs=3)
     np.testing.assert_allclose(values[0], 0.5 ** 5 * _leaf(32, 3), atol=1e-6)  # R then L x5: leaf 100000b
@@ -64,16 +65,14 @@ def test_episode_mean_and_discount():
 
 
 def ev_make(config, n):
-    from pcrl.algos.ppo import make_envs
-
-    return make_envs(config, n, 0)
+    return config.profile.make_vec(config, n, 0)
 
 
 @pytest.mark.parametrize("k,best", [(3, 262.878852), (4, 1168.798075), (6, 12575.873297)])
 def test_best_hypervolume_matches_envs_table(k, best):
-    config = TrainConfig(reward_dim=k)
+    config = make_config(reward_dim=k)
     assert ev.best_hypervolume(config) == pytest.approx(best, abs=3e-4)
-    leaves = ev.fruit_tree_leaves(config)
+    leaves = config.profile.leaves(config)
     assert leaves.shape == (64, k)
     for i in LEAVES:
         np.testing.assert_allclose(leaves[i], _leaf(i, k), atol=1e-6)
@@ -94,8 +93,8 @@ def test_compute_metrics_two_points_by_hand():
 
 
 def test_reference_points():
-    np.testing.assert_array_equal(ev.reference_point(TrainConfig(reward_dim=5)), np.zeros(5))
-    reacher = TrainConfig(env="mo-reacher", reward_dim=4, max_episode_steps=250)
+    np.testing.assert_array_equal(ev.reference_point(make_config(reward_dim=5)), np.zeros(5))
+    reacher = make_config(env="mo-reacher", max_episode_steps=250)
     np.testing.assert_allclose(ev.reference_point(reacher), np.full(4, -0.4 * 250))
     reacher.eval_gamma = 0.99
     np.testing.assert_allclose(ev.reference_point(reacher), np.full(4, -0.4 * (1 - 0.99 ** 250) / 0.01))
@@ -112,7 +111,7 @@ def test_onr_across_runs():
 
 def _agent(reward_dim=3, obs_dim=2, num_actions=2) -> Agent:
     torch.manual_seed(0)
-    config = TrainConfig(reward_dim=reward_dim)
+    config = make_config(reward_dim=reward_dim)
     return Agent(config, Actor(obs_dim, reward_dim, num_actions, 1, 8), Critic(obs_dim, reward_dim, 1, 8))
 
 
@@ -146,7 +145,7 @@ def test_agent_rejects_bad_preferences(bad, match):
 def test_load_rejects_missing_runs(tmp_path):
     with pytest.raises(FileNotFoundError, match="run_dir"):
         load(tmp_path / "nope")
-    (tmp_path / "config.json").write_text(TrainConfig().to_json())
+    (tmp_path / "config.json").write_text(make_config().to_json())
     with pytest.raises(FileNotFoundError, match="neither"):
         load(tmp_path)
 
@@ -176,13 +175,15 @@ def test_pcrl_load_is_lazy_and_loads_a_run(tmp_path):
     env = {**__import__("os").environ, "PYTHONPATH": __import__("os").pathsep.join(p for p in sys.path if p)}
     assert subprocess.run([sys.executable, "-c", code], env=env, timeout=60).returncode == 0
     import pcrl
-    from pcrl.algos.ppo import PPOTrainer
+    from pcrl.algos.ppo import Trainer
 
-    config = TrainConfig(reward_dim=3, num_preference_samples=2, episodes_per_preference=1, num_envs=2,
+    config = make_config(reward_dim=3, num_preference_samples=2, episodes_per_preference=1, num_envs=2,
                          timesteps_per_update=4, hidden_units=8, progress=False)
-    trainer = PPOTrainer(config, tmp_path)
-    trainer.train(progress=False)
-    trainer.close()
+    trainers = []
+    result = pcrl.train(config, tmp_path, evaluate=False, plots=False,
+                        trainer=lambda c: trainers.append(Trainer(c)) or trainers[-1])
+    trainer = trainers[0]
+    assert result.metrics is None and result.run_dir == tmp_path
     agent = pcrl.load(tmp_path)
     obs = np.array([0, 0])
     p = np.array([0.2, 0.3, 0.5])
@@ -197,11 +198,11 @@ def test_pcrl_load_is_lazy_and_loads_a_run(tmp_path):
     (False, None, 0.25, "eval-mode-e1-r0.25"),
 ])
 def test_eval_stem_names_other_protocols(stochastic, episodes, resolution, stem):
-    assert ev.eval_stem(TrainConfig(), stochastic, episodes, resolution) == stem
+    assert ev.eval_stem(make_config(), stochastic, episodes, resolution) == stem
 
 
 def test_write_eval_with_a_stem_leaves_eval_json_alone(tmp_path):
-    config = TrainConfig(reward_dim=3, eval_envs=16)
+    config = make_config(reward_dim=3, eval_envs=16)
     result = ev.evaluate(_always(0), config)
     ev.write_eval(tmp_path, result, "eval-mode-e1-r0.1")
     assert not (tmp_path / "eval.json").exists()

@@ -19,7 +19,11 @@ from pcrl.algos import ppo
 from pcrl.algos.baselines import entropy_augmented_rewards, pdmorl_style_direction
 from pcrl.algos.buffers import RolloutBuffer, compute_gae
 from pcrl.algos.networks import Actor, Critic, ObsTransform
-from pcrl.config import METHODS, TrainConfig
+from pcrl import io as pio
+from pcrl.config import make_config
+from pcrl.methods import METHOD_NAMES as METHODS
+from pcrl.run import train
+from pcrl.seeding import derive_seed
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -178,7 +182,7 @@ def test_actor_objective_value_and_gradient():
 
 
 def test_lambda_schedule_is_linear():
-    config = TrainConfig(lam_start=1.0, lam_end=5.0)
+    config = make_config(lam_start=1.0, lam_end=5.0)
     assert ppo.lam_at(config, 0, 5) == 1.0
     assert ppo.lam_at(config, 4, 5) == 5.0
     assert ppo.lam_at(config, 2, 5) == pytest.approx(3.0)
@@ -186,8 +190,8 @@ def test_lambda_schedule_is_linear():
 
 
 def test_derive_seed_is_stable_and_distinct():
-    assert ppo.derive_seed(0, 1, 2) == ppo.derive_seed(0, 1, 2)
-    seeds = {ppo.derive_seed(s, r, k) for s in range(3) for r in range(3) for k in range(3)}
+    assert derive_seed(0, 1, 2) == derive_seed(0, 1, 2)
+    seeds = {derive_seed(s, r, k) for s in range(3) for r in range(3) for k in range(3)}
     assert len(seeds) == 27
 
 
@@ -242,22 +246,25 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
     monkeypatch.setattr(ppo.pcrl_core, "group_directions", spy_directions)
     monkeypatch.setattr(ppo, "update_direction", spy_update_direction)
     monkeypatch.setattr(ppo, "actor_objective", spy_objective)
-    config = TrainConfig(method=method, reward_dim=3, num_preference_samples=4, episodes_per_preference=2,
+    config = make_config(method=method, reward_dim=3, num_preference_samples=4, episodes_per_preference=2,
                          num_envs=2, timesteps_per_update=6, minibatch_size=1000, update_epochs=1,
                          hidden_units=16, hidden_layers=2, progress=False, direction_normalization=norm,
                          psi_eta=eta)
-    trainer = ppo.PPOTrainer(config, tmp_path / "run")
-    trainer.train(progress=False)
-    trainer.close()
+    trainers = []
+    train(config, tmp_path / "run", evaluate=False, plots=False,
+          trainer=lambda c: trainers.append(ppo.Trainer(c)) or trainers[-1])
+    trainer = trainers[0]
     assert calls and len(calls) == len(batches) == len(used) == trainer.total_updates
     for (name, J, groups, P, V, kw, d), (batch, group_prefs, group_values, lam), d_used in zip(calls, batches, used):
         assert name == ("ls" if method == "capql-style" else method)
-        # J is the advantage matrix of the batch, one column per transition (eq. 37).
-        np.testing.assert_array_equal(J, batch.advantages.numpy().astype(np.float64).T)
+        # J is the advantage matrix of the batch, one column per transition (eq. 37), as float32 without a copy.
+        assert J.dtype == np.float32
+        np.testing.assert_array_equal(J, batch.advantages.numpy().T)
         # Each transition's group carries its env's preference and value estimate.
         np.testing.assert_array_equal(P[groups], group_prefs[batch.env_index.numpy()])
         np.testing.assert_array_equal(V[groups], group_values[batch.env_index.numpy()])
-        np.testing.assert_allclose(P[groups], batch.prefs.numpy(), atol=1e-7)
+        # The core sees exactly the preference the networks were conditioned on.
+        np.testing.assert_array_equal(P[groups], batch.prefs.numpy().astype(np.float64))
         # The same inputs given to the core again give the same direction...
         again, _ = real_group_directions(name, J, groups, P, V, **kw)
         np.testing.assert_array_equal(np.asarray(again), d)
@@ -337,8 +344,8 @@ def test_resume_after_kill_equals_uninterrupted_run(extra, tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     assert not (killed / "eval.json").exists()
-    state = torch.load(checkpoint, weights_only=False)
-    assert 1 <= state["next_round"] < 12
+    state = pio.load_torch(checkpoint)
+    assert 1 <= state["run"]["next_round"] < 12
     out = subprocess.run([sys.executable, "-m", "pcrl", "train", "--resume", str(killed), "--no-plots"],
                          capture_output=True, text=True, env=_env(), timeout=120)
     assert out.returncode == 0, out.stderr
@@ -382,7 +389,7 @@ def test_best_agent_selection_keeps_the_best_evaluated_agent(metric, tmp_path):
     # best.pt holds the agent that scored: evaluated again (greedy, deterministic env) it repeats exactly.
     again = json.loads((selected / "best-eval.json").read_text())
     assert {k: again[k] for k in best["metrics"]} == best["metrics"]
-    from pcrl.agent import load
+    from pcrl.loading import load
     from pcrl.evaluate import evaluate_agent
 
     agent = load(selected, which="best")
@@ -422,14 +429,21 @@ def test_training_is_deterministic_across_processes_and_seeds_differ(tmp_path):
     assert runs[0] != runs[2]
 
 
-def test_critic_warmup_leaves_the_actor_untouched(tmp_path):
-    config = TrainConfig(reward_dim=3, num_preference_samples=2, episodes_per_preference=2, num_envs=2,
+def test_critic_warmup_leaves_the_actor_untouched_then_trains_it():
+    config = make_config(reward_dim=3, num_preference_samples=4, episodes_per_preference=2, num_envs=2,
                          timesteps_per_update=4, hidden_units=8, critic_warmup_rounds=1, progress=False)
-    trainer = ppo.PPOTrainer(config, tmp_path)
-    actor_before = {k: v.clone() for k, v in trainer.actor.state_dict().items()}
-    critic_before = {k: v.clone() for k, v in trainer.critic.state_dict().items()}
-    trainer.train(progress=False)
-    trainer.close()
+    trainer = ppo.Trainer(config)
+    assert trainer.num_rounds == 2
+
+    def snapshot(net):
+        return {k: v.clone() for k, v in net.state_dict().items()}
+
+    actor_before, critic_before = snapshot(trainer.actor), snapshot(trainer.critic)
+    trainer.run_round(0)
     assert trainer.total_updates > 0
     assert all(torch.equal(actor_before[k], v) for k, v in trainer.actor.state_dict().items())
     assert not all(torch.equal(critic_before[k], v) for k, v in trainer.critic.state_dict().items())
+    # After the warm-up round the actor learns too.
+    trainer.run_round(1)
+    trainer.close()
+    assert not all(torch.equal(actor_before[k], v) for k, v in trainer.actor.state_dict().items())

@@ -56,12 +56,17 @@ class Batch:
     """(B,) int64 actions."""
     probs_old: torch.Tensor
     """(B,) probability of each action under the policy that chose it."""
-    advantages: torch.Tensor
-    """(B, m) multi-objective advantages."""
+    J: torch.Tensor
+    """(m, B) float32, C-contiguous: the policy-level gradient of eq. 37, row i the advantages of objective i."""
     returns: torch.Tensor
     """(B, m) critic targets."""
     env_index: torch.Tensor
     """(B,) int64 index of the env (and so of the preference) each transition came from."""
+
+    @property
+    def advantages(self) -> torch.Tensor:
+        """(B, m) multi-objective advantages (a view of J)."""
+        return self.J.T
 
 
 class RolloutBuffer:
@@ -119,9 +124,10 @@ class RolloutBuffer:
                                           ended, gamma, lam)
         mask = self.valid[:n]
         env_index = torch.arange(self.num_envs).expand(n, self.num_envs)
+        # Selecting the valid steps of the objective-major view gives J (m, B) in the one copy it needs.
+        J = advantages.permute(2, 0, 1)[:, mask]
         return Batch(obs=obs[mask], prefs=prefs[mask], actions=self.actions[:n][mask],
-                     probs_old=self.probs[:n][mask], advantages=advantages[mask],
-                     returns=returns[mask], env_index=env_index[mask])
+                     probs_old=self.probs[:n][mask], J=J, returns=returns[mask], env_index=env_index[mask])
 
 
 __all__ = ["compute_gae", "Batch", "RolloutBuffer"]

@@ -21,12 +21,15 @@ This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
    probability-space direction of eq. 31), plus an entropy bonus; the critic regresses the
    returns (eq. 21). Optionally the first ``critic_warmup_rounds`` rounds train the critic only.
 
-With ``select_every`` > 0 the agent is evaluated on the test grid (the run's own protocol)
-every that many rounds and at the end, and the best one by ``select_metric`` (HV or CS) is
-kept as best.pt with its round and metrics in best.json and its values in best-eval.json /
-best-eval.csv: the paper tests "the best-performing
-agent" of each run (App. D). ``psi_eta`` > 0 gives PreCo, EPO and CAGrad the similarity
-gradient of App. F.2 (eq. 38) in place of eq. 44.
+``psi_eta`` > 0 gives PreCo, EPO and CAGrad the similarity gradient of App. F.2 (eq. 38) in
+place of eq. 44.
+
+This module is the loop and the update only. The run layer (``pcrl.run``) owns the run directory,
+checkpoints, resume, best-agent selection, evaluation and plots, and drives ``Trainer`` through
+its protocol: ``num_rounds``, ``run_round(r)``, ``state_dict()`` / ``load_state_dict()``,
+``agent()``, ``model_state()``, ``close()``. Settings: ``config`` is the run config
+(``pcrl.config.RunConfig``: env, method and its parameters, seed) and ``config.algo_config`` the
+``PPOConfig``.
 
 Two baselines reuse the loop: ``capql-style`` (a CAPQL-*style* maximum-entropy LS, not the
 original CAPQL: alpha times the policy entropy is added to every objective's reward, so
@@ -35,67 +38,49 @@ R + E of eq. 20 enters the advantages and the critic targets of eq. 21) and
 p + beta * |v| * d cos(p, v)/dv, the LS gradient plus the cosine-similarity gradient with no
 conflict avoidance).
 
-Determinism: torch runs single-threaded with deterministic algorithms; the action sampler,
-the minibatch order, the preferences and the env seeds of each round are derived from
-(seed, round), so a run resumed from a round-end checkpoint repeats the uninterrupted run.
+Determinism: torch runs single-threaded with deterministic algorithms (set by the run layer);
+the action sampler, the minibatch order, the preferences and the env seeds of each round are
+derived from (seed, round) (``pcrl.seeding``), so a run resumed from a round-end checkpoint
+repeats the uninterrupted run. Training preferences are rounded once to float32 when sampled:
+the networks take float32 inputs, and the core then sees exactly the preference the policy is
+conditioned on, as float64 without further conversions.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import random
-import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
 import pcrl_core
-from pcrl import io as pio
-from pcrl.algos.baselines import entropy_augmented_rewards, pdmorl_style_direction
+from pcrl.agent import Agent, obs_transform_for
+from pcrl.algos.baselines import entropy_augmented_rewards
 from pcrl.algos.buffers import Batch, RolloutBuffer
-from pcrl.algos.networks import Actor, Critic, ObsTransform
-from pcrl.config import TrainConfig
+from pcrl.algos.networks import Actor, Critic
+from pcrl.config import PPOConfig, RunConfig
+from pcrl.methods import direction, get_method
+from pcrl.seeding import derive_seed
 
-#: Update methods that the MOO core's group_directions computes directly.
-CORE_METHODS = ("preco", "ls", "sdmgrad", "epo", "cagrad", "mgda")
-
-#: Checkpoint format version.
-CHECKPOINT_VERSION = 1
-
-
-def derive_seed(seed: int, *keys: int) -> int:
-    """A 31-bit seed derived from the run seed and integer keys (round index, stream id)."""
-    state = np.random.SeedSequence([int(seed), *[int(k) for k in keys]]).generate_state(1)
-    return int(state[0] & 0x7FFFFFFF)
+#: Trainer state format version (inside the run layer's checkpoint).
+STATE_VERSION = 2
 
 
-def obs_transform_for(config: TrainConfig, obs_dim: int) -> ObsTransform:
-    """The observation transform of a run (see ObsTransform and TrainConfig.obs_features)."""
-    kind = config.obs_features
-    if kind == "auto":
-        kind = "fruit-tree-path" if config.env == "fruit-tree" else "identity"
-    return ObsTransform(kind, depth=config.depth, obs_dim=obs_dim)
-
-
-def build_networks(config: TrainConfig, obs_dim: int, num_actions: int) -> tuple[Actor, Critic]:
+def build_networks(config: RunConfig, obs_dim: int, num_actions: int) -> tuple[Actor, Critic]:
     """The actor and the critic of a run, initialized from the run seed."""
+    hp: PPOConfig = config.algo_config
     torch.manual_seed(config.seed)
-    actor = Actor(obs_dim, config.reward_dim, num_actions, config.hidden_layers, config.hidden_units,
+    actor = Actor(obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units,
                   obs_transform_for(config, obs_dim))
-    critic = Critic(obs_dim, config.reward_dim, config.hidden_layers, config.hidden_units,
+    critic = Critic(obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units,
                     obs_transform_for(config, obs_dim))
     return actor, critic
 
 
-def make_envs(config: TrainConfig, num_envs: int, seed: int) -> Any:
-    """The native vector env of the run's env (``pcrl.envs.make_vec``)."""
-    import pcrl.envs
-
-    return pcrl.envs.make_vec(config.env_id, num_envs, seed=seed, threads=config.env_threads,
-                              **config.env_options())
+def make_envs(config: RunConfig, num_envs: int, seed: int) -> Any:
+    """The native vector env of the run's env (its profile's ``make_vec``)."""
+    return config.profile.make_vec(config, num_envs, seed)
 
 
 def final_observations(obs: np.ndarray, infos: dict, ended: np.ndarray) -> np.ndarray:
@@ -114,7 +99,7 @@ def final_observations(obs: np.ndarray, infos: dict, ended: np.ndarray) -> np.nd
     return next_obs
 
 
-def lam_at(config: TrainConfig, round_index: int, num_rounds: int) -> float:
+def lam_at(config: RunConfig, round_index: int, num_rounds: int) -> float:
     """Lambda of PreCo / SDMGrad in a round: linear from lam_start to lam_end (App. D)."""
     if num_rounds <= 1:
         return config.lam_start
@@ -122,29 +107,21 @@ def lam_at(config: TrainConfig, round_index: int, num_rounds: int) -> float:
     return config.lam_start + (config.lam_end - config.lam_start) * frac
 
 
-def update_direction(config: TrainConfig, batch: Batch, group_prefs: np.ndarray, group_values: np.ndarray,
+def update_direction(config: RunConfig, batch: Batch, group_prefs: np.ndarray, group_values: np.ndarray,
                      lam: float) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
-    """The policy-level update direction d (B,) of a batch, from its J = advantages^T.
+    """The policy-level update direction d (B,) of a batch, from its J = advantages^T (eq. 37).
 
-    Returns ``(d, J, groups)``: d as float32 torch, and the J (m, B) float64 and groups (B,)
-    int64 given to the core, so a caller can check d against the core.
+    ``batch.J`` (m, B) float32 reaches the core as it is (no copy). Returns ``(d, J, groups)``: d as
+    float32 torch, and the J and groups (B,) int64 given to the core, so a caller can check d.
     """
-    # J (m, B): row i holds every transition's advantage of objective i (eq. 37).
-    J = np.ascontiguousarray(batch.advantages.numpy().astype(np.float64).T)
+    J = batch.J.numpy()
     # Compact the env indices of the batch to groups 0..G-1, one per preference.
     present, groups = np.unique(batch.env_index.numpy(), return_inverse=True)
     groups = groups.astype(np.int64)
-    P = np.ascontiguousarray(group_prefs[present], dtype=np.float64)
-    V = np.ascontiguousarray(group_values[present], dtype=np.float64)
-    method = config.method
-    if method == "capql-style":
-        method = "ls"
-    if method in CORE_METHODS:
-        d, _ = pcrl_core.group_directions(method, J, groups, P, V, lam=lam, eps=config.epo_eps,
-                                          c=config.cagrad_c, eta=config.psi_eta)
-        return torch.as_tensor(np.asarray(d), dtype=torch.float32), J, groups
-    # pdmorl-style: LS coefficients plus the cosine-similarity gradient, no conflict avoidance.
-    d = pdmorl_style_direction(J, groups, P, V, config.cos_weight)
+    P = np.ascontiguousarray(group_prefs[present])
+    V = np.ascontiguousarray(group_values[present])
+    d = direction(config.method, J, groups, P, V, lam=lam, eps=config.epo_eps, c=config.cagrad_c,
+                  eta=config.psi_eta, cos_weight=config.cos_weight)
     return torch.as_tensor(d, dtype=torch.float32), J, groups
 
 
@@ -186,128 +163,70 @@ def actor_objective(actor: Actor, obs: torch.Tensor, prefs: torch.Tensor, action
     return surrogate + entropy_coef * entropy, entropy
 
 
-class PPOTrainer:
-    """Trains one PCRL-PPO run into ``run_dir`` (config.json, metrics.jsonl, checkpoint.pt, ...)."""
+class Trainer:
+    """PCRL-PPO's loop and update, driven round by round by the run layer (``pcrl.run``)."""
 
-    def __init__(self, config: TrainConfig, run_dir: str | os.PathLike):
+    def __init__(self, config: RunConfig):
         config.validate()
         self.config = config
-        self.run_dir = Path(run_dir)
-        torch.set_num_threads(config.torch_threads)
-        torch.use_deterministic_algorithms(True)
-        self.envs = make_envs(config, config.num_envs, derive_seed(config.seed, 0, 1))
+        self.hp: PPOConfig = config.algo_config
+        self.method = get_method(config.method)
+        hp = self.hp
+        self.envs = make_envs(config, hp.num_envs, derive_seed(config.seed, 0, 1))
         obs_space = self.envs.single_observation_space
         self.obs_dim = int(np.prod(obs_space.shape))
         self.num_actions = int(self.envs.single_action_space.n)
         self.actor, self.critic = build_networks(config, self.obs_dim, self.num_actions)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr)
-        self.num_rounds = math.ceil(config.num_preference_samples / config.num_envs)
-        self.steps_per_update = max(1, config.timesteps_per_update // config.num_envs)
-        self.buffer = RolloutBuffer(self.steps_per_update, config.num_envs, self.obs_dim, config.reward_dim)
-        self.next_round = 0
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr)
+        #: Rounds of the whole run: each of the num_envs envs runs E episodes with its own p.
+        self.num_rounds = math.ceil(hp.num_preference_samples / hp.num_envs)
+        self.steps_per_update = max(1, hp.timesteps_per_update // hp.num_envs)
+        self.buffer = RolloutBuffer(self.steps_per_update, hp.num_envs, self.obs_dim, config.reward_dim)
         self.total_steps = 0
         self.total_updates = 0
-        self.metrics_offset: int | None = None
-        #: The best agent so far when ``select_every`` > 0: round, steps, score and metrics.
-        self.best: dict[str, Any] | None = None
 
-    # ---- checkpoints -------------------------------------------------------------------
+    # ---- the protocol ------------------------------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue the run from the current round boundary."""
+        """The networks, the optimizers and the counters (tensors and plain data only)."""
         return {
-            "version": CHECKPOINT_VERSION,
-            "config": self.config.to_dict(),
-            "obs_dim": self.obs_dim,
-            "num_actions": self.num_actions,
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
+            "version": STATE_VERSION,
+            **self.model_state(),
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
-            "next_round": self.next_round,
             "total_steps": self.total_steps,
             "total_updates": self.total_updates,
-            "metrics_offset": self.metrics_offset,
-            "best": self.best,
-            # Each round re-derives its generators and env seeds from (seed, round); the
-            # global states are kept too so that code outside the loop resumes identically.
-            "rng": {
-                "torch": torch.get_rng_state(),
-                "numpy": np.random.get_state(),
-                "python": random.getstate(),
-                "next_round_env_seed": derive_seed(self.config.seed, self.next_round, 2),
-            },
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores a checkpoint written by state_dict()."""
-        if state.get("version") != CHECKPOINT_VERSION:
-            raise ValueError(f"checkpoint: expected version {CHECKPOINT_VERSION}, got {state.get('version')!r}")
+        """Restores a state written by state_dict()."""
+        if state.get("version") != STATE_VERSION:
+            raise ValueError(f"trainer state: expected version {STATE_VERSION}, got {state.get('version')!r}")
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
-        self.next_round = int(state["next_round"])
         self.total_steps = int(state["total_steps"])
         self.total_updates = int(state["total_updates"])
-        self.metrics_offset = state["metrics_offset"]
-        self.best = state.get("best")
-        torch.set_rng_state(state["rng"]["torch"])
-        np.random.set_state(state["rng"]["numpy"])
-        random.setstate(state["rng"]["python"])
 
-    def save_checkpoint(self) -> None:
-        """Writes checkpoint.pt atomically."""
-        pio.atomic_torch_save(self.run_dir / pio.CHECKPOINT_FILE, self.state_dict())
-
-    def resume(self) -> None:
-        """Loads the run's last checkpoint, if there is one."""
-        path = self.run_dir / pio.CHECKPOINT_FILE
-        if path.exists():
-            self.load_state_dict(torch.load(path, weights_only=False))
-
-    # ---- best-agent selection ---------------------------------------------------------
-
-    def _model_state(self) -> dict[str, Any]:
-        """What model.pt and best.pt hold: the config and both networks."""
+    def model_state(self) -> dict[str, Any]:
+        """What model.pt and best.pt hold: the algorithm, the sizes and both networks."""
         return {
-            "config": self.config.to_dict(),
+            "algo": "ppo",
             "obs_dim": self.obs_dim,
             "num_actions": self.num_actions,
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
         }
 
-    def _select(self, log: Any) -> None:
-        """Evaluates the current agent on the test grid; keeps it as best.pt if it beats the best so far.
+    def agent(self) -> Agent:
+        """The current agent over the live networks (for evaluation between rounds)."""
+        return Agent(self.config, self.actor)
 
-        The paper tests each run's best-performing agent (App. D); this is that selection, on
-        the run's own evaluation protocol and test grid, so the best agent's score is a
-        selected maximum, not an independent estimate. Ties keep the earlier agent. The
-        evaluation draws from its own seeded generators, so training continues exactly as
-        it would without it.
-        """
-        from pcrl.agent import Agent
-        from pcrl.config import SELECT_METRICS
-        from pcrl.evaluate import evaluate_agent, write_eval
-
-        cfg = self.config
-        result = evaluate_agent(Agent(cfg, self.actor), cfg)
-        self.actor.train()
-        score = float(result.metrics[SELECT_METRICS[cfg.select_metric]])
-        improved = self.best is None or score > self.best["score"]
-        record: dict[str, Any] = {"select/round": self.next_round - 1, "select/steps": self.total_steps,
-                                  "select/score": score, "select/improved": improved}
-        record.update({"select/" + k.split("/", 1)[1]: v for k, v in result.metrics.items()})
-        log.write(record, step=self.total_steps)
-        if improved:
-            self.best = {"round": self.next_round - 1, "steps": self.total_steps, "updates": self.total_updates,
-                         "metric": cfg.select_metric, "score": score, "metrics": dict(result.metrics)}
-            pio.atomic_torch_save(self.run_dir / pio.BEST_MODEL_FILE, self._model_state())
-            pio.atomic_write_json(self.run_dir / pio.BEST_JSON, self.best)
-            # The kept agent's values on the grid, as `pcrl eval --agent best` would write them.
-            write_eval(self.run_dir, result, "best-eval")
+    def close(self) -> None:
+        """Closes the envs."""
+        self.envs.close()
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -320,39 +239,39 @@ class PPOTrainer:
         values = torch.where(done.unsqueeze(-1), return_sum / episodes_done.clamp(min=1).unsqueeze(-1), critic_v)
         return values.numpy().astype(np.float64)
 
-    def _update(self, prefs: torch.Tensor, values: np.ndarray, lam: float, gen: torch.Generator,
+    def _update(self, prefs_np: np.ndarray, values: np.ndarray, lam: float, gen: torch.Generator,
                 train_actor: bool = True) -> dict[str, float]:
         """One PPO update from the buffer: direction from the core, then the epochs."""
-        cfg = self.config
-        batch = self.buffer.batch(self.critic, cfg.gamma, cfg.gae_lambda)
+        cfg, hp = self.config, self.hp
+        batch = self.buffer.batch(self.critic, hp.gamma, hp.gae_lambda)
         self.buffer.clear()
         size = batch.obs.shape[0]
         if size == 0:
             return {}
-        d, _, groups = update_direction(cfg, batch, prefs.numpy().astype(np.float64), values, lam)
-        d = normalize_direction(d, groups, cfg.direction_normalization)
-        minibatch = min(cfg.minibatch_size, size)
+        d, _, groups = update_direction(cfg, batch, prefs_np, values, lam)
+        d = normalize_direction(d, groups, hp.direction_normalization)
+        minibatch = min(hp.minibatch_size, size)
         stats = {"actor_objective": 0.0, "critic_loss": 0.0, "entropy": 0.0}
         count = 0
-        for _ in range(cfg.update_epochs):
+        for _ in range(hp.update_epochs):
             order = torch.randperm(size, generator=gen)
             for start in range(0, size, minibatch):
                 idx = order[start:start + minibatch]
                 objective, entropy = actor_objective(self.actor, batch.obs[idx], batch.prefs[idx],
                                                      batch.actions[idx], batch.probs_old[idx], d[idx],
-                                                     cfg.clip_eps, cfg.entropy_coef)
+                                                     hp.clip_eps, hp.entropy_coef)
                 if train_actor:
                     self.actor_opt.zero_grad(set_to_none=True)
                     (-objective).backward()
-                    if cfg.max_grad_norm > 0:
-                        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
+                    if hp.max_grad_norm > 0:
+                        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), hp.max_grad_norm)
                     self.actor_opt.step()
-                critic_loss = cfg.value_coef * ((self.critic(batch.obs[idx], batch.prefs[idx])
-                                                 - batch.returns[idx]) ** 2).sum(-1).mean()
+                critic_loss = hp.value_coef * ((self.critic(batch.obs[idx], batch.prefs[idx])
+                                                - batch.returns[idx]) ** 2).sum(-1).mean()
                 self.critic_opt.zero_grad(set_to_none=True)
                 critic_loss.backward()
-                if cfg.max_grad_norm > 0:
-                    torch.nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
+                if hp.max_grad_norm > 0:
+                    torch.nn.utils.clip_grad_norm_(self.critic.parameters(), hp.max_grad_norm)
                 self.critic_opt.step()
                 stats["actor_objective"] += float(objective.detach())
                 stats["critic_loss"] += float(critic_loss.detach())
@@ -363,26 +282,29 @@ class PPOTrainer:
         stats["direction_norm"] = float(d.norm())
         return stats
 
-    def _run_round(self, r: int) -> dict[str, Any]:
-        """Round r: one preference per env, E episodes each, updates every few steps."""
-        cfg = self.config
-        n, m = cfg.num_envs, cfg.reward_dim
+    def run_round(self, r: int) -> dict[str, Any]:
+        """Round r: one preference per env, E episodes each, updates every few steps; returns its record."""
+        cfg, hp = self.config, self.hp
+        self.actor.train()
+        n, m = hp.num_envs, cfg.reward_dim
         gen = torch.Generator().manual_seed(derive_seed(cfg.seed, r, 3))
-        prefs_np = np.asarray(pcrl_core.sample_preferences(n, m, derive_seed(cfg.seed, r, 4)), dtype=np.float64)
+        # Preferences uniform on the simplex, rounded once to float32 (what the networks take).
+        sampled = np.asarray(pcrl_core.sample_preferences(n, m, derive_seed(cfg.seed, r, 4)))
+        prefs_np = sampled.astype(np.float32).astype(np.float64)
         prefs = torch.as_tensor(prefs_np, dtype=torch.float32)
         obs_np, _ = self.envs.reset(seed=derive_seed(cfg.seed, r, 2))
-        obs = torch.as_tensor(np.asarray(obs_np, dtype=np.float64), dtype=torch.float32)
+        obs = torch.as_tensor(obs_np, dtype=torch.float32)
         start_obs = obs.clone()
         lam = lam_at(cfg, r, self.num_rounds)
         episodes_done = torch.zeros(n, dtype=torch.int64)
         return_sum = torch.zeros(n, m)
         disc_return = torch.zeros(n, m)
         discount = torch.ones(n)
-        undisc_sum = torch.zeros(n, m)
         stats_sum: dict[str, float] = {}
         updates = 0
-        while bool((episodes_done < cfg.episodes_per_preference).any()):
-            valid = episodes_done < cfg.episodes_per_preference
+        augment = self.method.augments_reward
+        while bool((episodes_done < hp.episodes_per_preference).any()):
+            valid = episodes_done < hp.episodes_per_preference
             # One batched forward pass chooses every env's action.
             with torch.no_grad():
                 logits = self.actor(obs, prefs)
@@ -394,30 +316,27 @@ class PPOTrainer:
             ended_np = term_np | np.asarray(trunc_np, dtype=bool)
             rewards = torch.as_tensor(np.asarray(rewards_np, dtype=np.float32))
             final_obs = torch.as_tensor(final_observations(next_obs_np, infos, ended_np), dtype=torch.float32)
-            if cfg.method == "capql-style":
-                # Eq. 20: alpha * H(pi(.|s, p)) joins every objective's reward.
-                train_rewards = entropy_augmented_rewards(rewards, probs_all, cfg.entropy_alpha)
-            else:
-                train_rewards = rewards
+            # capql-style, eq. 20: alpha * H(pi(.|s, p)) joins every objective's reward.
+            train_rewards = (entropy_augmented_rewards(rewards, probs_all, cfg.entropy_alpha) if augment
+                             else rewards)
             terminated = torch.as_tensor(term_np)
             ended = torch.as_tensor(ended_np)
             self.buffer.add(obs, prefs, actions, probs, train_rewards, final_obs, terminated, ended, valid)
             self.total_steps += int(valid.sum())
             # Episode bookkeeping: discounted returns estimate v^{pi_p} (eq. 5).
             disc_return += discount.unsqueeze(-1) * train_rewards
-            undisc_sum += rewards
-            discount *= cfg.gamma
+            discount *= hp.gamma
             finished = ended & valid
             return_sum[finished] += disc_return[finished]
             episodes_done[finished] += 1
             disc_return[ended] = 0.0
             discount[ended] = 1.0
-            obs = torch.as_tensor(np.asarray(next_obs_np, dtype=np.float64), dtype=torch.float32)
+            obs = torch.as_tensor(next_obs_np, dtype=torch.float32)
             start_obs[ended] = obs[ended]
-            round_over = not bool((episodes_done < cfg.episodes_per_preference).any())
+            round_over = not bool((episodes_done < hp.episodes_per_preference).any())
             if self.buffer.size == self.steps_per_update or round_over:
                 values = self._group_values(prefs, start_obs, return_sum, episodes_done)
-                stats = self._update(prefs, values, lam, gen, train_actor=r >= cfg.critic_warmup_rounds)
+                stats = self._update(prefs_np, values, lam, gen, train_actor=r >= hp.critic_warmup_rounds)
                 for key, value in stats.items():
                     stats_sum[key] = stats_sum.get(key, 0.0) + value
                 updates += 1
@@ -433,51 +352,25 @@ class PPOTrainer:
         record.update({f"train/{k}": v / max(updates, 1) for k, v in stats_sum.items()})
         return record
 
-    def train(self, *, progress: bool | None = None) -> None:
-        """Runs (or continues) the rounds, checkpointing at round ends; writes model.pt at the end."""
-        cfg = self.config
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        pio.atomic_write_text(self.run_dir / pio.CONFIG_FILE, cfg.to_json() + "\n")
-        log = pio.MetricsLog(self.run_dir, offset=self.metrics_offset, tensorboard=cfg.tensorboard)
-        show = cfg.progress if progress is None else progress
-        bar = None
-        if show:
-            from tqdm import tqdm
 
-            bar = tqdm(total=self.num_rounds, initial=self.next_round, desc=f"train {cfg.default_run_name()}",
-                       unit="round", dynamic_ncols=True)
-        try:
-            start = time.perf_counter()
-            while self.next_round < self.num_rounds:
-                r = self.next_round
-                record = self._run_round(r)
-                record["wall_s"] = time.perf_counter() - start
-                log.write(record, step=self.total_steps)
-                self.next_round = r + 1
-                if cfg.select_every and (self.next_round % cfg.select_every == 0
-                                         or self.next_round == self.num_rounds):
-                    self._select(log)
-                self.metrics_offset = log.offset
-                if self.next_round % cfg.checkpoint_every == 0 or self.next_round == self.num_rounds:
-                    self.save_checkpoint()
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(steps=self.total_steps, lam=f"{record['lam']:.2f}")
-        finally:
-            if bar is not None:
-                bar.close()
-            log.close()
-        pio.atomic_torch_save(self.run_dir / pio.MODEL_FILE, self._model_state())
+def load_agent(config: RunConfig, state: dict[str, Any]) -> Agent:
+    """The agent of a model file (model.pt, best.pt) or a checkpoint's trainer state."""
+    hp: PPOConfig = config.algo_config
+    obs_dim = int(state["obs_dim"])
+    num_actions = int(state["num_actions"])
+    actor = Actor(obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units,
+                  obs_transform_for(config, obs_dim))
+    actor.load_state_dict(state["actor"])
+    critic = Critic(obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim))
+    critic.load_state_dict(state["critic"])
+    return Agent(config, actor, critic)
 
-    def close(self) -> None:
-        """Closes the envs."""
-        self.envs.close()
 
+#: The run layer's name for this module's trainer (``pcrl.algos.algo_module("ppo").Trainer``).
+PPOTrainer = Trainer
 
 __all__ = [
-    "CORE_METHODS",
-    "derive_seed",
-    "obs_transform_for",
+    "STATE_VERSION",
     "build_networks",
     "make_envs",
     "final_observations",
@@ -485,5 +378,7 @@ __all__ = [
     "update_direction",
     "normalize_direction",
     "actor_objective",
+    "Trainer",
     "PPOTrainer",
+    "load_agent",
 ]

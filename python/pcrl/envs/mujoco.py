@@ -219,13 +219,13 @@ class MOAntEnv(MujocoNativeEnv):
         return (), {"cost_objective": self.cost_objective, **kwargs}
 
 
-# id -> (class, constructor arguments, Gymnasium time limit)
-_ENVS: dict[str, tuple[type, dict[str, Any], int]] = {
-    "mo-reacher-v5": (MOReacherEnv, {}, 50),
-    "mo-hopper-v5": (MOHopperEnv, {"cost_objective": True}, 1000),
-    "mo-hopper-2obj-v5": (MOHopperEnv, {"cost_objective": False}, 1000),
-    "mo-ant-v5": (MOAntEnv, {"cost_objective": True}, 1000),
-    "mo-ant-2obj-v5": (MOAntEnv, {"cost_objective": False}, 1000),
+# id -> (class, constructor arguments); the Gymnasium time limit is the native spec's.
+_ENVS: dict[str, tuple[type, dict[str, Any]]] = {
+    "mo-reacher-v5": (MOReacherEnv, {}),
+    "mo-hopper-v5": (MOHopperEnv, {"cost_objective": True}),
+    "mo-hopper-2obj-v5": (MOHopperEnv, {"cost_objective": False}),
+    "mo-ant-v5": (MOAntEnv, {"cost_objective": True}),
+    "mo-ant-2obj-v5": (MOAntEnv, {"cost_objective": False}),
 }
 
 
@@ -239,7 +239,8 @@ def register() -> None:
     if MODEL_DIR.is_dir():
         pcrl_core.set_mujoco_model_dir(str(MODEL_DIR))
     from pcrl.envs import register_native
+    from pcrl.envs.native import native_spec
 
-    for env_id, (cls, arguments, limit) in _ENVS.items():
+    for env_id, (cls, arguments) in _ENVS.items():
         entry_point = functools.partial(cls, max_episode_steps=0, **arguments)
-        register_native(env_id, entry_point, max_episode_steps=limit)
+        register_native(env_id, entry_point, max_episode_steps=native_spec(env_id).max_episode_steps)

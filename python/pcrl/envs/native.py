@@ -8,6 +8,7 @@ and ``reward_dim``, the MO-Gymnasium contract.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium as gym
@@ -16,7 +17,7 @@ from gymnasium import spaces
 
 import pcrl_core
 
-__all__ = ["NativeEnv", "spaces_from_spec", "native_id"]
+__all__ = ["NativeEnv", "spaces_from_spec", "native_id", "native_spec"]
 
 
 def native_id(env_id: str) -> str:
@@ -24,6 +25,17 @@ def native_id(env_id: str) -> str:
     if not isinstance(env_id, str):
         raise TypeError(f"env_id: expected a str, got {type(env_id).__name__}")
     return env_id[len("pcrl/"):] if env_id.startswith("pcrl/") else env_id
+
+
+@functools.lru_cache(maxsize=None)
+def _spec_of(env_id: str, options: tuple[tuple[str, Any], ...]) -> pcrl_core.EnvSpec:
+    # Builds the env once to read its static spec (its defaults, bounds and time limit).
+    return pcrl_core.make_env(env_id, **dict(options)).spec
+
+
+def native_spec(env_id: str, **options: Any) -> pcrl_core.EnvSpec:
+    """The static spec of a native env built with ``options`` (read once, then cached)."""
+    return _spec_of(native_id(env_id), tuple(sorted(options.items())))
 
 
 def spaces_from_spec(spec: pcrl_core.EnvSpec) -> tuple[spaces.Box, spaces.Space, spaces.Box]:

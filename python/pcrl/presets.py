@@ -1,0 +1,94 @@
+"""Presets: named sets of settings, in one place; ``pcrl presets`` (and ``pcrl train --help``) shows them.
+
+A preset maps each env it applies to onto flat settings (names of ``pcrl.config`` fields, run and
+algorithm alike); ``pcrl train ENV --preset NAME`` applies them over the defaults, and explicit
+flags over the preset. Without ``--preset`` an env gets its paper preset (its profile's
+``paper_preset``), if it has one.
+
+The paper presets follow its hyper-parameter tables (App. D): ``fruit-tree`` is Table 13 and
+``mo-reacher`` Table 12. Where a table is silent (the lambda schedule for Fruit-Tree, the number of
+parallel envs), the choice is pcrl's own and the field's docstring says so. Two values differ from
+Table 13 on purpose: the entropy coefficient (0.3, not 0.001) and the per-preference normalization
+of d. With Table 13's values every method here collapses to one deterministic leaf within a few
+rounds (bench/RESULTS.md, issue 6); the exact table is the preset ``fruit-tree-table13``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from pcrl.envs.profiles import get_profile
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named set of settings for one or more envs."""
+
+    name: str
+    """The name given to ``--preset``."""
+    description: str
+    """One line for ``pcrl presets``."""
+    settings: dict[str, dict[str, Any]]
+    """Env short name -> the settings the preset gives a run of that env."""
+
+
+#: MO-Reacher's Table 12: 250-step episodes, 40 episodes x 600 preferences, lambda 10 -> 20, c = 0.1
+#: (entropy and d normalization as pcrl's Fruit-Tree preset).
+_REACHER_TABLE12: dict[str, Any] = {
+    "max_episode_steps": 250,
+    "num_preference_samples": 600,
+    "episodes_per_preference": 40,
+    "minibatch_size": 250,
+    "lam_start": 10.0,
+    "lam_end": 20.0,
+    "cagrad_c": 0.1,
+    "eval_episodes": 10,
+    "eval_envs": 286,
+    "checkpoint_every": 1,
+}
+
+#: Every preset, by name.
+PRESETS: dict[str, Preset] = {
+    "fruit-tree": Preset(
+        "fruit-tree", "the paper's Table 13 with pcrl's two changes (entropy 0.3, per-preference normalized d)",
+        {"fruit-tree": {}}),
+    "fruit-tree-table13": Preset(
+        "fruit-tree-table13", "Table 13 exactly (entropy 0.001, d as the core gives it): collapses to one leaf here",
+        {"fruit-tree": {"entropy_coef": 0.001, "direction_normalization": "none"}}),
+    "mo-reacher": Preset("mo-reacher", "the paper's Table 12", {"mo-reacher": dict(_REACHER_TABLE12)}),
+    "quick": Preset(
+        "quick", "a small budget for a first run (Fruit-Tree: a third of Table 13's, about a minute on two cores)",
+        {"fruit-tree": {"num_preference_samples": 1000, "episodes_per_preference": 20, "checkpoint_every": 5},
+         "mo-reacher": {**_REACHER_TABLE12, "num_preference_samples": 40, "episodes_per_preference": 2}}),
+}
+
+
+def preset_settings(env: str, name: str | None) -> dict[str, Any]:
+    """The settings a preset gives a run of ``env``; None names the env's paper preset (or none)."""
+    profile = get_profile(env)
+    if name is None:
+        name = profile.paper_preset
+        if name is None:
+            return {}
+    if name not in PRESETS:
+        raise ValueError(f"preset: expected one of {', '.join(sorted(PRESETS))}, got {name!r}")
+    preset = PRESETS[name]
+    if env not in preset.settings:
+        envs = ", ".join(preset.settings)
+        raise ValueError(f"preset: {name!r} is a {envs} preset, got env {env!r}")
+    return dict(preset.settings[env])
+
+
+def describe_presets() -> str:
+    """Every preset with what it sets, as text (``pcrl presets``)."""
+    lines = []
+    for preset in PRESETS.values():
+        lines.append(f"{preset.name}: {preset.description}")
+        for env, settings in preset.settings.items():
+            text = ", ".join(f"{k}={v!r}" for k, v in settings.items()) or "the defaults"
+            lines.append(f"    {env}: {text}")
+    return "\n".join(lines)
+
+
+__all__ = ["Preset", "PRESETS", "preset_settings", "describe_presets"]

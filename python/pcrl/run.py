@@ -1,0 +1,433 @@
+"""The run layer: ``pcrl.train(config, run_dir)`` trains one run of any trainer into a run directory.
+
+It owns the run directory and everything in it, so that a trainer implements only its loop and
+update:
+
+- ``config.json`` (the resolved config), ``metrics.jsonl`` (one JSON record per round, per
+  selection evaluation and the final evaluation; TensorBoard too with ``tensorboard=True``);
+- ``checkpoint.pt``, written atomically every ``checkpoint_every`` rounds and after the last, with
+  the trainer's state, the run's counters and the global RNG states (tensors and plain data only,
+  loaded with ``weights_only=True``); a killed run resumed from it repeats the uninterrupted run;
+- best-agent selection (``select_every``): ``best.pt``, ``best.json``, ``best-eval.json/.csv``;
+- ``model.pt`` after the last round, the final evaluation (``eval.json/.csv``), the figures, and
+  ``result.json``, whose presence marks a finished run (resuming one returns its result);
+- ``.lock``: one process trains a run directory at a time (a second gets ``RunLockedError``).
+
+The trainer protocol (``Trainer``): ``Trainer(config)`` builds envs and networks; the run layer
+reads ``num_rounds``, ``total_steps`` and ``total_updates``, calls ``run_round(r)`` for each round
+(it returns the round's metrics record), ``state_dict()`` / ``load_state_dict()`` at checkpoints,
+``agent()`` for an evaluation between rounds, ``model_state()`` for model.pt and best.pt, and
+``close()`` at the end. Trainers derive their random streams from (seed, round): see
+``pcrl.seeding``.
+
+Errors are exceptions with clear messages (``ValueError`` for bad settings, ``RunError``
+subclasses for the run directory), never ``exit()``: a sweep can call ``train`` once per task in a
+worker process, and the CLI turns them into messages and exit codes.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from pcrl import io as pio
+from pcrl.algos import algo_module
+from pcrl.config import SELECT_METRICS, RunConfig
+from pcrl.loading import read_config
+
+#: Checkpoint format version.
+CHECKPOINT_VERSION = 2
+
+#: The file that marks a finished run and holds its result.
+RESULT_FILE = "result.json"
+
+#: Config fields that may differ when a run is resumed: they change how it is shown, not what it computes.
+RESUME_FREE_FIELDS = ("progress", "tensorboard")
+
+
+class RunError(RuntimeError):
+    """A run directory cannot be used as asked (it exists, differs, or is in use)."""
+
+
+class RunExistsError(RunError):
+    """The run directory already holds a run and neither resume nor overwrite was asked for."""
+
+
+class ConfigMismatchError(RunError):
+    """A run is resumed with a config that differs from the one it was started with."""
+
+
+#: Another process holds the run directory's lock.
+RunLockedError = pio.RunLockedError
+
+
+class Trainer(Protocol):
+    """What a training algorithm implements for the run layer (``pcrl.algos.<algo>.Trainer``)."""
+
+    num_rounds: int
+    """Rounds of the whole run."""
+    total_steps: int
+    """Env steps taken so far."""
+    total_updates: int
+    """Updates made so far."""
+
+    def run_round(self, r: int) -> dict[str, Any]:
+        """Runs round r and returns its metrics record (JSON-ready; ``round`` and ``steps`` at least)."""
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the trainer needs to continue after round r (tensors and plain data only)."""
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores a state written by state_dict()."""
+
+    def agent(self) -> Any:
+        """The current agent (``act``, ``policy_fn``) over the live networks."""
+
+    def model_state(self) -> dict[str, Any]:
+        """What model.pt and best.pt hold (read back by the algorithm's ``load_agent``)."""
+
+    def close(self) -> None:
+        """Releases envs and threads."""
+
+
+@dataclass
+class TrainResult:
+    """What ``pcrl.train`` returns: where the run is, what it reached and how long it took."""
+
+    run_dir: Path
+    """The run directory."""
+    config: RunConfig
+    """The run's config."""
+    metrics: dict[str, Any] | None
+    """The final evaluation's eval/... metrics (None when the run was trained without evaluation)."""
+    best: dict[str, Any] | None
+    """best.json's record (round, steps, metric, score, metrics) when the run kept a best agent."""
+    total_steps: int
+    """Env steps of the whole run."""
+    total_updates: int
+    """Updates of the whole run."""
+    train_seconds: float
+    """Wall time of the training rounds, summed over every process that trained the run."""
+    resumed: bool = False
+    """Whether this call continued a run from its checkpoint (or found it finished)."""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Anything else result.json holds."""
+
+    def agent(self, which: str = "final") -> Any:
+        """Loads the run's final agent, or its best one (``which="best"``)."""
+        from pcrl.loading import load
+
+        return load(self.run_dir, which)
+
+    def to_dict(self) -> dict[str, Any]:
+        """result.json's content."""
+        return {"run_dir": str(self.run_dir), "metrics": self.metrics, "best": self.best,
+                "total_steps": self.total_steps, "total_updates": self.total_updates,
+                "train_seconds": self.train_seconds, **self.extra}
+
+
+def read_result(run_dir: str | os.PathLike) -> TrainResult | None:
+    """The result of a finished run (result.json), or None when the run has not finished."""
+    run_dir = Path(run_dir)
+    path = run_dir / RESULT_FILE
+    if not path.exists():
+        return None
+    data = pio.read_json(path)
+    known = {"run_dir", "metrics", "best", "total_steps", "total_updates", "train_seconds"}
+    extra = {k: v for k, v in data.items() if k not in known}
+    # Read back from result.json: nothing was trained by this call.
+    extra["continued"] = False
+    return TrainResult(run_dir=run_dir, config=read_config(run_dir), metrics=data.get("metrics"),
+                       best=data.get("best"), total_steps=int(data["total_steps"]),
+                       total_updates=int(data["total_updates"]), train_seconds=float(data["train_seconds"]),
+                       resumed=True, extra=extra)
+
+
+def _rng_state() -> dict[str, Any]:
+    # The global generators as tensors and plain data (weights_only-loadable).
+    import torch
+
+    name, keys, pos, has_gauss, cached = np.random.get_state()
+    version, internal, gauss = random.getstate()
+    return {"torch": torch.get_rng_state(),
+            "numpy": {"name": str(name), "keys": [int(k) for k in keys], "pos": int(pos),
+                      "has_gauss": int(has_gauss), "cached_gaussian": float(cached)},
+            "python": {"version": int(version), "state": [int(x) for x in internal], "gauss": gauss}}
+
+
+def _set_rng_state(state: dict[str, Any]) -> None:
+    import torch
+
+    torch.set_rng_state(state["torch"])
+    npst = state["numpy"]
+    np.random.set_state((npst["name"], np.asarray(npst["keys"], dtype=np.uint32), npst["pos"], npst["has_gauss"],
+                         npst["cached_gaussian"]))
+    py = state["python"]
+    random.setstate((py["version"], tuple(py["state"]), py["gauss"]))
+
+
+def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[str]:
+    # Names of the settings whose values differ between two to_dict() outputs.
+    out = []
+    for key in sorted(set(a) | set(b)):
+        if key in RESUME_FREE_FIELDS and not prefix:
+            continue
+        va, vb = a.get(key), b.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _differences(va, vb, f"{prefix}{key}.")
+        elif va != vb:
+            out.append(f"{prefix}{key} ({va!r} in the run, {vb!r} given)")
+    return out
+
+
+class Run:
+    """One run directory driven through a trainer: files, checkpoints, selection, evaluation."""
+
+    def __init__(self, config: RunConfig, run_dir: str | os.PathLike):
+        self.config = config
+        self.run_dir = Path(run_dir)
+        self.next_round = 0
+        self.metrics_offset: int | None = None
+        self.train_seconds = 0.0
+        #: The best agent so far when ``select_every`` > 0: round, steps, score and metrics.
+        self.best: dict[str, Any] | None = None
+        self.trainer: Any = None
+
+    # ---- checkpoints -------------------------------------------------------------------
+
+    def checkpoint_state(self) -> dict[str, Any]:
+        """The checkpoint: the config, the run's counters, the RNG states and the trainer's state."""
+        return {"version": CHECKPOINT_VERSION, "config": self.config.to_dict(),
+                "run": {"next_round": self.next_round, "metrics_offset": self.metrics_offset, "best": self.best,
+                        "train_seconds": self.train_seconds},
+                "rng": _rng_state(), "trainer": self.trainer.state_dict()}
+
+    def save_checkpoint(self) -> None:
+        """Writes checkpoint.pt atomically."""
+        pio.atomic_torch_save(self.run_dir / pio.CHECKPOINT_FILE, self.checkpoint_state())
+
+    def load_checkpoint(self) -> bool:
+        """Restores the last checkpoint if there is one; returns whether there was."""
+        path = self.run_dir / pio.CHECKPOINT_FILE
+        if not path.exists():
+            return False
+        state = pio.load_torch(path)
+        if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
+            version = state.get("version") if isinstance(state, dict) else None
+            raise pio.RunFileError(f"{path}: expected a checkpoint of version {CHECKPOINT_VERSION}, got {version!r}")
+        run = state["run"]
+        self.trainer.load_state_dict(state["trainer"])
+        self.next_round = int(run["next_round"])
+        self.metrics_offset = run["metrics_offset"]
+        self.best = run["best"]
+        self.train_seconds = float(run["train_seconds"])
+        _set_rng_state(state["rng"])
+        return True
+
+    # ---- best-agent selection ----------------------------------------------------------
+
+    def select(self, log: pio.MetricsLog) -> None:
+        """Evaluates the current agent on the test grid; keeps it as best.pt if it beats the best so far.
+
+        The paper tests each run's best-performing agent (App. D); this is that selection, on
+        the run's own evaluation protocol and test grid, so the best agent's score is a
+        selected maximum, not an independent estimate. Ties keep the earlier agent. The
+        evaluation draws from its own seeded generators, so training continues exactly as
+        it would without it.
+        """
+        from pcrl.evaluate import evaluate_agent, write_eval
+
+        cfg, trainer = self.config, self.trainer
+        result = evaluate_agent(trainer.agent(), cfg)
+        score = float(result.metrics[SELECT_METRICS[cfg.select_metric]])
+        improved = self.best is None or score > self.best["score"]
+        record: dict[str, Any] = {"select/round": self.next_round - 1, "select/steps": trainer.total_steps,
+                                  "select/score": score, "select/improved": improved}
+        record.update({"select/" + k.split("/", 1)[1]: v for k, v in result.metrics.items()})
+        log.write(record, step=trainer.total_steps)
+        if improved:
+            self.best = {"round": self.next_round - 1, "steps": trainer.total_steps, "updates": trainer.total_updates,
+                         "metric": cfg.select_metric, "score": score, "metrics": dict(result.metrics)}
+            pio.atomic_torch_save(self.run_dir / pio.BEST_MODEL_FILE, self.model_state())
+            pio.atomic_write_json(self.run_dir / pio.BEST_JSON, self.best)
+            # The kept agent's values on the grid, as `pcrl eval --agent best` would write them.
+            write_eval(self.run_dir, result, "best-eval")
+
+    def model_state(self) -> dict[str, Any]:
+        """What model.pt and best.pt hold: the config and the trainer's model."""
+        return {"config": self.config.to_dict(), **self.trainer.model_state()}
+
+    # ---- the loop ----------------------------------------------------------------------
+
+    def train_rounds(self, *, progress: bool) -> None:
+        """Runs (or continues) the rounds, checkpointing at round ends; writes model.pt at the end."""
+        cfg, trainer = self.config, self.trainer
+        pio.atomic_write_text(self.run_dir / pio.CONFIG_FILE, cfg.to_json() + "\n")
+        log = pio.MetricsLog(self.run_dir, offset=self.metrics_offset, tensorboard=cfg.tensorboard)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=trainer.num_rounds, initial=self.next_round, desc=f"train {cfg.default_run_name()}",
+                       unit="round", dynamic_ncols=True)
+        try:
+            start = time.perf_counter()
+            seconds_before = self.train_seconds
+            while self.next_round < trainer.num_rounds:
+                r = self.next_round
+                record = trainer.run_round(r)
+                record["wall_s"] = time.perf_counter() - start
+                log.write(record, step=trainer.total_steps)
+                self.next_round = r + 1
+                self.train_seconds = seconds_before + time.perf_counter() - start
+                if cfg.select_every and (self.next_round % cfg.select_every == 0
+                                         or self.next_round == trainer.num_rounds):
+                    self.select(log)
+                self.metrics_offset = log.offset
+                if self.next_round % cfg.checkpoint_every == 0 or self.next_round == trainer.num_rounds:
+                    self.save_checkpoint()
+                if bar is not None:
+                    bar.update(1)
+                    postfix = {"steps": trainer.total_steps}
+                    if "lam" in record:
+                        postfix["lam"] = f"{record['lam']:.2f}"
+                    bar.set_postfix(postfix)
+        finally:
+            if bar is not None:
+                bar.close()
+            log.close()
+        pio.atomic_torch_save(self.run_dir / pio.MODEL_FILE, self.model_state())
+
+    def finish(self, *, evaluate: bool, plots: bool) -> TrainResult:
+        """The final evaluation (eval.json and a metrics record), the figures, and result.json."""
+        metrics = None
+        if evaluate:
+            from pcrl.evaluate import evaluate_agent, write_eval
+
+            result = evaluate_agent(self.trainer.agent(), self.config)
+            write_eval(self.run_dir, result)
+            metrics = dict(result.metrics)
+            log = pio.MetricsLog(self.run_dir, offset=(self.run_dir / pio.METRICS_FILE).stat().st_size)
+            log.write({**metrics, "train_wall_s": self.train_seconds})
+            log.close()
+        figures: list[str] = []
+        if plots and evaluate:
+            from pcrl.plots import plot_run
+
+            figures = [str(path) for path in plot_run(self.run_dir)]
+        out = TrainResult(run_dir=self.run_dir, config=self.config, metrics=metrics, best=self.best,
+                          total_steps=self.trainer.total_steps, total_updates=self.trainer.total_updates,
+                          train_seconds=self.train_seconds, extra={"figures": figures})
+        pio.atomic_write_json(self.run_dir / RESULT_FILE, out.to_dict())
+        return out
+
+
+def _prepare_torch(config: RunConfig) -> None:
+    # Single-process determinism: the run's thread count and deterministic kernels.
+    import torch
+
+    torch.set_num_threads(config.torch_threads)
+    torch.use_deterministic_algorithms(True)
+
+
+def _clear_dir(run_dir: Path) -> None:
+    # Removes everything in a run directory but its lock file.
+    for entry in run_dir.iterdir():
+        if entry.name == pio.RunLock.FILE:
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
+
+
+def _has_run(run_dir: Path) -> bool:
+    return run_dir.is_dir() and any(entry.name != pio.RunLock.FILE for entry in run_dir.iterdir())
+
+
+def train(config: RunConfig | dict[str, Any], run_dir: str | os.PathLike | None = None, *, resume: bool = False,
+          overwrite: bool = False, evaluate: bool = True, plots: bool = True, progress: bool | None = None,
+          runs_root: str | os.PathLike = "runs", trainer: Callable[[RunConfig], Trainer] | None = None
+          ) -> TrainResult:
+    """Trains one run into ``run_dir`` and returns its result; the in-process API of ``pcrl train``.
+
+    Args:
+        config: a ``RunConfig`` (``pcrl.config.make_config(...)`` or ``build_config(...)``) or its
+            ``to_dict()`` form.
+        run_dir: the run directory (default: ``runs_root/<env>-<m>d-<method>-s<seed>``).
+        resume: continue the run in ``run_dir`` from its last checkpoint. The config must equal the
+            run's own (``progress`` and ``tensorboard`` may differ); a finished run is not trained
+            again: its stored result is returned. An empty or missing ``run_dir`` starts a new run.
+        overwrite: delete an existing run in ``run_dir`` first.
+        evaluate: evaluate the final agent on the test grid (eval.json) at the end.
+        plots: draw the figures at the end (needs ``evaluate``).
+        progress: show a progress bar (default: the config's ``progress``).
+        trainer: builds the trainer from the config instead of the algorithm's own ``Trainer``
+            (a custom trainer of the protocol; the run's files are the same).
+
+    Raises:
+        ValueError: a setting is out of range (the message names it).
+        RunExistsError: ``run_dir`` holds a run and neither ``resume`` nor ``overwrite`` is set.
+        ConfigMismatchError: ``resume`` with a config that differs from the run's.
+        RunLockedError: another process is training into ``run_dir``.
+        pcrl.io.RunFileError: a file of the run is truncated, corrupt or unsafe to load.
+    """
+    if isinstance(config, dict):
+        config = RunConfig.from_dict(config)
+    if not isinstance(config, RunConfig):
+        raise ValueError(f"config: expected a pcrl.config.RunConfig or its dict, got {type(config).__name__}")
+    config.resolve()
+    if resume and overwrite:
+        raise ValueError("resume, overwrite: expected at most one of them, got both")
+    run_dir = Path(run_dir) if run_dir is not None else Path(runs_root) / config.default_run_name()
+    if run_dir.exists() and not run_dir.is_dir():
+        raise RunExistsError(f"run_dir: {str(run_dir)!r} exists and is not a directory")
+    lock = pio.RunLock(run_dir)
+    lock.acquire()
+    try:
+        resuming = False
+        if _has_run(run_dir):
+            if overwrite:
+                _clear_dir(run_dir)
+            elif resume:
+                stored = read_config(run_dir)
+                diff = _differences(stored.to_dict(), config.to_dict())
+                if diff:
+                    raise ConfigMismatchError(f"config: the run in {str(run_dir)!r} was started with other settings: "
+                                              + "; ".join(diff))
+                finished = read_result(run_dir)
+                if finished is not None:
+                    return finished
+                resuming = True
+            else:
+                raise RunExistsError(f"run_dir: {str(run_dir)!r} already holds a run; resume it or overwrite it")
+        _prepare_torch(config)
+        run = Run(config, run_dir)
+        run.trainer = (trainer or algo_module(config.algo).Trainer)(config)
+        try:
+            if resuming:
+                run.load_checkpoint()
+            run.train_rounds(progress=config.progress if progress is None else progress)
+            result = run.finish(evaluate=evaluate, plots=plots)
+        finally:
+            run.trainer.close()
+        result.resumed = resuming
+        return result
+    finally:
+        lock.release()
+
+
+def resume(run_dir: str | os.PathLike, **kwargs: Any) -> TrainResult:
+    """Continues the run in ``run_dir`` with its own config (``train(..., resume=True)``)."""
+    return train(read_config(run_dir), run_dir, resume=True, **kwargs)
+
+
+__all__ = ["CHECKPOINT_VERSION", "RESULT_FILE", "RunError", "RunExistsError", "ConfigMismatchError", "RunLockedError",
+           "Trainer", "TrainResult", "Run", "read_result", "train", "resume"]
