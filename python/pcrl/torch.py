@@ -584,7 +584,7 @@ def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *,
     n_groups = P.shape[0]
     if varying and obj.dim() == 2 and obj.shape[0] != n_samples:
         raise ValueError(f"objectives: expected one row per sample, ({n_samples}, {m}), got {tuple(obj.shape)}")
-    J = jacobian(obj, outs, mode=jacobian_mode)
+    J = jacobian(objectives, outs, mode=jacobian_mode)
     # Values: given, or the running estimate from the objectives' own values.
     if v is not None:
         V = _as_float64(v, "v")
