@@ -238,7 +238,7 @@ def register() -> None:
     """
     if MODEL_DIR.is_dir():
         pcrl_core.set_mujoco_model_dir(str(MODEL_DIR))
-    from pcrl.envs import register_native
+    from pcrl.envs.registration import register_native
     from pcrl.envs.native import native_spec
 
     for env_id, (cls, arguments) in _ENVS.items():
