@@ -225,7 +225,7 @@ def test_pdmorl_style_direction_matches_numpy(seed):
                                              ("preco", "none", 0.1)])
 def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypatch, tmp_path):
     """Spy on a real training run: the d the actor is trained with is the core's d for J, p, v."""
-    calls, batches, used = [], [], []
+    calls, batches, used, pointers = [], [], [], []
     real_group_directions = pcrl_core.group_directions
     real_update_direction = ppo.update_direction
     real_objective = ppo.actor_objective
@@ -233,6 +233,7 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
     def spy_directions(name, J, groups, P, V, **kw):
         out = real_group_directions(name, J, groups, P, V, **kw)
         calls.append((name, np.array(J), np.array(groups), np.array(P), np.array(V), dict(kw), np.array(out[0])))
+        pointers.append(J.ctypes.data)
         return out
 
     def spy_update_direction(config, batch, group_prefs, group_values, lam):
@@ -255,10 +256,11 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
           trainer=lambda c: trainers.append(ppo.Trainer(c)) or trainers[-1])
     trainer = trainers[0]
     assert calls and len(calls) == len(batches) == len(used) == trainer.total_updates
-    for (name, J, groups, P, V, kw, d), (batch, group_prefs, group_values, lam), d_used in zip(calls, batches, used):
+    for (name, J, groups, P, V, kw, d), (batch, group_prefs, group_values, lam), d_used, pointer in zip(
+            calls, batches, used, pointers):
         assert name == ("ls" if method == "capql-style" else method)
         # J is the advantage matrix of the batch, one column per transition (eq. 37), as float32 without a copy.
-        assert J.dtype == np.float32
+        assert J.dtype == np.float32 and pointer == batch.J.data_ptr()
         np.testing.assert_array_equal(J, batch.advantages.numpy().T)
         # Each transition's group carries its env's preference and value estimate.
         np.testing.assert_array_equal(P[groups], group_prefs[batch.env_index.numpy()])
