@@ -126,11 +126,7 @@ void bind_toy(py::module_& m) {
       [](const std::string& method, const py::object& start, const py::object& p, int iterations, double lr,
          std::uint64_t seed, double lam, double lam_start, double noise_std, double eps, double c, int record_every) {
         // Validate with the GIL held, then run the loop without it.
-        bool known = false;
-        for (const auto& name : toy::methods()) known = known || name == method;
-        if (!known) {
-          throw py::value_error("method: expected one of preco, mgda, sdmgrad, cagrad, ls, epo, got '" + method + "'");
-        }
+        toy::check_method(method);
         const Eigen::Vector2d x0 = as_pair(start, "start");
         const Eigen::Vector2d pref = as_pair(p, "p");
         check_preference(pref, "p");

@@ -1,4 +1,5 @@
-// Update directions of PCRL: PreCo, LS, MGDA, SDMGrad, EPO and CAGrad, per batch and per group.
+// The method registry and the update directions of PCRL: PreCo, LS, MGDA, SDMGrad, EPO and CAGrad,
+// per batch and per group.
 #include "pcrl/directions.hpp"
 
 #include <omp.h>
@@ -19,17 +20,18 @@ namespace {
 // Objectives up to which the m x m work lives on the stack.
 constexpr Eigen::Index kStackM = 16;
 
-// Checks the scalar parameters the method reads.
+// Checks the scalar parameters the method reads (the registry says which).
 void check_params(Method method, const DirectionParams& params) {
-  if (method == Method::preco || method == Method::sdmgrad)
+  const MethodInfo& info = method_info(method);
+  if (info.reads(Param::lam))
     PCRL_CHECK(std::isfinite(params.lam) && params.lam >= 0.0, "lam: expected a finite weight >= 0, got ", params.lam);
-  if (method == Method::epo)
+  if (info.reads(Param::eps))
     PCRL_CHECK(std::isfinite(params.eps) && params.eps >= 0.0, "eps: expected a finite threshold >= 0, got ",
                params.eps);
-  if (method == Method::cagrad)
+  if (info.reads(Param::c))
     PCRL_CHECK(std::isfinite(params.c) && params.c >= 0.0, "c: expected a finite ball radius factor >= 0, got ",
                params.c);
-  if (method_uses_values(method))
+  if (info.reads(Param::eta))
     PCRL_CHECK(std::isfinite(params.eta) && params.eta >= 0.0,
                "eta: expected 0 (the eq. 44 similarity gradient) or a finite temperature > 0 (eq. 38), got ",
                params.eta);
@@ -38,18 +40,18 @@ void check_params(Method method, const DirectionParams& params) {
   PCRL_CHECK(params.solver.max_iter >= 1, "max_iter: expected at least 1 iteration, got ", params.solver.max_iter);
 }
 
-// Checks p (a preference of m entries) and, for methods that read it, v (m finite entries).
+// Checks p (a preference of m entries) and v (m finite entries) where the method reads them; a p
+// or v it does not read may be empty, or else must still have m entries.
 void check_pv(Method method, Eigen::Index m, const Eigen::Ref<const Eigen::VectorXd>& p,
               const Eigen::Ref<const Eigen::VectorXd>& v, const char* pname, const char* vname) {
-  if (method != Method::mgda) {
+  const MethodInfo& info = method_info(method);
+  if (info.uses_preference || p.size() != 0)
     PCRL_CHECK(p.size() == m, pname, ": expected ", m, " entries (one per objective, like the rows of J), got ",
                p.size());
-    check_preference(p, pname);
-  }
-  if (method_uses_values(method)) {
+  if (info.uses_preference) check_preference(p, pname);
+  if (info.uses_values || v.size() != 0)
     PCRL_CHECK(v.size() == m, vname, ": expected ", m, " value estimates (one per objective), got ", v.size());
-    PCRL_CHECK(v.allFinite(), vname, ": expected finite entries, got ", format_vector(v));
-  }
+  if (info.uses_values) PCRL_CHECK(v.allFinite(), vname, ": expected finite entries, got ", format_vector(v));
 }
 
 // ||J^T w||^2 = w^T G w for a contiguous row-major G.
@@ -176,10 +178,12 @@ MinNormStats direction_impl(Method method, const JRef& J, const Eigen::Ref<const
   const Eigen::Index B = J.cols();
   PCRL_CHECK(m >= 2, "J: expected m >= 2 rows (one per objective), got ", m);
   PCRL_CHECK(B >= 1, "J: expected B >= 1 columns, got ", B);
+  check_jacobian_orientation(m, B, p.size(), "the length of p");
   PCRL_CHECK(d.size() == B, "d: expected ", B, " entries, got ", d.size());
   PCRL_CHECK(c.size() == m, "c: expected ", m, " entries, got ", c.size());
   check_params(method, params);
   check_pv(method, m, p, v, "p", "v");
+  const MethodInfo& info = method_info(method);
   // Contiguous copies of the tiny vectors (they may come strided).
   double buf[3 * kStackM];
   std::vector<double> heap;
@@ -191,8 +195,8 @@ MinNormStats direction_impl(Method method, const JRef& J, const Eigen::Ref<const
   double* vp = pp + m;
   double* cp = pp + 2 * m;
   for (Eigen::Index i = 0; i < m; ++i) {
-    pp[i] = method == Method::mgda ? 0.0 : p[i];
-    vp[i] = method_uses_values(method) ? v[i] : 0.0;
+    pp[i] = info.uses_preference ? p[i] : 0.0;
+    vp[i] = info.uses_values ? v[i] : 0.0;
   }
   // Pass 1: G = J J^T (LS needs no Gram matrix, but still gets J's finiteness checked).
   double g_stack[kStackM * kStackM];
@@ -224,10 +228,12 @@ void group_impl(Method method, const JRef& J,
   const Eigen::Index ng = P.rows();
   PCRL_CHECK(m >= 2, "J: expected m >= 2 rows (one per objective), got ", m);
   PCRL_CHECK(B >= 1, "J: expected B >= 1 columns, got ", B);
+  check_jacobian_orientation(m, B, P.cols(), "the columns of P");
   PCRL_CHECK(groups.size() == B, "groups: expected ", B, " group ids (one per column of J), got ", groups.size());
   PCRL_CHECK(ng >= 1 && P.cols() == m, "P: expected a G x ", m, " array of preferences with G >= 1, got ", P.rows(),
              " x ", P.cols());
-  const bool uses_v = method_uses_values(method);
+  const MethodInfo& info = method_info(method);
+  const bool uses_v = info.uses_values;
   if (uses_v || V.size() != 0)
     PCRL_CHECK(V.rows() == ng && V.cols() == m, "V: expected a ", ng, " x ", m,
                " array of value estimates (one row per group, like P), got ", V.rows(), " x ", V.cols());
@@ -237,7 +243,7 @@ void group_impl(Method method, const JRef& J,
   check_params(method, params);
   for (Eigen::Index g = 0; g < ng; ++g) {
     const Eigen::VectorXd pg = P.row(g).transpose();
-    if (method != Method::mgda) {
+    if (info.uses_preference) {
       PCRL_CHECK(pg.size() >= 2, "P: expected m >= 2 columns");
       try {
         check_preference(pg, "P");
@@ -311,7 +317,7 @@ void group_impl(Method method, const JRef& J,
       }
     if (!finite) throw_nonfinite_jacobian<T>(Jp, stride, m, B, "J");
     for (Eigen::Index i = 0; i < m; ++i) {
-      pv[i] = method == Method::mgda ? 0.0 : P(g, i);
+      pv[i] = info.uses_preference ? P(g, i) : 0.0;
       pv[m + i] = uses_v ? V(g, i) : 0.0;
     }
     coeffs_unchecked(method, Gg, m, pv, pv + m, params, cp + g * m);
@@ -347,31 +353,75 @@ void group_impl(Method method, const JRef& J,
 }  // namespace
 }  // namespace detail
 
+namespace {
+
+// The parameter bit of the registry's MethodInfo::params.
+constexpr unsigned bit(Param param) { return 1u << static_cast<unsigned>(param); }
+
+}  // namespace
+
+const std::vector<MethodInfo>& method_registry() {
+  // The one table of the methods: name, whether it reads p and v, which scalar parameters.
+  static const std::vector<MethodInfo> registry = {
+      {Method::preco, "preco", true, true, bit(Param::lam) | bit(Param::eta)},
+      {Method::ls, "ls", true, false, 0u},
+      {Method::sdmgrad, "sdmgrad", true, false, bit(Param::lam)},
+      {Method::epo, "epo", true, true, bit(Param::eps) | bit(Param::eta)},
+      {Method::cagrad, "cagrad", true, true, bit(Param::c) | bit(Param::eta)},
+      {Method::mgda, "mgda", false, false, 0u},
+  };
+  return registry;
+}
+
+const std::vector<std::string>& method_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> out;
+    for (const MethodInfo& info : method_registry()) out.emplace_back(info.name);
+    return out;
+  }();
+  return names;
+}
+
+const MethodInfo& method_info(Method method) {
+  for (const MethodInfo& info : method_registry())
+    if (info.method == method) return info;
+  detail::throw_invalid("method: expected a pcrl::Method, got the value ", static_cast<int>(method));
+}
+
 Method method_from_name(const std::string& name) {
-  if (name == "preco") return Method::preco;
-  if (name == "ls") return Method::ls;
-  if (name == "mgda") return Method::mgda;
-  if (name == "sdmgrad") return Method::sdmgrad;
-  if (name == "epo") return Method::epo;
-  if (name == "cagrad") return Method::cagrad;
-  detail::throw_invalid("method: expected one of \"preco\", \"ls\", \"mgda\", \"sdmgrad\", \"epo\", \"cagrad\", got \"",
-                        name, "\"");
+  for (const MethodInfo& info : method_registry())
+    if (name == info.name) return info.method;
+  // The message lists the registry's names: method: expected one of "preco", ..., got "x".
+  std::string valid;
+  for (const std::string& known : method_names()) valid += (valid.empty() ? "\"" : ", \"") + known + "\"";
+  detail::throw_invalid("method: expected one of ", valid, ", got \"", name, "\"");
 }
 
-const char* method_name(Method method) {
-  switch (method) {
-    case Method::preco: return "preco";
-    case Method::ls: return "ls";
-    case Method::mgda: return "mgda";
-    case Method::sdmgrad: return "sdmgrad";
-    case Method::epo: return "epo";
-    case Method::cagrad: return "cagrad";
+const char* method_name(Method method) { return method_info(method).name; }
+
+bool method_uses_values(Method method) { return method_info(method).uses_values; }
+
+const char* param_name(Param param) {
+  switch (param) {
+    case Param::lam: return "lam";
+    case Param::eps: return "eps";
+    case Param::c: return "c";
+    case Param::eta: return "eta";
   }
-  return "unknown";
+  detail::throw_invalid("param: expected a pcrl::Param, got the value ", static_cast<int>(param));
 }
 
-bool method_uses_values(Method method) {
-  return method == Method::preco || method == Method::epo || method == Method::cagrad;
+std::vector<std::string> method_params(Method method) {
+  const MethodInfo& info = method_info(method);
+  std::vector<std::string> out;
+  for (Param param : {Param::lam, Param::eps, Param::c, Param::eta})
+    if (info.reads(param)) out.emplace_back(param_name(param));
+  return out;
+}
+
+void check_jacobian_orientation(Eigen::Index rows, Eigen::Index cols, Eigen::Index m, const char* source) {
+  PCRL_CHECK(!(cols == m && rows != m), "J: expected an m x B array with one row per objective (m = ", m, ", ", source,
+             "), got ", rows, " x ", cols, "; pass J.T");
 }
 
 MinNormStats direction_coeffs(Method method, const Eigen::Ref<const RowMatrixXd>& G,
@@ -384,6 +434,7 @@ MinNormStats direction_coeffs(Method method, const Eigen::Ref<const RowMatrixXd>
   PCRL_CHECK(c.size() == m, "c: expected ", m, " entries, got ", c.size());
   detail::check_params(method, params);
   detail::check_pv(method, m, p, v, "p", "v");
+  const MethodInfo& info = method_info(method);
   // Contiguous copies of G, p and v: on the stack for m <= 16 (the toy and small-batch loops
   // call this per step), on the heap beyond.
   double stack[detail::kStackM * detail::kStackM + 3 * detail::kStackM];
@@ -399,8 +450,8 @@ MinNormStats direction_coeffs(Method method, const Eigen::Ref<const RowMatrixXd>
   double* cp = vp + m;
   for (Eigen::Index i = 0; i < m; ++i) {
     for (Eigen::Index j = 0; j < m; ++j) gp[i * m + j] = G(i, j);
-    pp[i] = method == Method::mgda ? 0.0 : p[i];
-    vp[i] = method_uses_values(method) ? v[i] : 0.0;
+    pp[i] = info.uses_preference ? p[i] : 0.0;
+    vp[i] = info.uses_values ? v[i] : 0.0;
   }
   const MinNormStats st = detail::coeffs_unchecked(method, gp, m, pp, vp, params, cp);
   for (Eigen::Index i = 0; i < m; ++i) c[i] = cp[i];

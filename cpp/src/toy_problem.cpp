@@ -208,8 +208,22 @@ ParetoSet pareto_set(int n, double tol) {
 }
 
 const std::vector<std::string>& methods() {
-  static const std::vector<std::string> names = {"preco", "mgda", "sdmgrad", "cagrad", "ls", "epo"};
+  // Every method of the core's registry, in the toy's own order (its figures and legends).
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> out;
+    for (Method method : {Method::preco, Method::mgda, Method::sdmgrad, Method::cagrad, Method::ls, Method::epo})
+      out.emplace_back(method_name(method));
+    return out;
+  }();
   return names;
+}
+
+void check_method(const std::string& method) {
+  const std::vector<std::string>& names = methods();
+  if (std::find(names.begin(), names.end(), method) != names.end()) return;
+  std::string valid;
+  for (const std::string& name : names) valid += (valid.empty() ? "" : ", ") + name;
+  pcrl::detail::throw_invalid("method: expected one of ", valid, ", got '", method, "'");
 }
 
 int num_records(int iterations, int record_every) {
@@ -222,9 +236,7 @@ void optimize(const std::string& method, const Eigen::Ref<const Eigen::Vector2d>
               const Eigen::Ref<const Eigen::Vector2d>& p, const OptimizeOptions& options, Eigen::Ref<Points> trajectory,
               Eigen::Ref<Eigen::VectorXi> steps) {
   // Validate everything before the loop starts.
-  bool known = false;
-  for (const auto& name : methods()) known = known || name == method;
-  PCRL_CHECK(known, "method: expected one of preco, mgda, sdmgrad, cagrad, ls, epo, got '", method, "'");
+  check_method(method);
   const Method kind = method_from_name(method);
   detail::check_point(start, "start");
   check_preference(p, "p");

@@ -369,3 +369,109 @@ TEST_CASE("directions reject bad input", "[directions]") {
                     "V: expected a 2 x 3"));
   CHECK_NOTHROW(pcrl::group_directions(pcrl::Method::ls, J, groups, P, pcrl::RowMatrixXd(0, 0)));
 }
+
+TEST_CASE("the method registry lists every method once, in the documented order, and names round-trip",
+          "[directions][registry]") {
+  // The documented order, and one registry entry per Method.
+  const std::vector<std::string> expected = {"preco", "ls", "sdmgrad", "epo", "cagrad", "mgda"};
+  CHECK(pcrl::method_names() == expected);
+  REQUIRE(pcrl::method_registry().size() == expected.size());
+  for (pcrl::Method method : {pcrl::Method::preco, pcrl::Method::ls, pcrl::Method::mgda, pcrl::Method::sdmgrad,
+                              pcrl::Method::epo, pcrl::Method::cagrad}) {
+    int count = 0;
+    for (const pcrl::MethodInfo& info : pcrl::method_registry()) count += info.method == method ? 1 : 0;
+    CAPTURE(pcrl::method_name(method));
+    CHECK(count == 1);
+    CHECK(pcrl::method_from_name(pcrl::method_name(method)) == method);
+    CHECK(pcrl::method_info(method).method == method);
+  }
+  // name -> Method -> name, entry by entry.
+  for (std::size_t k = 0; k < expected.size(); ++k) {
+    const pcrl::Method method = pcrl::method_from_name(expected[k]);
+    CHECK(std::string(pcrl::method_name(method)) == expected[k]);
+    CHECK(pcrl::method_registry()[k].method == method);
+    CHECK(std::string(pcrl::method_info(method).name) == expected[k]);
+  }
+  // An unknown name lists the registry's names.
+  CHECK(throws_with([] { pcrl::method_from_name("adam"); },
+                    "method: expected one of \"preco\", \"ls\", \"sdmgrad\", \"epo\", \"cagrad\", \"mgda\", got "
+                    "\"adam\""));
+  CHECK(throws_with([] { pcrl::method_from_name("PreCo"); }, "got \"PreCo\""));
+}
+
+TEST_CASE("the registry says which of p, v, lam, eps, c, eta each method reads", "[directions][registry]") {
+  // The facts of the code (check_params and coeffs_unchecked), as the registry states them.
+  using V = std::vector<std::string>;
+  CHECK(pcrl::method_params(pcrl::Method::preco) == V{"lam", "eta"});
+  CHECK(pcrl::method_params(pcrl::Method::ls) == V{});
+  CHECK(pcrl::method_params(pcrl::Method::sdmgrad) == V{"lam"});
+  CHECK(pcrl::method_params(pcrl::Method::epo) == V{"eps", "eta"});
+  CHECK(pcrl::method_params(pcrl::Method::cagrad) == V{"c", "eta"});
+  CHECK(pcrl::method_params(pcrl::Method::mgda) == V{});
+  // Behaviour agrees: a parameter changes d exactly when the method reads it.
+  std::mt19937_64 rng(21);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 40, rng, 0.5);
+  const Eigen::Vector3d p(0.2, 0.3, 0.5), v(1.0, -0.5, 2.0);
+  pcrl::DirectionParams base;
+  for (const pcrl::MethodInfo& info : pcrl::method_registry()) {
+    CAPTURE(info.name);
+    const Eigen::VectorXd d0 = pcrl::direction(info.method, J, p, v, base).d;
+    for (pcrl::Param param : {pcrl::Param::lam, pcrl::Param::eps, pcrl::Param::c, pcrl::Param::eta}) {
+      CAPTURE(pcrl::param_name(param));
+      pcrl::DirectionParams changed = base;
+      if (param == pcrl::Param::lam) changed.lam = 0.3;
+      if (param == pcrl::Param::eps) changed.eps = 2.5;  // 1 - CS <= 2: always the MGDA mode
+      if (param == pcrl::Param::c) changed.c = 0.2;
+      if (param == pcrl::Param::eta) changed.eta = 0.2;
+      CHECK((pcrl::direction(info.method, J, p, v, changed).d != d0) == info.reads(param));
+    }
+    // p and v likewise.
+    const Eigen::Vector3d p2(0.5, 0.3, 0.2), v2(2.0, 1.0, -1.0);
+    CHECK((pcrl::direction(info.method, J, p2, v, base).d != d0) == info.uses_preference);
+    CHECK((pcrl::direction(info.method, J, p, v2, base).d != d0) == info.uses_values);
+    CHECK(info.uses_values == pcrl::method_uses_values(info.method));
+  }
+}
+
+TEST_CASE("a p or v the method does not read may be empty, or else has m entries", "[directions][registry]") {
+  std::mt19937_64 rng(22);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 30, rng);
+  const Eigen::Vector3d p(0.2, 0.3, 0.5), v(1.0, 2.0, 3.0);
+  const Eigen::VectorXd none;
+  Eigen::VectorXd d(30), c(3);
+  const pcrl::DirectionParams params;
+  CHECK_NOTHROW(pcrl::direction(pcrl::Method::mgda, J, none, none, params, d, c));
+  CHECK(d == pcrl::mgda_direction(J).d);
+  CHECK_NOTHROW(pcrl::direction(pcrl::Method::ls, J, p, none, params, d, c));
+  CHECK(d == pcrl::ls_direction(J, p).d);
+  CHECK(throws_with([&] { pcrl::direction(pcrl::Method::ls, J, p, Eigen::Vector2d(1, 2), params, d, c); },
+                    "v: expected 3 value estimates"));
+  CHECK(throws_with([&] { pcrl::direction(pcrl::Method::mgda, J, Eigen::Vector2d(0.5, 0.5), none, params, d, c); },
+                    "p: expected 3 entries"));
+  CHECK(throws_with([&] { pcrl::direction(pcrl::Method::preco, J, p, none, params, d, c); },
+                    "v: expected 3 value estimates"));
+  CHECK(throws_with([&] { pcrl::direction(pcrl::Method::ls, J, none, none, params, d, c); }, "p: expected 3 entries"));
+}
+
+TEST_CASE("a transposed J is reported as such, not as a wrong p", "[directions]") {
+  std::mt19937_64 rng(23);
+  const pcrl::RowMatrixXd J = random_jacobian(3, 10, rng);
+  const pcrl::RowMatrixXd Jt = J.transpose();
+  const Eigen::Vector3d p(0.2, 0.3, 0.5), v(1.0, 2.0, 3.0);
+  const std::string single =
+      "J: expected an m x B array with one row per objective (m = 3, the length of p), got 10 x 3; pass J.T";
+  for (const pcrl::MethodInfo& info : pcrl::method_registry()) {
+    CAPTURE(info.name);
+    CHECK(throws_with([&] { pcrl::direction(info.method, Jt, p, v); }, single));
+  }
+  CHECK(throws_with([&] { pcrl::preco_direction(Jt, p, 1.0, v); }, single));
+  // Grouped: m comes from P's columns, and the check comes before the group ids' count.
+  const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1> groups =
+      Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>::Zero(10);
+  const pcrl::RowMatrixXd P = p.transpose(), V = v.transpose();
+  CHECK(throws_with([&] { pcrl::group_directions(pcrl::Method::preco, Jt, groups, P, V); },
+                    "(m = 3, the columns of P), got 10 x 3; pass J.T"));
+  // A square J (m = B) is not flagged; nor is a J whose columns differ from m.
+  CHECK_NOTHROW(pcrl::direction(pcrl::Method::preco, random_jacobian(3, 3, rng), p, v));
+  CHECK(throws_with([&] { pcrl::ls_direction(J, Eigen::Vector4d(0.25, 0.25, 0.25, 0.25)); }, "p: expected 3 entries"));
+}

@@ -1,15 +1,21 @@
 // Tests of the App. G toy problem: losses, Jacobian, Pareto set and the Adam loop.
 #include <catch2/catch.hpp>
 
+#include "test_util.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
+#include "pcrl/directions.hpp"
 #include "pcrl/toy_problem.hpp"
 
+using pcrl::test::throws_with;
 using pcrl::toy::Jacobian;
 using pcrl::toy::Points;
 
@@ -245,4 +251,21 @@ TEST_CASE("toy optimize rejects bad arguments", "[toy]") {
   } catch (const std::invalid_argument& e) {
     CHECK(std::string(e.what()).find("method") != std::string::npos);
   }
+}
+
+TEST_CASE("toy methods are the core registry's methods, and an unknown one lists them", "[toy]") {
+  // The same names as pcrl::method_names(), in the toy's order.
+  const std::vector<std::string> expected = {"preco", "mgda", "sdmgrad", "cagrad", "ls", "epo"};
+  CHECK(pcrl::toy::methods() == expected);
+  std::vector<std::string> sorted_toy = pcrl::toy::methods(), sorted_core = pcrl::method_names();
+  std::sort(sorted_toy.begin(), sorted_toy.end());
+  std::sort(sorted_core.begin(), sorted_core.end());
+  CHECK(sorted_toy == sorted_core);
+  for (const auto& name : expected) CHECK_NOTHROW(pcrl::toy::check_method(name));
+  CHECK(throws_with([] { pcrl::toy::check_method("adam"); },
+                    "method: expected one of preco, mgda, sdmgrad, cagrad, ls, epo, got 'adam'"));
+  pcrl::toy::OptimizeOptions opt;
+  opt.iterations = 10;
+  CHECK(throws_with([&] { pcrl::toy::optimize("adam", Eigen::Vector2d(0, 0), Eigen::Vector2d(0.5, 0.5), opt); },
+                    "got 'adam'"));
 }

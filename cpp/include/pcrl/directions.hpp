@@ -29,6 +29,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "pcrl/min_norm.hpp"
 #include "pcrl/simplex.hpp"
@@ -38,7 +39,38 @@ namespace pcrl {
 /// The update methods of the PCRL scheme.
 enum class Method { preco, ls, mgda, sdmgrad, epo, cagrad };
 
-/// Returns the Method named "preco", "ls", "mgda", "sdmgrad", "epo" or "cagrad"; throws otherwise.
+/// The scalar fields of DirectionParams that a method can read (the solver options aside).
+enum class Param { lam, eps, c, eta };
+
+/// One entry of the method registry: a method, its name and what it reads besides J.
+struct MethodInfo {
+  /// The method.
+  Method method;
+  /// Its lower-case name, the one method_from_name accepts.
+  const char* name;
+  /// Whether it reads the preference p (every method but mgda).
+  bool uses_preference;
+  /// Whether it reads the value estimate v (preco, epo and cagrad).
+  bool uses_values;
+  /// Bit k is set when it reads the Param with value k; see reads().
+  unsigned params;
+
+  /// Returns whether the method reads the scalar parameter `param`.
+  bool reads(Param param) const { return ((params >> static_cast<unsigned>(param)) & 1u) != 0; }
+};
+
+/// Returns the method registry, the one place that names the methods, in the documented order
+/// preco, ls, sdmgrad, epo, cagrad, mgda. Reads: preco lam, eta; ls nothing; sdmgrad lam;
+/// epo eps, eta; cagrad c, eta; mgda nothing (eta only matters to the methods that read v).
+const std::vector<MethodInfo>& method_registry();
+
+/// Returns the names of the methods in the registry's order.
+const std::vector<std::string>& method_names();
+
+/// Returns the registry entry of `method`.
+const MethodInfo& method_info(Method method);
+
+/// Returns the Method named `name` (one of method_names()); throws std::invalid_argument listing them otherwise.
 Method method_from_name(const std::string& name);
 
 /// Returns the lower-case name of a Method (the inverse of method_from_name).
@@ -46,6 +78,17 @@ const char* method_name(Method method);
 
 /// Whether a method reads the value estimate v (preco, epo, cagrad do; ls, mgda, sdmgrad do not).
 bool method_uses_values(Method method);
+
+/// Returns the name of a scalar parameter: "lam", "eps", "c" or "eta" (the DirectionParams field).
+const char* param_name(Param param);
+
+/// Returns the names of the scalar parameters `method` reads, in the order lam, eps, c, eta.
+std::vector<std::string> method_params(Method method);
+
+/// Throws std::invalid_argument saying "pass J.T" when a Jacobian of rows x cols looks transposed
+/// against the m objectives of the preference: cols == m != rows. `source` says in the message where
+/// m comes from ("the length of p", "the columns of P").
+void check_jacobian_orientation(Eigen::Index rows, Eigen::Index cols, Eigen::Index m, const char* source);
 
 /// The scalar parameters of the methods; each method reads only its own.
 struct DirectionParams {
@@ -89,8 +132,8 @@ struct GroupDirections {
 // ---- coefficients from the Gram matrix (the m x m step, allocation-free for m <= 16) ----
 
 /// Writes the coefficients c (m entries) of `method` for the Gram matrix G = J J^T (m x m),
-/// preference p and value estimate v (m entries each; v is read only when
-/// method_uses_values(method), but must still have m entries). Returns the inner min-norm
+/// preference p and value estimate v (m entries each; a p or v the method does not read, see
+/// method_info, may instead be empty, 0 entries). Returns the inner min-norm
 /// statistics (zeros for ls, and for epo in similarity mode).
 MinNormStats direction_coeffs(Method method, const Eigen::Ref<const RowMatrixXd>& G,
                               const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,

@@ -108,8 +108,12 @@ struct OptimizeOptions {
   int record_every = 100;
 };
 
-/// The methods optimize() accepts: preco, mgda, sdmgrad, cagrad, ls, epo.
+/// The methods optimize() accepts, all of pcrl::method_names() in the toy's order: preco, mgda,
+/// sdmgrad, cagrad, ls, epo.
 const std::vector<std::string>& methods();
+
+/// Throws std::invalid_argument listing methods() unless `method` is one of them.
+void check_method(const std::string& method);
 
 /// Returns how many rows optimize() records for `iterations` and `record_every`.
 int num_records(int iterations, int record_every);
