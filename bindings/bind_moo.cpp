@@ -90,16 +90,33 @@ py::array jacobian_arg(py::handle obj, const char* name = "J") {
 
 bool is_float32(const py::array& a) { return a.dtype().is(py::dtype::of<float>()); }
 
-// Zero-copy Eigen views of a checked Jacobian.
-Eigen::Map<const RowMatrixXd> view_d(const py::array& a) {
-  return Eigen::Map<const RowMatrixXd>(static_cast<const double*>(a.data()), a.shape(0), a.shape(1));
+// with_jacobian for a Jacobian of scalar type T.
+template <typename T, typename Body>
+py::array with_jacobian_as(const py::array& J, py::ssize_t n, const Body& body) {
+  using Matrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  using Vector = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+  const Eigen::Map<const Matrix> Jm(static_cast<const T*>(J.data()), J.shape(0), J.shape(1));
+  py::array_t<T> out(n);
+  Eigen::Map<Vector> dm(out.mutable_data(), n);
+  {
+    py::gil_scoped_release release;
+    body(Jm, dm);
+  }
+  return out;
 }
-Eigen::Map<const RowMatrixXf> view_f(const py::array& a) {
-  return Eigen::Map<const RowMatrixXf>(static_cast<const float*>(a.data()), a.shape(0), a.shape(1));
+
+// The one float32 / float64 dispatch of the bindings: runs body(Jm, dm) on a checked Jacobian J
+// with the GIL released (every check is done by then), where Jm is a zero-copy Eigen view of J and
+// dm a view of a new output vector of n entries with J's dtype (n = 0 when there is none). Returns
+// that output vector.
+template <typename Body>
+py::array with_jacobian(const py::array& J, py::ssize_t n, const Body& body) {
+  if (is_float32(J)) return with_jacobian_as<float>(J, n, body);
+  return with_jacobian_as<double>(J, n, body);
 }
 
 // A required argument that Python let default to None.
-void require(const py::object& obj, const char* func, const char* what) {
+void require(const py::object& obj, const char* func, const std::string& what) {
   if (obj.is_none()) throw py::type_error(std::string(func) + "() missing required argument " + what);
 }
 
@@ -110,28 +127,19 @@ py::object run_direction(Method method, py::handle J_obj, const Eigen::VectorXd&
   const Eigen::Index m = J.shape(0), B = J.shape(1);
   py::array_t<double> c(m);
   Eigen::Map<Eigen::VectorXd> cm(c.mutable_data(), m);
-  py::object d_out;
-  if (is_float32(J)) {
-    py::array_t<float> d(B);
-    Eigen::Map<Eigen::VectorXf> dm(d.mutable_data(), B);
-    auto Jm = view_f(J);
-    {
-      py::gil_scoped_release release;
-      direction(method, Jm, p, v, params, dm, cm);
-    }
-    d_out = std::move(d);
-  } else {
-    py::array_t<double> d(B);
-    Eigen::Map<Eigen::VectorXd> dm(d.mutable_data(), B);
-    auto Jm = view_d(J);
-    {
-      py::gil_scoped_release release;
-      direction(method, Jm, p, v, params, dm, cm);
-    }
-    d_out = std::move(d);
-  }
-  if (return_coeffs) return py::make_tuple(d_out, c);
-  return d_out;
+  py::array d = with_jacobian(J, B, [&](const auto& Jm, auto& dm) { direction(method, Jm, p, v, params, dm, cm); });
+  if (return_coeffs) return py::make_tuple(d, c);
+  return std::move(d);
+}
+
+// A method's registry entry as Python sees it: {"name", "uses_preference", "uses_values", "params"}.
+py::dict info_dict(const MethodInfo& info) {
+  py::dict out;
+  out["name"] = info.name;
+  out["uses_preference"] = info.uses_preference;
+  out["uses_values"] = info.uses_values;
+  out["params"] = py::tuple(py::cast(method_params(info.method)));
+  return out;
 }
 
 }  // namespace
@@ -201,15 +209,7 @@ void bind_moo(py::module_& m) {
         const Eigen::Index mm = J.shape(0);
         py::array_t<double> G({mm, mm});
         Eigen::Map<RowMatrixXd> Gm(G.mutable_data(), mm, mm);
-        if (is_float32(J)) {
-          auto Jm = view_f(J);
-          py::gil_scoped_release release;
-          gram(Jm, Gm);
-        } else {
-          auto Jm = view_d(J);
-          py::gil_scoped_release release;
-          gram(Jm, Gm);
-        }
+        with_jacobian(J, 0, [&](const auto& Jm, auto&) { gram(Jm, Gm); });
         return G;
       },
       py::arg("J"),
@@ -253,7 +253,50 @@ void bind_moo(py::module_& m) {
       "argmin over the simplex of w^T G w + 2 lam w^T G u for a Gram matrix G (m, m): the closed form for m = 2,\n"
       "otherwise Frank-Wolfe with exact line search and fully corrective steps. u=None (with lam=0) is MGDA.");
 
+  // ---- the method registry ----
+  m.def(
+      "methods",
+      []() {
+        py::list names;
+        for (const std::string& name : method_names()) names.append(name);
+        return py::tuple(names);
+      },
+      "The names of the core's direction methods, a tuple of str in the registry's documented order.");
+  m.def(
+      "method_info", [](const std::string& method) { return info_dict(method_info(method_from_name(method))); },
+      py::arg("method"),
+      "What a method reads besides J: {'name': str, 'uses_preference': bool (p), 'uses_values': bool (v),\n"
+      "'params': tuple of the scalar keywords of direction() it reads, in the order lam, eps, c, eta}.\n"
+      "An unknown name raises ValueError listing methods().");
+
   // ---- directions ----
+  m.def(
+      "direction",
+      [](const std::string& method_name_, py::handle J, py::object p, py::object v, double lam, double eps, double c,
+         double eta, bool return_coeffs) {
+        const Method method = method_from_name(method_name_);
+        const MethodInfo& info = method_info(method);
+        // p and v are required where the method reads them; one it does not read may be None.
+        if (info.uses_preference)
+          require(p, "direction", "'p': method \"" + method_name_ + "\" needs the preference p (m entries)");
+        if (info.uses_values)
+          require(v, "direction", "'v': method \"" + method_name_ + "\" needs the value estimate v (m entries)");
+        const Eigen::VectorXd pv = p.is_none() ? Eigen::VectorXd() : vector_arg(p, "p");
+        const Eigen::VectorXd vv = v.is_none() ? Eigen::VectorXd() : vector_arg(v, "v");
+        DirectionParams params;
+        params.lam = lam;
+        params.eps = eps;
+        params.c = c;
+        params.eta = eta;
+        return run_direction(method, J, pv, vv, params, return_coeffs);
+      },
+      py::arg("method"), py::arg("J"), py::arg("p"), py::arg("v") = py::none(), py::kw_only(), py::arg("lam") = 1.0,
+      py::arg("eps") = 1e-4, py::arg("c") = 0.5, py::arg("eta") = 0.0, py::arg("return_coeffs") = false,
+      "The direction of `method` (one of methods()) for one batch: the same d (and c) as its own function\n"
+      "(preco_direction, ls_direction, ...) with the same checks. p and v are required where the method reads\n"
+      "them (method_info) and may be None elsewhere; a given p or v must still have m entries. Each method\n"
+      "reads only its own scalar keywords, method_info(method)['params'].\n"
+      "Returns d (B,) with J's dtype, or (d, c) with c (m,) float64 when return_coeffs.");
   m.def(
       "preco_direction",
       [](py::handle J, py::handle p, double lam, py::object v, double eta, bool return_coeffs) {
@@ -330,6 +373,9 @@ void bind_moo(py::module_& m) {
         const Method method = method_from_name(method_name_);
         py::array J = jacobian_arg(J_obj);
         const Eigen::Index mm = J.shape(0), B = J.shape(1);
+        // A J of shape (B, m) is reported as such, before the shapes that follow from it.
+        auto P = matrix_arg(P_obj, "P");
+        check_jacobian_orientation(mm, B, P.shape(1), "the columns of P");
         // groups: integer ids, one per column.
         py::array g = as_numpy(groups_obj, "groups");
         const char kind = g.dtype().kind();
@@ -340,13 +386,12 @@ void bind_moo(py::module_& m) {
           throw py::value_error("groups: expected shape (" + std::to_string(B) + ",) (one id per column of J), got " +
                                 shape_of(g));
         auto gi = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(g);
-        auto P = matrix_arg(P_obj, "P");
         if (P.shape(1) != mm || P.shape(0) < 1)
           throw py::value_error("P: expected shape (G, " + std::to_string(mm) + ") with G >= 1, got " + shape_of(P));
         const Eigen::Index ng = P.shape(0);
         py::array_t<double, py::array::c_style> V;
         if (V_obj.is_none()) {
-          if (method_uses_values(method))
+          if (method_info(method).uses_values)
             throw py::type_error("group_directions() missing required argument 'V': method \"" + method_name_ +
                                  "\" needs the value estimates, one row per group");
           V = py::array_t<double, py::array::c_style>(std::vector<py::ssize_t>{0, 0});
@@ -366,35 +411,18 @@ void bind_moo(py::module_& m) {
         Eigen::Map<const RowMatrixXd> Vm(V.data(), V.shape(0), V.shape(1));
         py::array_t<double> C({ng, mm});
         Eigen::Map<RowMatrixXd> Cm(C.mutable_data(), ng, mm);
-        py::object d_out;
-        if (is_float32(J)) {
-          py::array_t<float> d(B);
-          Eigen::Map<Eigen::VectorXf> dm(d.mutable_data(), B);
-          auto Jm = view_f(J);
-          {
-            py::gil_scoped_release release;
-            group_directions(method, Jm, gm, Pm, Vm, params, dm, Cm);
-          }
-          d_out = std::move(d);
-        } else {
-          py::array_t<double> d(B);
-          Eigen::Map<Eigen::VectorXd> dm(d.mutable_data(), B);
-          auto Jm = view_d(J);
-          {
-            py::gil_scoped_release release;
-            group_directions(method, Jm, gm, Pm, Vm, params, dm, Cm);
-          }
-          d_out = std::move(d);
-        }
-        return py::make_tuple(d_out, C);
+        py::array d = with_jacobian(
+            J, B, [&](const auto& Jm, auto& dm) { group_directions(method, Jm, gm, Pm, Vm, params, dm, Cm); });
+        return py::make_tuple(d, C);
       },
       py::arg("method"), py::arg("J"), py::arg("groups"), py::arg("P"), py::arg("V"), py::kw_only(),
       py::arg("lam") = 1.0, py::arg("eps") = 1e-4, py::arg("c") = 0.5, py::arg("eta") = 0.0,
       "Directions of a batch mixing G preferences in two passes over J: returns (d (B,), C (G, m)) where\n"
       "C[g] are the coefficients of `method` from the columns with groups == g (preference P[g], values V[g])\n"
-      "and d[b] = J[:, b] . C[groups[b]]. method is one of preco, ls, mgda, sdmgrad, epo, cagrad;\n"
-      "V may be None for ls, mgda and sdmgrad. eta > 0 gives preco, epo and cagrad the similarity gradient\n"
-      "psi_prime_grad(p, v, eta) of App. F.2 (eq. 38) instead of psi_grad (eq. 44).");
+      "and d[b] = J[:, b] . C[groups[b]]. method is one of methods(); V may be None for a method that does not\n"
+      "read values, and each method reads only its own scalars (see method_info). eta > 0 gives the methods that\n"
+      "read values the similarity gradient psi_prime_grad(p, v, eta) of App. F.2 (eq. 38) instead of psi_grad\n"
+      "(eq. 44).");
 }
 
 }  // namespace pcrl

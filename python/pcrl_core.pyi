@@ -74,6 +74,45 @@ def min_norm(
 ) -> MinNormResult:
     """argmin over the simplex of w^T G w + 2 lam w^T G u (u=None means lam is unused: MGDA)."""
 
+# The method registry of the core: names and what each method reads besides J.
+# params lists the scalar keywords of direction() a method reads, in the order lam, eps, c, eta:
+# preco ("lam", "eta"), ls (), sdmgrad ("lam",), epo ("eps", "eta"), cagrad ("c", "eta"), mgda ().
+
+from typing import TypedDict as _TypedDict
+
+class MethodInfo(_TypedDict):
+    """method_info's dict: name, whether p and v are read, and the scalar keywords read."""
+
+    name: str
+    uses_preference: bool
+    uses_values: bool
+    params: tuple[str, ...]
+
+def methods() -> tuple[str, ...]:
+    """The core's direction methods in registry order: ('preco', 'ls', 'sdmgrad', 'epo', 'cagrad', 'mgda')."""
+
+def method_info(method: str) -> MethodInfo:
+    """What method reads besides J; an unknown name raises ValueError listing methods()."""
+
+def direction(
+    method: str,
+    J: npt.ArrayLike,
+    p: npt.ArrayLike | None,
+    v: npt.ArrayLike | None = None,
+    *,
+    lam: float = 1.0,
+    eps: float = 1e-4,
+    c: float = 0.5,
+    eta: float = 0.0,
+    return_coeffs: bool = False,
+) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
+    """The direction of method (one of methods()) for one batch, bitwise that of its own function.
+
+    p / v are required where method_info says the method reads them and may be None elsewhere;
+    each method reads only its own scalars. A J of shape (B, m) raises ValueError "...; pass J.T".
+    d has J's dtype (float32 or float64, J used without a copy); c is float64.
+    """
+
 def preco_direction(
     J: npt.ArrayLike, p: npt.ArrayLike, lam: float, v: npt.ArrayLike, *, eta: float = 0.0,
     return_coeffs: bool = False
@@ -124,7 +163,8 @@ def group_directions(
 ) -> tuple[npt.NDArray[np.floating], Array]:
     """All directions of a batch mixing G preferences in two passes over J: (d (B,), C (G, m)).
     groups (B,) int in [0, G); P, V (G, m); V may be None for ls/mgda/sdmgrad. eta > 0: the
-    eq. 38 similarity gradient psi_prime_grad for preco/epo/cagrad."""
+    eq. 38 similarity gradient psi_prime_grad for preco/epo/cagrad. A J of shape (B, m) raises
+    ValueError "...; pass J.T"."""
 
 
 # ---- hypervolume and Pareto utilities (bind_hypervolume.cpp) ----

@@ -387,3 +387,154 @@ def test_bad_input_raises_value_error(index):
     with pytest.raises(ValueError) as info:
         func()
     assert message in str(info.value)
+
+
+# ---- the method registry and the generic direction entry ----
+
+# What each method reads, as the core's docs state it (directions.hpp).
+DOCUMENTED_PARAMS = {"preco": ("lam", "eta"), "ls": (), "sdmgrad": ("lam",), "epo": ("eps", "eta"),
+                     "cagrad": ("c", "eta"), "mgda": ()}
+# Base scalars and a changed value of each that moves d of a method that reads it (eps = 2.5 > 1 - CS
+# always selects EPO's MGDA mode; eta > 0 selects eq. 38).
+BASE_PARAMS = dict(lam=1.0, eps=1e-4, c=0.5, eta=0.0)
+CHANGED_PARAMS = dict(lam=0.3, eps=2.5, c=0.2, eta=0.2)
+
+
+def test_methods_lists_the_registry_in_documented_order():
+    assert pc.methods() == ("preco", "ls", "sdmgrad", "epo", "cagrad", "mgda")
+    assert sorted(pc.methods()) == sorted(METHODS) == sorted(pc.toy_methods())
+    # The toy keeps its own order.
+    assert pc.toy_methods() == ["preco", "mgda", "sdmgrad", "cagrad", "ls", "epo"]
+
+
+@pytest.mark.parametrize("method", ["preco", "ls", "sdmgrad", "epo", "cagrad", "mgda"])
+def test_method_info_matches_the_documented_params(method):
+    info = pc.method_info(method)
+    assert info == {"name": method, "uses_preference": method != "mgda",
+                    "uses_values": method in ("preco", "epo", "cagrad"), "params": DOCUMENTED_PARAMS[method]}
+    assert isinstance(info["params"], tuple)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_method_info_says_what_changes_the_direction(seed):
+    # A scalar, p or v changes d exactly when method_info says the method reads it.
+    J, p, v = instance(seed + 200)
+    p2 = np.roll(p, 1) if not np.allclose(p, np.roll(p, 1)) else np.full_like(p, 1 / len(p))
+    v2 = v + np.linspace(1.0, 2.0, len(v))
+    for method in pc.methods():
+        info = pc.method_info(method)
+        d0 = pc.direction(method, J, p, v, **BASE_PARAMS)
+        for name, value in CHANGED_PARAMS.items():
+            d1 = pc.direction(method, J, p, v, **{**BASE_PARAMS, name: value})
+            assert (not np.array_equal(d1, d0)) == (name in info["params"]), f"seed {seed} {method} {name}"
+        d_p = pc.direction(method, J, p2, v, **BASE_PARAMS)
+        assert (not np.array_equal(d_p, d0)) == info["uses_preference"], f"seed {seed} {method} p"
+        d_v = pc.direction(method, J, p, v2, **BASE_PARAMS)
+        assert (not np.array_equal(d_v, d0)) == info["uses_values"], f"seed {seed} {method} v"
+
+
+def per_method(method, J, p, v, lam, eps, c, eta, return_coeffs):
+    """The method's own function with the scalars it takes."""
+    if method == "preco":
+        return pc.preco_direction(J, p, lam, v, eta=eta, return_coeffs=return_coeffs)
+    if method == "ls":
+        return pc.ls_direction(J, p, return_coeffs=return_coeffs)
+    if method == "mgda":
+        return pc.mgda_direction(J, return_coeffs=return_coeffs)
+    if method == "sdmgrad":
+        return pc.sdmgrad_direction(J, p, lam, return_coeffs=return_coeffs)
+    if method == "epo":
+        return pc.epo_direction(J, p, v, eps, eta=eta, return_coeffs=return_coeffs)
+    return pc.cagrad_direction(J, p, v, c, eta=eta, return_coeffs=return_coeffs)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("method", ["preco", "ls", "sdmgrad", "epo", "cagrad", "mgda"])
+@pytest.mark.parametrize("seed", range(6))
+def test_direction_equals_the_per_method_function_bitwise(method, dtype, seed):
+    J, p, v = instance(seed + 300, B=50 + 4000 * (seed % 3))
+    J = J.astype(dtype)
+    scalars = dict(lam=0.2 + 0.4 * (seed % 3), eps=[1e-4, 0.3, 2.5][seed % 3], c=0.1 + 0.2 * (seed % 4),
+                   eta=[0.0, 0.1][seed % 2])
+    d, c = pc.direction(method, J, p, v, **scalars, return_coeffs=True)
+    d_ref, c_ref = per_method(method, J, p, v, **scalars, return_coeffs=True)
+    assert d.dtype == d_ref.dtype == dtype and c.dtype == np.float64
+    np.testing.assert_array_equal(d, d_ref, err_msg=f"seed {seed}")
+    np.testing.assert_array_equal(c, c_ref, err_msg=f"seed {seed}")
+    # Without coefficients, and with the defaults of group_directions' keywords.
+    np.testing.assert_array_equal(pc.direction(method, J, p, v, **scalars), d_ref, err_msg=f"seed {seed}")
+    d_def = pc.direction(method, J, p, v)
+    np.testing.assert_array_equal(d_def, per_method(method, J, p, v, 1.0, 1e-4, 0.5, 0.0, False), err_msg=f"seed {seed}")
+
+
+def test_direction_takes_none_for_what_a_method_does_not_read():
+    J, p, v = instance(7, m=3)
+    np.testing.assert_array_equal(pc.direction("mgda", J, None), pc.mgda_direction(J))
+    np.testing.assert_array_equal(pc.direction("ls", J, p), pc.ls_direction(J, p))
+    np.testing.assert_array_equal(pc.direction("sdmgrad", J, p, None, lam=0.4), pc.sdmgrad_direction(J, p, 0.4))
+    # Values a method ignores are still shape-checked.
+    with pytest.raises(ValueError, match="v: expected 3 value estimates"):
+        pc.direction("ls", J, p, v[:2])
+    with pytest.raises(ValueError, match="p: expected 3 entries"):
+        pc.direction("mgda", J, p[:2])
+
+
+def test_direction_requires_p_and_v_where_the_method_reads_them():
+    J, p, _ = instance(0, m=3)
+    for method in ("preco", "epo", "cagrad"):
+        with pytest.raises(TypeError, match=rf"direction\(\) missing required argument 'v': method \"{method}\""):
+            pc.direction(method, J, p)
+    for method in ("preco", "ls", "sdmgrad", "epo", "cagrad"):
+        with pytest.raises(TypeError, match=rf"direction\(\) missing required argument 'p': method \"{method}\""):
+            pc.direction(method, J, None, np.ones(3))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_direction_does_not_copy_j(dtype):
+    # As test_contiguous_jacobians_are_not_copied: a copy of J would show as J-sized peak memory.
+    J = np.random.default_rng(1).normal(size=(4, 500_000)).astype(dtype)
+    p, v = np.full(4, 0.25), np.ones(4)
+    pc.direction("preco", J, p, v)
+    tracemalloc.start()
+    try:
+        for method in pc.methods():
+            pc.direction(method, J, p, v, return_coeffs=True)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 0.5 * J.nbytes, peak
+
+
+@pytest.mark.parametrize("func", [lambda name: pc.method_info(name),
+                                  lambda name: pc.direction(name, GOOD_J, GOOD_P, GOOD_V),
+                                  lambda name: pc.group_directions(name, GOOD_J, np.zeros(10, np.int64), GOOD_P[None],
+                                                                   GOOD_V[None])])
+@pytest.mark.parametrize("name", ["adam", "PreCo", ""])
+def test_unknown_method_names_list_the_valid_ones(func, name):
+    with pytest.raises(ValueError) as info:
+        func(name)
+    assert str(info.value) == ('method: expected one of "preco", "ls", "sdmgrad", "epo", "cagrad", "mgda", '
+                               f'got "{name}"')
+
+
+TRANSPOSED = "J: expected an m x B array with one row per objective (m = 3, {}), got 10 x 3; pass J.T"
+
+
+@pytest.mark.parametrize("method", ["preco", "ls", "sdmgrad", "epo", "cagrad", "mgda"])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_a_transposed_jacobian_says_pass_j_t(method, dtype):
+    Jt = GOOD_J.T.astype(dtype)
+    single = TRANSPOSED.format("the length of p")
+    with pytest.raises(ValueError) as info:
+        pc.direction(method, Jt, GOOD_P, GOOD_V)
+    assert str(info.value) == single
+    if method != "mgda":
+        with pytest.raises(ValueError) as info:
+            per_method(method, Jt, GOOD_P, GOOD_V, 1.0, 1e-4, 0.5, 0.0, False)
+        assert str(info.value) == single
+    with pytest.raises(ValueError) as info:
+        pc.group_directions(method, Jt, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None])
+    assert str(info.value) == TRANSPOSED.format("the columns of P")
+    # The right orientation works, and a J with B = m cannot be told apart (no error).
+    pc.direction(method, Jt.T.copy(), GOOD_P, GOOD_V)
+    pc.direction(method, np.ones((3, 3), dtype), GOOD_P, GOOD_V)
