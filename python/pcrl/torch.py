@@ -16,11 +16,13 @@ an m x B matrix J with B = the number of output entries, never the m parameter-l
 What it does, in order:
 
 1. **Jacobian.** J[i] = d objective_i / d outputs (flattened; several output tensors are
-   concatenated in order) by reverse-mode autograd, all m rows in one vectorized backward
-   (``torch.autograd.grad(..., is_grads_batched=True)``), which ``bench/torch_api_compare.py``
-   measured faster than one backward per objective; ``jacobian_mode="loop"`` forces the
-   latter, and "auto" falls back to it where an operation has no batched backward. Only the
-   graph between the objectives and the outputs is differentiated here, not the model.
+   concatenated in order) by reverse-mode autograd. ``jacobian_mode="auto"`` (the default)
+   takes what ``bench/torch_api_compare.py`` measured faster: for m >= 3 all m rows in one
+   vectorized backward (``torch.autograd.grad(..., is_grads_batched=True)``, 1.1-4.8x faster
+   than one backward per objective), for m = 2 one backward per objective (up to 1.2x faster
+   there); it falls back to the loop where an operation has no batched backward. "batched"
+   and "loop" force one way. ``torch.func.jacrev`` was slower than both. Only the graph
+   between the objectives and the outputs is differentiated here, not the model.
 2. **Direction.** The core turns J into the coefficients c (one m-vector per preference) and
    the output-space ascent direction d = J^T c (``pcrl_core.direction`` for one preference,
    ``pcrl_core.group_directions`` for a batch mixing preferences), for every core method:
@@ -84,11 +86,11 @@ import torch
 
 import pcrl_core
 
-#: The direction methods of the core, in its order.
-METHODS: tuple[str, ...] = ("preco", "ls", "mgda", "sdmgrad", "epo", "cagrad")
+#: The direction methods of the core, in its registry's order.
+METHODS: tuple[str, ...] = tuple(pcrl_core.methods())
 
 #: Methods whose direction depends on the value estimate v.
-VALUE_METHODS: tuple[str, ...] = ("preco", "epo", "cagrad")
+VALUE_METHODS: tuple[str, ...] = tuple(name for name in METHODS if pcrl_core.method_info(name)["uses_values"])
 
 #: Accepted ``jacobian_mode`` values.
 JACOBIAN_MODES: tuple[str, ...] = ("auto", "batched", "loop")
@@ -319,8 +321,9 @@ def jacobian(objectives: Tensors, outputs: Tensors, *, mode: str = "auto") -> to
     ``objectives``: a tensor (m,), a per-sample tensor (N, m) (objective i is the mean of
     column i), or a sequence of m scalars or of m per-sample tensors (N,). ``outputs``: a tensor
     or a sequence of tensors; B is their total number of entries, in order. ``mode``: "batched"
-    (one vectorized backward), "loop" (one backward per objective) or "auto" (batched, falling
-    back to the loop where an operation has no batched backward). The graph is kept (the model
+    (one vectorized backward), "loop" (one backward per objective) or "auto" (the loop for m = 2,
+    batched for m >= 3, falling back to the loop where an operation has no batched backward:
+    the faster of the two in ``bench/torch_api_compare.py``). The graph is kept (the model
     part is not touched), so the outputs can be backpropagated afterwards. J has the outputs'
     dtype (float32 for float16/bfloat16 outputs, float64 if any output is float64) and is
     C-contiguous; for one output tensor it is the autograd result itself, without a copy.
@@ -335,9 +338,9 @@ def jacobian(objectives: Tensors, outputs: Tensors, *, mode: str = "auto") -> to
     if obj.dim() == 2:
         obj = obj.mean(dim=0)
     m = obj.shape[0]
-    # Differentiate only objectives -> outputs, every row at once where possible.
+    # Differentiate only objectives -> outputs: one backward per row for m = 2, else all at once.
     try:
-        if mode == "loop":
+        if mode == "loop" or (mode == "auto" and m == 2):
             grads = _loop_grad(obj, outs)
         else:
             try:
@@ -447,10 +450,8 @@ def direction(J, p, method: str = "preco", *, v=None, groups=None, lam: float = 
             raise ValueError(f"v: expected shape ({m},) like p, got {V.shape}")
         if V is not None and not np.all(np.isfinite(V)):
             raise ValueError(f"v: expected finite values, got {V.tolist()}")
-        # One group covering every column: the core's single-preference direction.
-        d, C = pcrl_core.group_directions(method, Jn, np.zeros(B, dtype=np.int64), P.reshape(1, m),
-                                          None if V is None else V.reshape(1, m), lam=lam, eps=eps, c=c, eta=eta)
-        return torch.from_numpy(d), torch.from_numpy(C)
+        d, coeffs = pcrl_core.direction(method, Jn, P, V, lam=lam, eps=eps, c=c, eta=eta, return_coeffs=True)
+        return torch.from_numpy(d), torch.from_numpy(coeffs).reshape(1, m)
     if P.ndim != 2 or P.shape[1] != m:
         raise ValueError(f"p: expected shape (G, {m}) with groups, got {P.shape}")
     for g in range(P.shape[0]):
