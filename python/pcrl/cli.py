@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 from pcrl.config import build_config, setting_fields
 from pcrl.envs.profiles import PROFILES
-from pcrl.methods import METHOD_NAMES
+from pcrl.registry import METHOD_NAMES
 from pcrl.presets import PRESETS, describe_presets
 
 

@@ -10,7 +10,7 @@ from this file's source), so the two never drift apart.
 Settings are given flat (``{"lr": 1e-3, "seed": 2}``, as presets and flags give them) and sorted
 into the run config or the algorithm's config by name (``make_config``). Presets live in
 ``pcrl.presets``; env facts (reward_dim choices, the default algorithm) in ``pcrl.envs.profiles``;
-method names in ``pcrl.methods``.
+method names in ``pcrl.registry``.
 
 config.json holds ``{"version": 2, <run fields>, "<algo>": {<algo fields>}}``; the flat files of
 pcrl 0.1 (version 1, PPO only) are read too.
@@ -28,7 +28,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from pcrl.envs.profiles import PROFILES, get_profile
-from pcrl.methods import METHOD_NAMES, get_method
+from pcrl.registry import METHOD_NAMES, get_method
 from pcrl.presets import preset_settings
 
 #: The config.json format written by this version.

@@ -76,7 +76,7 @@ def test_python_layer_has_no_import_cycle():
 
 
 @pytest.mark.parametrize("low,high", [
-    ("pcrl.envs.profiles", "pcrl.config"), ("pcrl.methods", "pcrl.algos.ppo"), ("pcrl.evaluate", "pcrl.run"),
+    ("pcrl.envs.profiles", "pcrl.config"), ("pcrl.registry", "pcrl.algos.ppo"), ("pcrl.evaluate", "pcrl.run"),
     ("pcrl.agent", "pcrl.algos.ppo"), ("pcrl.config", "pcrl.run"), ("pcrl.algos.ppo", "pcrl.run"),
     ("pcrl.seeding", "pcrl.algos.ppo"), ("pcrl.plots", "pcrl.cli"),
 ])

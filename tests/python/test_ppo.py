@@ -21,7 +21,7 @@ from pcrl.algos.buffers import RolloutBuffer, compute_gae
 from pcrl.algos.networks import Actor, Critic, ObsTransform
 from pcrl import io as pio
 from pcrl.config import make_config
-from pcrl.methods import METHOD_NAMES as METHODS
+from pcrl.registry import METHOD_NAMES as METHODS
 from pcrl.run import train
 from pcrl.seeding import derive_seed
 

@@ -60,7 +60,7 @@ from pcrl.algos.baselines import entropy_augmented_rewards
 from pcrl.algos.buffers import Batch, RolloutBuffer
 from pcrl.algos.networks import Actor, Critic
 from pcrl.config import PPOConfig, RunConfig
-from pcrl.methods import direction, get_method
+from pcrl.registry import direction, get_method
 from pcrl.seeding import derive_seed
 
 #: Trainer state format version (inside the run layer's checkpoint).

@@ -1,4 +1,4 @@
-"""The method registry: every update method of the PCRL scheme, by name, and one entry to compute it.
+"""The method registry (``pcrl.registry``): every update method of the PCRL scheme, by name, and one entry to compute it.
 
 The MOO core's directions (``pcrl_core.methods()``: PreCo, LS, SDMGrad, EPO, CAGrad, MGDA) are read
 from the core; the two re-implemented baselines (``capql-style``, ``pdmorl-style``, see
@@ -48,13 +48,6 @@ class Method:
     """The run-config fields the method reads."""
     augments_reward: bool = False
     """Whether the trainer adds alpha times the policy entropy to every objective's reward (capql-style)."""
-
-
-if not hasattr(pcrl_core, "methods"):  # TEMPORARY-SHIM until the core registry lands
-    pcrl_core.methods = lambda: ("preco", "ls", "sdmgrad", "epo", "cagrad", "mgda")
-    _P = {"preco": ("lam", "eta"), "ls": (), "sdmgrad": ("lam",), "epo": ("eps", "eta"), "cagrad": ("c", "eta"),
-          "mgda": ()}
-    pcrl_core.method_info = lambda n: {"name": n, "uses_values": n in ("preco", "epo", "cagrad"), "params": _P[n]}
 
 
 def _core_method(name: str) -> Method:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pcrl_core
-from pcrl import methods
+from pcrl import registry as methods
 from pcrl.config import RunConfig, make_config
 
 
