@@ -6,6 +6,11 @@ Objectives are maximized everywhere.
 
 from __future__ import annotations
 
+import enum as _enum
+from collections.abc import Sequence as _Sequence
+from typing import Any as _Any
+from typing import TypedDict as _TypedDict
+
 import numpy as np
 import numpy.typing as npt
 
@@ -78,10 +83,9 @@ def min_norm(
 # params lists the scalar keywords of direction() a method reads, in the order lam, eps, c, eta:
 # preco ("lam", "eta"), ls (), sdmgrad ("lam",), epo ("eps", "eta"), cagrad ("c", "eta"), mgda ().
 
-from typing import TypedDict as _TypedDict
 
-class MethodInfo(_TypedDict):
-    """method_info's dict: name, whether p and v are read, and the scalar keywords read."""
+class _MethodInfo(_TypedDict):
+    """method_info's dict (a stub-only type): name, whether p and v are read, the scalar keywords read."""
 
     name: str
     uses_preference: bool
@@ -91,7 +95,7 @@ class MethodInfo(_TypedDict):
 def methods() -> tuple[str, ...]:
     """The core's direction methods in registry order: ('preco', 'ls', 'sdmgrad', 'epo', 'cagrad', 'mgda')."""
 
-def method_info(method: str) -> MethodInfo:
+def method_info(method: str) -> _MethodInfo:
     """What method reads besides J; an unknown name raises ValueError listing methods()."""
 
 def direction(
@@ -194,8 +198,6 @@ def onr(fronts: list[npt.ArrayLike]) -> Array:
 
 # ---- environments and the vector env (bind_envs.cpp) ----
 
-import enum as _enum
-from typing import Any as _Any, Sequence as _Sequence
 
 class ActionKind(_enum.Enum):
     """Whether an env takes a discrete index or a continuous vector."""

@@ -464,7 +464,8 @@ def test_direction_equals_the_per_method_function_bitwise(method, dtype, seed):
     # Without coefficients, and with the defaults of group_directions' keywords.
     np.testing.assert_array_equal(pc.direction(method, J, p, v, **scalars), d_ref, err_msg=f"seed {seed}")
     d_def = pc.direction(method, J, p, v)
-    np.testing.assert_array_equal(d_def, per_method(method, J, p, v, 1.0, 1e-4, 0.5, 0.0, False), err_msg=f"seed {seed}")
+    d_def_ref = per_method(method, J, p, v, 1.0, 1e-4, 0.5, 0.0, False)
+    np.testing.assert_array_equal(d_def, d_def_ref, err_msg=f"seed {seed}")
 
 
 def test_direction_takes_none_for_what_a_method_does_not_read():
