@@ -120,7 +120,7 @@ def test_validate_names_the_field(field, value, match):
     (["train", "--resume", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
     (["eval", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
     (["plot", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
-    (["train", "mo-ant"], "mo-ant has continuous actions, which need td3"),
+    (["train", "mo-ant", "--algo", "ppo"], "mo-ant has continuous actions, which ppo cannot train"),
     (["eval", "x", "--episodes", "0"], "expected a positive integer"),
     (["train", "fruit-tree", "--select-metric", "onr"], "invalid choice: 'onr'"),
     (["eval", "x", "--agent", "worst"], "invalid choice: 'worst'"),

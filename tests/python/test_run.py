@@ -202,8 +202,8 @@ def test_train_raises_clear_errors_on_bad_configs(tmp_path):
         make_config(env="fruit-tree", learning_rate=1e-3)
     with pytest.raises(ValueError, match="method: expected one of preco"):
         make_config(env="fruit-tree", method="sgd")
-    with pytest.raises(ValueError, match="mo-hopper has continuous actions, which need td3"):
-        make_config(env="mo-hopper")
+    with pytest.raises(ValueError, match="mo-hopper has continuous actions, which ppo cannot train"):
+        make_config(env="mo-hopper", algo="ppo")
     with pytest.raises(ValueError, match="config: unknown field"):
         pcrl.train({"version": 2, "env": "fruit-tree", "algo": "ppo", "colour": "red"}, tmp_path / "a")
     with pytest.raises(ValueError, match="config: expected a pcrl.config.RunConfig"):
