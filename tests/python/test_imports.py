@@ -89,3 +89,40 @@ def test_lower_layers_do_not_import_higher_ones(low, high):
                 reach.add(nxt)
                 todo.append(nxt)
     assert high not in reach, f"{low} reaches {high}"
+
+
+def _env_name_comparisons(path: Path) -> list[str]:
+    # `x.env == "fruit-tree"`, `env != "mo-reacher"`, `env in ("fruit-tree", ...)`: branches on an env's name.
+    from pcrl.envs.profiles import PROFILES
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Compare):
+            continue
+        operands = [node.left, *node.comparators]
+        names = [o for o in operands if (isinstance(o, (ast.Name, ast.Attribute))
+                                         and (o.id if isinstance(o, ast.Name) else o.attr).endswith("env"))
+                 or (isinstance(o, ast.Call) and getattr(o.func, "id", "") == "getattr" and len(o.args) > 1
+                     and getattr(o.args[1], "value", None) == "env")]
+        consts = [c.value for o in operands for c in ([o] if isinstance(o, ast.Constant) else
+                  getattr(o, "elts", [])) if isinstance(c, ast.Constant)]
+        if names and any(value in PROFILES for value in consts):
+            found.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno}")
+    return found
+
+
+def test_no_env_name_branches_outside_the_profiles():
+    # Env facts live in the env profiles (pcrl.envs.profiles): code elsewhere asks the profile, never the name.
+    found = [hit for path in sorted(PACKAGE.rglob("*.py")) if path.name != "profiles.py"
+             for hit in _env_name_comparisons(path)]
+    assert not found, "branches on an env name (put the fact in its EnvProfile instead): " + ", ".join(found)
+
+
+def test_the_env_name_check_finds_a_branch(tmp_path):
+    bad = PACKAGE / "_probe_env_branch.py"
+    try:
+        bad.write_text('def f(config, env):\n    return (config.env == "fruit-tree" or env in ("mo-reacher",)\n'
+                       '            or getattr(config, "env", None) != "mo-ant")\n')
+        assert len(_env_name_comparisons(bad)) == 3
+    finally:
+        bad.unlink()
