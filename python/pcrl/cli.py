@@ -38,7 +38,7 @@ class CommandError(Exception):
 def _parser() -> argparse.ArgumentParser:
     """The top-level parser with one sub-parser per command."""
     parser = argparse.ArgumentParser(prog="pcrl", description="Preference-controllable multi-objective RL.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{train,eval,plot,presets,toy,bench}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{train,eval,plot,report,presets,toy,bench}")
 
     envs = ", ".join(f"{name} ({profile.description})" for name, profile in PROFILES.items())
     train = sub.add_parser(
@@ -76,6 +76,13 @@ def _parser() -> argparse.ArgumentParser:
                                       "(Fig. 6).")
     plot.add_argument("run", metavar="RUN", help="run directory")
     plot.add_argument("--out", help="output folder (default: RUN/figures)")
+
+    report = sub.add_parser("report", help="write one self-contained HTML page about a run (or a sweep)",
+                            description="One HTML page that opens offline: the summary, an interactive front, a "
+                                        "preference slider, the figures, the metrics and the config. Given a sweep "
+                                        "directory (one with sweep.json), writes the sweep's report instead.")
+    report.add_argument("path", metavar="RUN", help="run directory (or sweep directory)")
+    report.add_argument("--out", help="the page's path (default: RUN/report.html; runs only)")
 
     sub.add_parser("presets", help="list the presets and what each one sets")
 
@@ -139,13 +146,15 @@ def cmd_train(args: argparse.Namespace) -> int:
     print(f"trained {run_dir} in {result.train_seconds:.1f} s ({result.total_steps} env steps, "
           f"{result.total_updates} updates)")
     if result.metrics is not None:
-        _print_metrics(f"evaluation of {run_dir}", result.metrics)
-    if result.best is not None:
-        best = result.best
-        _print_metrics(f"evaluation of the best agent (round {best['round']}, by {best['metric']}) of {run_dir}",
-                       best["metrics"])
-    for path in result.extra.get("figures", []):
-        print(f"wrote {path}")
+        from pcrl.summary import best_agent_line, summary_text
+
+        print(summary_text(result.config, result.metrics, label=f"evaluation of {run_dir}"))
+        if result.best is not None:
+            print(best_agent_line(result.best))
+    figures = [Path(path) for path in result.extra.get("figures", [])]
+    if figures:
+        print(f"figures in {figures[0].parent}: {', '.join(path.name for path in figures)} "
+              f"(pcrl report {run_dir} writes one HTML page with all of it)")
     return 0
 
 
@@ -156,19 +165,28 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     if args.resolution is not None and not 0.0 < args.resolution <= 1.0:
         raise CommandError(f"eval --resolution: expected a value in (0, 1], got {args.resolution}")
+    from pcrl.summary import summary_text
+
+    configs = [read_config(run) for run in args.runs]
     for run in args.runs:
-        read_config(run)
         model_path(run, args.agent)
-    evaluated = [evaluate_run(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
-                              resolution=args.resolution, which=args.agent) for run in args.runs]
+    evaluated = []
+    for run in args.runs:
+        # One progress line per run (the evaluation takes seconds to minutes).
+        start = time.perf_counter()
+        print(f"evaluating {run} ...", end="", file=sys.stderr, flush=True)
+        evaluated.append(evaluate_run(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
+                                      resolution=args.resolution, which=args.agent))
+        print(f" {time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
     results = [result for result, _ in evaluated]
     if len(results) > 1:
         for result, onr in zip(results, onr_across([r.values for r in results])):
             result.metrics["eval/onr"] = onr
-    for run, (result, stem) in zip(args.runs, evaluated):
+    for run, config, (result, stem) in zip(args.runs, configs, evaluated):
         # The run's own protocol rewrites eval.json; another one gets files of its own.
         write_eval(Path(run), result, stem)
-        _print_metrics(run, result.metrics)
+        agent = " (the best agent)" if args.agent == "best" else ""
+        print(summary_text(config, result.metrics, label=f"{run}{agent}", resolution=args.resolution))
         print(f"wrote {Path(run) / (stem + '.json')}")
     return 0
 
@@ -179,8 +197,38 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from pcrl.plots import plot_run
 
     read_config(args.run)
-    for path in plot_run(Path(args.run), out_dir=args.out):
+    for path in plot_run(Path(args.run), out_dir=args.out, progress=_print_step):
         print(f"wrote {path}")
+    return 0
+
+
+def _print_step(name: str) -> None:
+    """One progress line on stderr for a step of ``pcrl report`` / ``pcrl plot`` (a file about to be written)."""
+    from pcrl import io as pio
+
+    verb = "evaluating the agent for" if name == pio.EVAL_JSON else "writing" if name.endswith(".html") else "drawing"
+    print(f"{verb} {name} ...", file=sys.stderr, flush=True)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``pcrl report``: a run's HTML page, or a sweep's report (``pcrl.sweep.write_report``)."""
+    path = Path(args.path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"report: {str(path)!r} does not exist")
+    if (path / "sweep.json").exists():
+        from pcrl.sweep import write_report as write_sweep_report
+
+        if args.out:
+            raise CommandError("report --out: a sweep's report goes to its own directory; give no --out")
+        for written in write_sweep_report(path):
+            print(f"wrote {written}")
+        return 0
+    from pcrl.loading import read_config
+    from pcrl.report import write_report
+
+    read_config(path)
+    written = write_report(path, args.out, progress=_print_step)
+    print(f"wrote {written} (open it in a browser; it needs no network)")
     return 0
 
 
@@ -218,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return int(toy.main(argv[1:]) or 0)
     args = _parser().parse_args(argv)
-    handlers = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot, "presets": cmd_presets, "bench": cmd_bench}
+    handlers = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot, "report": cmd_report, "presets": cmd_presets,
+                "bench": cmd_bench}
     from pcrl import io as pio
     from pcrl.run import RunError, RunExistsError
 

@@ -105,11 +105,12 @@ for (_k, _method), _row in {**_TABLE1, **_TABLE2}.items():
 
 #: Env -> one line on how the paper's numbers for it compare with pcrl's.
 PAPER_NOTES: dict[str, str] = {
-    "fruit-tree": ("paper: depth unstated (pcrl: 6), HV against the origin; its 5- and 6-objective HVs exceed "
-                   "what any set of leaves reaches, which fits sampled (stochastic) evaluation, not the mode"),
-    "mo-reacher": ("paper: HV reference point unstated and its unit printed as 1e6 and 1e8; "
-                   "compare only HV ratios (e.g. against the random agent) and CS"),
-    "mo-ant-2obj": "paper: HV reference point unstated; compare only HV ratios and CS",
+    "fruit-tree": ("The paper does not state the depth (pcrl: 6) and measures HV from the origin; its 5- and "
+                   "6-objective HVs exceed what any set of leaves reaches, which fits a sampling (stochastic) "
+                   "evaluation's mean returns, not the mode of the policy."),
+    "mo-reacher": ("The paper does not state its HV reference point and prints the HV unit as both 1e6 and 1e8: "
+                   "compare only HV ratios (e.g. against its random agent) and CS."),
+    "mo-ant-2obj": "The paper does not state its HV reference point: compare only HV ratios and CS.",
 }
 
 
@@ -129,6 +130,18 @@ def paper_result(env: str, reward_dim: int, method: str) -> dict[str, Any] | Non
     return out
 
 
+#: Env -> the run settings the paper's numbers for it were measured with (its Fruit-Tree is depth 6).
+PAPER_RUN_SETTINGS: dict[str, dict[str, Any]] = {"fruit-tree": {"depth": 6}}
+
+
+def paper_result_for(config: Any) -> dict[str, Any] | None:
+    """``paper_result`` for a run config, or None when the run's settings differ from the paper's (its depth)."""
+    settings = PAPER_RUN_SETTINGS.get(config.env, {})
+    if any(getattr(config, key) != value for key, value in settings.items()):
+        return None
+    return paper_result(config.env, config.reward_dim, config.method)
+
+
 def paper_settings() -> list[tuple[str, int, str]]:
     """Every (env, reward_dim, method) the paper reports a result for."""
     return [(env, k, method) for env, dims in _RESULTS.items() for k, methods in sorted(dims.items())
@@ -140,4 +153,4 @@ def paper_note(env: str) -> str | None:
     return PAPER_NOTES.get(env)
 
 
-__all__ = ["PAPER_NOTES", "paper_result", "paper_settings", "paper_note"]
+__all__ = ["PAPER_NOTES", "PAPER_RUN_SETTINGS", "paper_result", "paper_result_for", "paper_settings", "paper_note"]

@@ -30,6 +30,7 @@ from __future__ import annotations
 import os
 import random
 import shutil
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -305,13 +306,20 @@ class Run:
             log.close()
         pio.atomic_torch_save(self.run_dir / pio.MODEL_FILE, self.model_state())
 
-    def finish(self, *, evaluate: bool, plots: bool) -> TrainResult:
-        """The final evaluation (eval.json and a metrics record), the figures, and result.json."""
+    def finish(self, *, evaluate: bool, plots: bool, progress: bool = False) -> TrainResult:
+        """The final evaluation (eval.json and a metrics record), the figures, and result.json.
+
+        ``progress`` prints one line per step (the evaluation, each figure) with its time on stderr.
+        """
+        stages = _Stages(progress)
         metrics = None
         if evaluate:
             from pcrl.evaluate import evaluate_agent, write_eval
 
-            result = evaluate_agent(self.trainer.agent(), self.config)
+            cfg = self.config
+            stages.start(f"evaluating the final agent on {_grid_size(cfg)} test preferences "
+                         f"x {cfg.eval_episodes} episode{'s' if cfg.eval_episodes > 1 else ''}")
+            result = evaluate_agent(self.trainer.agent(), cfg)
             write_eval(self.run_dir, result)
             metrics = dict(result.metrics)
             log = pio.MetricsLog(self.run_dir, offset=(self.run_dir / pio.METRICS_FILE).stat().st_size)
@@ -321,12 +329,42 @@ class Run:
         if plots and evaluate:
             from pcrl.plots import plot_run
 
-            figures = [str(path) for path in plot_run(self.run_dir)]
+            figures = [str(path) for path in plot_run(self.run_dir,
+                                                      progress=lambda name: stages.start(f"drawing {name}"))]
+        stages.finish()
         out = TrainResult(run_dir=self.run_dir, config=self.config, metrics=metrics, best=self.best,
                           total_steps=self.trainer.total_steps, total_updates=self.trainer.total_updates,
                           train_seconds=self.train_seconds, extra={"figures": figures})
         pio.atomic_write_json(self.run_dir / RESULT_FILE, out.to_dict())
         return out
+
+
+class _Stages:
+    """Progress of the steps after training: one line per step on stderr, ended with the step's time."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.started: float | None = None
+
+    def start(self, text: str) -> None:
+        """Ends the running step's line and starts one for ``text``."""
+        self.finish()
+        if self.enabled:
+            print(f"{text} ...", end="", file=sys.stderr, flush=True)
+            self.started = time.perf_counter()
+
+    def finish(self) -> None:
+        """Ends the running step's line with its time."""
+        if self.started is not None:
+            print(f" {time.perf_counter() - self.started:.1f} s", file=sys.stderr, flush=True)
+            self.started = None
+
+
+def _grid_size(config: RunConfig) -> int:
+    # The number of test preferences of the run's grid.
+    import pcrl_core
+
+    return len(pcrl_core.preference_grid(config.reward_dim, config.eval_resolution))
 
 
 def _prepare_torch(config: RunConfig) -> None:
@@ -414,8 +452,9 @@ def train(config: RunConfig | dict[str, Any], run_dir: str | os.PathLike | None 
         try:
             if resuming:
                 run.load_checkpoint()
-            run.train_rounds(progress=config.progress if progress is None else progress)
-            result = run.finish(evaluate=evaluate, plots=plots)
+            show = config.progress if progress is None else progress
+            run.train_rounds(progress=show)
+            result = run.finish(evaluate=evaluate, plots=plots, progress=show)
         finally:
             run.trainer.close()
         result.resumed = resuming

@@ -8,7 +8,7 @@ import pytest
 import pcrl_core
 from pcrl import paper
 from pcrl.envs.profiles import PROFILES
-from pcrl.methods import METHOD_NAMES
+from pcrl.registry import METHOD_NAMES
 
 KEYS = {"hypervolume", "hypervolume_std", "cosine_similarity", "cosine_similarity_std", "source"}
 
@@ -75,3 +75,12 @@ def test_unreadable_or_unreported_settings_give_none():
 def test_notes_name_the_reference_point_caveat():
     assert "reference point" in paper.paper_note("mo-reacher")
     assert paper.paper_note("mo-hopper") is None
+
+
+def test_paper_result_for_a_run_config_checks_the_papers_settings():
+    from pcrl.config import make_config
+
+    assert paper.paper_result_for(make_config(reward_dim=5, method="preco")) == paper.paper_result("fruit-tree", 5,
+                                                                                                   "preco")
+    # The paper's Fruit-Tree is depth 6: a depth-5 run has no paper number.
+    assert paper.paper_result_for(make_config(reward_dim=5, depth=5, method="preco")) is None
