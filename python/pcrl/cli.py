@@ -1,4 +1,4 @@
-"""The ``pcrl`` command: train, eval, plot, presets, toy and bench.
+"""The ``pcrl`` command: train, eval, plot, report, presets, toy and bench.
 
 Examples::
 
@@ -7,6 +7,7 @@ Examples::
     pcrl train --resume runs/fruit-tree-6d-preco-s0       # continue after a kill
     pcrl eval runs/fruit-tree-6d-preco-s0 [more runs...]  # HV, CS (+ ONR across runs)
     pcrl plot runs/fruit-tree-6d-preco-s0                 # Fig. 4-style figures
+    pcrl report runs/fruit-tree-6d-preco-s0               # one self-contained HTML page
     pcrl presets                                         # what each preset sets
     pcrl train mo-reacher --method epo --seed 1
 

@@ -174,8 +174,9 @@ def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir
     pairs = list(itertools.combinations(range(m), 2))
     cols = min(3, len(pairs))
     rows = int(np.ceil(len(pairs) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.3 * cols, 3.9 * rows + 0.9), squeeze=False,
-                             layout="constrained")
+    # At least 9 inches wide, so that the colour key and the legend fit under a single panel (m = 2).
+    fig, axes = plt.subplots(rows, cols, figsize=(max(4.3 * cols, 9.0), 3.9 * rows + 0.9 + (cols == 1) * 1.5),
+                             squeeze=False, layout="constrained")
     cmap = plt.get_cmap("plasma")
     for ax, (i, j) in zip(axes.flat, pairs):
         ax.scatter(front[:, i], front[:, j], s=30, facecolors="none", edgecolors=FRONT_COLOUR, linewidths=0.9)
