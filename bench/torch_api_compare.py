@@ -42,7 +42,8 @@ import pcrl_core
 try:
     import torchjd
     from torchjd.aggregation import MGDA as TorchJDMGDA
-    from torchjd.autojac import backward as torchjd_backward, jac_to_grad
+    from torchjd.autojac import backward as torchjd_backward
+    from torchjd.autojac import jac_to_grad
 except ImportError:  # optional bench dependency
     torchjd = None
 
@@ -154,7 +155,8 @@ def agreement(m: int, batch: int) -> dict[str, float]:
     def cos(a, b):
         return float(a @ b / (a.norm() * b.norm()))
     out = {"pcrl.torch mgda batched vs loop": cos(grads["pcrl.torch mgda batched"], grads["pcrl.torch mgda loop"]),
-           "pcrl.torch mgda vs param-level mgda": cos(grads["pcrl.torch mgda batched"], grads["param-level mgda (core)"]),
+           "pcrl.torch mgda vs param-level mgda": cos(grads["pcrl.torch mgda batched"],
+                                                      grads["param-level mgda (core)"]),
            "pcrl.torch preco vs param-level preco": cos(grads["pcrl.torch preco batched"],
                                                         grads["param-level preco (core)"])}
     if torchjd is not None:

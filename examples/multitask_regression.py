@@ -60,7 +60,8 @@ class TwoHeadNet(torch.nn.Module):
         super().__init__()
         self.trunk = torch.nn.Sequential(torch.nn.Linear(dim, hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, 1))
         self.heads = torch.nn.ModuleList(
-            torch.nn.Sequential(torch.nn.Linear(1, hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, 1)) for _ in range(2))
+            torch.nn.Sequential(torch.nn.Linear(1, hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, 1))
+            for _ in range(2))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(N, 2) predictions of the two targets."""
@@ -120,7 +121,8 @@ def run(s: Settings, prefs: np.ndarray, methods: tuple[str, ...] = ("preco", "ls
     out: dict[str, dict] = {}
     for method in methods:
         values = np.array([evaluate(train(p, method, data, s), data) for p in prefs])
-        out[method] = {"values": values, "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)])}
+        out[method] = {"values": values,
+                       "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)])}
     middle = evaluate(train(np.array([0.5, 0.5]), "preco", data, s), data)
     out["fixed-p"] = {"values": np.tile(middle, (len(prefs), 1)),
                       "cs": np.array([pcrl_core.cosine_similarity(p, middle) for p in prefs])}
@@ -135,7 +137,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--prefs", type=int, default=5, help="number of preferences p1 = 0.1 .. 0.9")
     parser.add_argument("--methods", default="preco,ls", help="comma-separated pcrl.torch.METHODS")
     parser.add_argument("--json", default=None, help="write the results to this file")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (the models are tiny: 1 is fastest)")
     args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
     s = Settings(**{k: getattr(args, k) for k in asdict(Settings())})
     p1 = np.linspace(0.1, 0.9, args.prefs)
     prefs = np.column_stack([p1, 1.0 - p1])
@@ -150,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"settings": asdict(s), "prefs": prefs.tolist(),
-                       "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()}}, f, indent=1)
+                       "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()}},
+                      f, indent=1)
     return 0
 
 

@@ -204,7 +204,8 @@ def run(s: Settings, prefs: np.ndarray, methods: tuple[str, ...] = ("preco", "ls
     out = {}
     for name, (model, fixed_input) in models.items():
         values = evaluate(model, prefs, s, fixed_input)
-        out[name] = {"values": values, "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)])}
+        out[name] = {"values": values,
+                       "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)])}
     return out
 
 
@@ -216,7 +217,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--prefs", type=int, default=5, help="number of test preferences p1 = 0.1 .. 0.9")
     parser.add_argument("--methods", default="preco,ls", help="comma-separated pcrl.torch.METHODS")
     parser.add_argument("--json", default=None, help="write the results to this file")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (the models are tiny: 1 is fastest)")
     args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
     s = Settings(**{k: getattr(args, k) for k in asdict(Settings())})
     p1 = np.linspace(0.1, 0.9, args.prefs)
     prefs = np.column_stack([p1, 1.0 - p1])
@@ -231,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"settings": asdict(s), "prefs": prefs.tolist(),
-                       "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()}}, f, indent=1)
+                       "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()}},
+                      f, indent=1)
     return 0
 
 

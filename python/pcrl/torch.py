@@ -18,11 +18,13 @@ What it does, in order:
 1. **Jacobian.** J[i] = d objective_i / d outputs (flattened; several output tensors are
    concatenated in order) by reverse-mode autograd. ``jacobian_mode="auto"`` (the default)
    takes what ``bench/torch_api_compare.py`` measured faster: for m >= 3 all m rows in one
-   vectorized backward (``torch.autograd.grad(..., is_grads_batched=True)``, 1.1-4.8x faster
-   than one backward per objective), for m = 2 one backward per objective (up to 1.2x faster
-   there); it falls back to the loop where an operation has no batched backward. "batched"
-   and "loop" force one way. ``torch.func.jacrev`` was slower than both. Only the graph
-   between the objectives and the outputs is differentiated here, not the model.
+   vectorized backward (``torch.autograd.grad(..., is_grads_batched=True)``; level with one
+   backward per objective at m = 3, 1.04-1.66x faster at m = 4-6), for m = 2 one backward per
+   objective (1.1-1.2x faster there); it falls back to the loop where an operation has no
+   batched backward. "batched" and "loop" force one way. ``torch.func.jacrev`` (which would
+   need the objectives as a function of the outputs) was slower than the better of the two
+   in 11 of 12 cases. Only the graph between the objectives and the outputs is
+   differentiated here, not the model.
 2. **Direction.** The core turns J into the coefficients c (one m-vector per preference) and
    the output-space ascent direction d = J^T c (``pcrl_core.direction`` for one preference,
    ``pcrl_core.group_directions`` for a batch mixing preferences), for every core method:
@@ -78,8 +80,8 @@ from __future__ import annotations
 import math
 import warnings
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence, Union
 
 import numpy as np
 import torch
@@ -98,7 +100,8 @@ JACOBIAN_MODES: tuple[str, ...] = ("auto", "batched", "loop")
 #: Tolerance on the sum of a preference's entries (the core's).
 SIMPLEX_TOL = 1e-6
 
-Tensors = Union[torch.Tensor, Sequence[torch.Tensor]]
+#: One tensor or a sequence of tensors (outputs, references).
+Tensors = torch.Tensor | Sequence[torch.Tensor]
 
 
 @dataclass
@@ -113,7 +116,7 @@ class Update:
     """(G, m) float64 value estimate v the direction used for each preference."""
     preferences: torch.Tensor
     """(G, m) float64 preferences, one row per group."""
-    groups: Optional[torch.Tensor]
+    groups: torch.Tensor | None
     """(N,) int64 group of each sample, or None for a single preference."""
     jacobian: torch.Tensor
     """(m, B) output-level Jacobian J (row i: gradient of objective i)."""
@@ -147,7 +150,7 @@ class ValueEstimate:
         """Forgets every estimate."""
         self._values.clear()
 
-    def get(self, p: Sequence[float]) -> Optional[np.ndarray]:
+    def get(self, p: Sequence[float]) -> np.ndarray | None:
         """The current estimate (m,) for preference p, or None if p has none."""
         value = self._values.get(tuple(np.asarray(p, dtype=np.float64).tolist()))
         return None if value is None else value.copy()
@@ -201,7 +204,8 @@ def _as_tensor_list(outputs: Tensors) -> list[torch.Tensor]:
         if not t.is_floating_point():
             raise ValueError(f"{name}: expected a floating-point tensor, got dtype {t.dtype}")
         if not t.requires_grad:
-            raise ValueError(f"{name}: expected a tensor that requires grad (the model's output), got one that does not")
+            raise ValueError(f"{name}: expected a tensor that requires grad (the model's output), "
+                             "got one that does not")
         if t.numel() == 0:
             raise ValueError(f"{name}: expected a non-empty tensor, got shape {tuple(t.shape)}")
     return items
@@ -229,7 +233,8 @@ def _objective_tensor(objectives: Tensors) -> tuple[torch.Tensor, bool]:
     if obj.dim() == 2 and obj.shape[0] < 1:
         raise ValueError(f"objectives: expected N >= 1 samples, got shape {tuple(obj.shape)}")
     if obj.device.type != "cpu":
-        raise ValueError(f"objectives: expected CPU tensors (pcrl's core runs on the CPU), got a tensor on {obj.device}")
+        raise ValueError(f"objectives: expected CPU tensors (pcrl's core runs on the CPU), "
+                         f"got a tensor on {obj.device}")
     if not obj.is_floating_point():
         raise ValueError(f"objectives: expected floating-point values, got dtype {obj.dtype}")
     if not obj.requires_grad:
@@ -261,7 +266,7 @@ def _as_float64(x, name: str) -> np.ndarray:
         raise ValueError(f"{name}: expected an array of numbers, got {type(x).__name__} ({e})") from None
 
 
-def _preferences(p, groups, m: int, n_samples: Optional[int]) -> tuple[np.ndarray, Optional[np.ndarray], str]:
+def _preferences(p, groups, m: int, n_samples: int | None) -> tuple[np.ndarray, np.ndarray | None, str]:
     """Checked (P (G, m), sample groups (N,) or None, form) from the user's p and groups.
 
     form is "single" (p (m,)), "grouped" (p (G, m) with groups) or "per-sample" (p (N, m)).
@@ -282,7 +287,8 @@ def _preferences(p, groups, m: int, n_samples: Optional[int]) -> tuple[np.ndarra
     if groups is None:
         # One preference per sample: group identical rows.
         if n_samples is not None and P.shape[0] != n_samples:
-            raise ValueError(f"p: expected one row per sample, shape ({n_samples}, {m}) (the outputs' first dimension), "
+            raise ValueError(f"p: expected one row per sample, shape ({n_samples}, {m}) "
+                             "(the outputs' first dimension), "
                              f"got {P.shape}; pass groups to give (G, {m}) rows")
         unique, inverse = np.unique(P, axis=0, return_inverse=True)
         return np.ascontiguousarray(unique), inverse.reshape(-1).astype(np.int64), "per-sample"
@@ -326,7 +332,8 @@ def jacobian(objectives: Tensors, outputs: Tensors, *, mode: str = "auto") -> to
     the faster of the two in ``bench/torch_api_compare.py``). The graph is kept (the model
     part is not touched), so the outputs can be backpropagated afterwards. J has the outputs'
     dtype (float32 for float16/bfloat16 outputs, float64 if any output is float64) and is
-    C-contiguous; for one output tensor it is the autograd result itself, without a copy.
+    C-contiguous, ready for the core without a copy: for one output tensor and the vectorized
+    backward it is autograd's result itself; the loop stacks its m rows (one copy of m x B).
 
     Raises ValueError for non-finite objectives or gradients and for objectives that do not
     depend on the outputs.
@@ -367,7 +374,7 @@ def jacobian(objectives: Tensors, outputs: Tensors, *, mode: str = "auto") -> to
     _check_dependence(J, obj, outs, objectives if from_sequence else None)
     if not bool(torch.isfinite(J).all()):
         bad = sorted({int(i) for i in torch.nonzero(~torch.isfinite(J))[:, 0]})
-        raise ValueError(f"objectives: expected finite gradients with respect to the outputs, got non-finite entries in "
+        raise ValueError("objectives: expected finite gradients with respect to the outputs, got non-finite entries in "
                          f"the gradient of objective(s) {bad}")
     return J
 
@@ -485,8 +492,8 @@ def _as_reference(reference: Tensors, outs: list[torch.Tensor]) -> list[torch.Te
     return [r.detach() for r in refs]
 
 
-def apply_direction(outputs: Tensors, d: torch.Tensor, *, trust_region: Optional[float] = None,
-                    reference: Optional[Tensors] = None, grad_scaler=None, inputs=None,
+def apply_direction(outputs: Tensors, d: torch.Tensor, *, trust_region: float | None = None,
+                    reference: Tensors | None = None, grad_scaler=None, inputs=None,
                     retain_graph: bool = False) -> float:
     """Backpropagates the ascent direction d (B,) through the model; returns the trust region's clipped fraction.
 
@@ -529,9 +536,12 @@ def apply_direction(outputs: Tensors, d: torch.Tensor, *, trust_region: Optional
 # ---- the whole step ----------------------------------------------------------------------
 
 
-def _group_means(values: torch.Tensor, groups: Optional[np.ndarray], n_groups: int, name: str) -> np.ndarray:
+def _group_means(values: torch.Tensor, groups: np.ndarray | None, n_groups: int, name: str) -> np.ndarray:
     """(G, m) float64 means of per-sample rows (N, m) over each group (or of one (m,) row)."""
-    x = values.detach().to(torch.float64).numpy() if isinstance(values, torch.Tensor) else np.asarray(values, np.float64)
+    if isinstance(values, torch.Tensor):
+        x = values.detach().to(torch.float64).numpy()
+    else:
+        x = np.asarray(values, np.float64)
     if x.ndim == 1:
         return x.reshape(1, -1)
     if groups is None:
@@ -546,8 +556,8 @@ def _group_means(values: torch.Tensor, groups: Optional[np.ndarray], n_groups: i
 
 def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *, lam: float = 1.0, v=None,
              groups=None, eps: float = 1e-4, c: float = 0.5, eta: float = 0.0,
-             trust_region: Optional[float] = None, reference: Optional[Tensors] = None,
-             value_estimate: Optional[ValueEstimate] = None, grad_scaler=None, inputs=None,
+             trust_region: float | None = None, reference: Tensors | None = None,
+             value_estimate: ValueEstimate | None = None, grad_scaler=None, inputs=None,
              retain_graph: bool = False, jacobian_mode: str = "auto") -> Update:
     """One preference-controlled update: output-level Jacobian, the core's direction, backprop into ``.grad``.
 
@@ -579,7 +589,8 @@ def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *,
         n_samples = outs[0].shape[0] if outs[0].dim() > 0 else None
         for k, t in enumerate(outs):
             if t.dim() == 0 or t.shape[0] != n_samples:
-                raise ValueError(f"outputs[{k}]: expected the samples along the first dimension, shape ({n_samples}, ...) "
+                raise ValueError(f"outputs[{k}]: expected the samples along the first dimension, "
+                                 f"shape ({n_samples}, ...) "
                                  f"like outputs[0], got {tuple(t.shape)}")
     P, sample_groups, form = _preferences(p, groups, m, n_samples)
     n_groups = P.shape[0]
@@ -612,7 +623,8 @@ def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *,
     clipped = apply_direction(outs, d, trust_region=trust_region, reference=reference, grad_scaler=grad_scaler,
                               inputs=inputs, retain_graph=retain_graph)
     return Update(direction=d, coeffs=C, values=torch.from_numpy(np.ascontiguousarray(V)),
-                  preferences=torch.from_numpy(P), groups=None if sample_groups is None else torch.from_numpy(sample_groups),
+                  preferences=torch.from_numpy(P),
+                  groups=None if sample_groups is None else torch.from_numpy(sample_groups),
                   jacobian=J.detach(), clipped=clipped)
 
 

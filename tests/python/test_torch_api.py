@@ -9,7 +9,7 @@ differences in float64.
 from __future__ import annotations
 
 import importlib.util
-import subprocess
+import json
 import sys
 from pathlib import Path
 
@@ -31,7 +31,8 @@ class Net(torch.nn.Module):
         """Seeded layers in the given dtype."""
         super().__init__()
         torch.manual_seed(0)
-        self.body = torch.nn.Sequential(torch.nn.Linear(4, 16), torch.nn.Tanh(), torch.nn.Linear(16, 8), torch.nn.Tanh())
+        self.body = torch.nn.Sequential(torch.nn.Linear(4, 16), torch.nn.Tanh(), torch.nn.Linear(16, 8),
+                                        torch.nn.Tanh())
         self.head_a = torch.nn.Linear(8, 3)
         self.head_b = torch.nn.Linear(8, 2)
         self.unused = torch.nn.Linear(4, 4)
@@ -559,16 +560,15 @@ def test_preference_lm_example_follows_p(one_thread):
     assert results["preco"]["cs"].min() > 0.95, results["preco"]["cs"]
 
 
-@pytest.mark.parametrize("name, extra", [("multitask_regression", []), ("preference_lm", ["--pretrain-steps", "5",
-                                                                                              "--epochs", "2"])])
-def test_example_scripts_run(name, extra, tmp_path):
+@pytest.mark.parametrize("name, extra", [("multitask_regression", []),
+                                         ("preference_lm", ["--pretrain-steps", "5", "--epochs", "2",
+                                                            "--eval-samples", "32"])])
+def test_example_command_lines(name, extra, tmp_path, capsys, one_thread):
+    # The scripts' main() as `python examples/<name>.py ...` runs it, in this process to save start-up.
     out = tmp_path / "result.json"
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / f"{name}.py"), "--steps", "5", "--prefs", "2",
-                           "--methods", "preco", "--json", str(out), *extra], capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert "mean CS preco:" in proc.stdout and "mean CS fixed-p:" in proc.stdout
-    import json
-
+    assert load_example(name).main(["--steps", "5", "--prefs", "2", "--methods", "preco", "--json", str(out),
+                                    *extra]) == 0
+    printed = capsys.readouterr().out
+    assert "mean CS preco:" in printed and "mean CS fixed-p:" in printed
     data = json.loads(out.read_text())
     assert len(data["results"]["preco"]["cs"]) == 2 and data["settings"]["steps"] == 5
