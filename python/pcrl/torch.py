@@ -67,10 +67,11 @@ Preferences and values:
 Trust region (eq. 25 / 33): ``trust_region=eps`` with ``reference=`` the outputs at the
 start of the update (e.g. the first of several epochs on one batch, ``outputs.detach()``)
 backpropagates the gradient of clip(outputs, reference - eps, reference + eps) . d: entries
-that have moved more than eps from the reference get no gradient, so every output entry
-stays within eps of where the direction was computed (||outputs - reference|| <=
-sqrt(B) eps). ``apply_direction`` backpropagates a direction kept from an earlier step the
-same way (PPO-style epochs with a fixed d).
+that have moved more than eps from the reference get no gradient, so the direction stops
+pushing an output entry once it is eps away from where d was computed (the paper's
+||outputs - reference|| <= sqrt(B) eps region, as far as the entries' shared parameters
+allow, like PPO's clip). ``apply_direction`` backpropagates a direction kept from an earlier
+step the same way (PPO-style epochs with a fixed d).
 
 Tensors must live on the CPU (the core is a CPU library): other devices get a ValueError.
 """
@@ -615,7 +616,6 @@ def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *,
     # The core's direction: one preference, or one coefficient vector per group of columns.
     if sample_groups is None:
         d, C = direction(J, P[0], method, v=V[0], lam=lam, eps=eps, c=c, eta=eta)
-        column_groups = None
     else:
         per_sample = [t.numel() // n_samples for t in outs]
         column_groups = np.concatenate([np.repeat(sample_groups, k) for k in per_sample])
