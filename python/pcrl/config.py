@@ -112,6 +112,72 @@ class PPOConfig:
         need(self.max_grad_norm >= 0, "max_grad_norm", ">= 0")
 
 
+@dataclass
+class TD3Config:
+    """PCRL-TD3's hyper-parameters (defaults: the paper's Tables 8 and 10; pcrl's own choices are noted)."""
+
+    gamma: float = 0.99
+    """Discount factor of the critics' targets."""
+    lr: float = 3e-4
+    """Adam learning rate of the actor and of the critics."""
+    hidden_layers: int = 3
+    """Number of hidden layers of the actor and of each critic."""
+    hidden_units: int = 256
+    """Units per hidden layer (ReLU)."""
+    total_steps: int = 1_000_000
+    """Env steps of the whole run (the paper does not state its budget; 1e6 is TD3's usual MuJoCo budget)."""
+    steps_per_round: int = 1000
+    """Env steps of one round (checkpoint, resume and selection unit); a round starts fresh episodes."""
+    num_envs: int = 1
+    """Parallel envs collecting transitions, each with its own preference (one update per env step in all)."""
+    batch_size: int = 256
+    """Transitions per update, sampled uniformly from the replay buffer."""
+    buffer_size: int = 1_000_000
+    """Replay buffer capacity in transitions (allocated up to total_steps only)."""
+    start_steps: int = 2500
+    """Env steps with uniformly random actions before the first update."""
+    exploration_noise: float = 0.1
+    """Std of the Gaussian exploration noise N(0, sigma^2), in units of half the action range."""
+    policy_noise: float = 0.2
+    """Std of the target policy smoothing noise (TD3's 0.2; Tables 8 and 10 list only the clip)."""
+    noise_clip: float = 0.5
+    """Clip of the target policy smoothing noise."""
+    policy_delay: int = 2
+    """Critic updates per actor (and target network) update."""
+    tau: float = 5e-3
+    """Target network update rate (Polyak averaging)."""
+    preference_groups: int = 8
+    """K preferences per batch: each sampled transition gets one of K fresh uniform p (0: its episode's own p)."""
+    value_states: int = 8
+    """Episode-start states per preference group over which v = Q_1(s_0, mu(s_0, p), p) is averaged (eq. 4)."""
+    direction_scale: str = "none"
+    """Scaling of d: none (the core's d, the paper's) or group (each preference group's part to unit RMS)."""
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field whose value is out of range."""
+        need = lambda ok, name, expected: _need(self, ok, name, expected)  # noqa: E731
+        need(0.0 < self.gamma <= 1.0, "gamma", "a value in (0, 1]")
+        need(self.lr > 0, "lr", "> 0")
+        need(self.hidden_layers >= 1, "hidden_layers", ">= 1")
+        need(self.hidden_units >= 1, "hidden_units", ">= 1")
+        need(self.total_steps >= 1, "total_steps", ">= 1")
+        need(self.num_envs >= 1, "num_envs", ">= 1")
+        need(self.steps_per_round >= self.num_envs and self.steps_per_round % self.num_envs == 0, "steps_per_round",
+             f"a positive multiple of num_envs ({self.num_envs})")
+        need(self.batch_size >= 1, "batch_size", ">= 1")
+        need(self.buffer_size >= self.batch_size, "buffer_size", f">= batch_size ({self.batch_size})")
+        need(self.start_steps >= 0, "start_steps", ">= 0")
+        need(self.exploration_noise >= 0, "exploration_noise", ">= 0")
+        need(self.policy_noise >= 0, "policy_noise", ">= 0")
+        need(self.noise_clip >= 0, "noise_clip", ">= 0")
+        need(self.policy_delay >= 1, "policy_delay", ">= 1")
+        need(0.0 < self.tau <= 1.0, "tau", "a value in (0, 1]")
+        need(0 <= self.preference_groups <= self.batch_size, "preference_groups",
+             f"0 (each transition's own p) or 1..batch_size ({self.batch_size})")
+        need(self.value_states >= 1, "value_states", ">= 1")
+        need(self.direction_scale in ("none", "group"), "direction_scale", "none or group")
+
+
 @dataclass(frozen=True)
 class AlgoSpec:
     """One training algorithm: its hyper-parameter config, its module and the actions it trains."""
@@ -132,6 +198,9 @@ class AlgoSpec:
 ALGOS: dict[str, AlgoSpec] = {
     "ppo": AlgoSpec("ppo", PPOConfig, "pcrl.algos.ppo", "discrete",
                     "PCRL-PPO: a preference-conditioned categorical policy with a policy-level MOO update"),
+    "td3": AlgoSpec("td3", TD3Config, "pcrl.algos.td3", "continuous",
+                    "PCRL-TD3: a preference-conditioned deterministic policy, twin m-output critics, the MOO "
+                    "direction on grad_a Q (capql-style: a SAC-based baseline)"),
 }
 
 #: The hyper-parameter config of each training algorithm.
@@ -145,7 +214,7 @@ class RunConfig:
     env: str = "fruit-tree"
     """Environment short name (an env profile: fruit-tree, mo-reacher, mo-hopper, mo-hopper-2obj, mo-ant, mo-ant-2obj)."""
     algo: str = "auto"
-    """Training algorithm: auto (the one that fits the env's action space) or ppo."""
+    """Training algorithm: auto (the one that fits the env's action space), ppo (discrete actions) or td3 (continuous)."""
     method: str = "preco"
     """Update method: preco, ls, sdmgrad, epo, cagrad, mgda, capql-style or pdmorl-style."""
     seed: int = 0
@@ -446,6 +515,7 @@ __all__ = [
     "ALGOS",
     "SETTING_CHOICES",
     "PPOConfig",
+    "TD3Config",
     "RunConfig",
     "run_fields",
     "make_config",

@@ -5,11 +5,14 @@ algorithm alike); ``pcrl train ENV --preset NAME`` applies them over the default
 flags over the preset. Without ``--preset`` an env gets its paper preset (its profile's
 ``paper_preset``), if it has one.
 
-The paper presets follow its hyper-parameter tables (App. D): ``fruit-tree`` is Table 13 and
-``mo-reacher`` Table 12. Where a table is silent (the lambda schedule for Fruit-Tree, the number of
-parallel envs), the choice is pcrl's own and the field's docstring says so. Two values differ from
-Table 13 on purpose: the entropy coefficient (0.3, not 0.001) and the per-preference normalization
-of d. With Table 13's values every method here collapses to one deterministic leaf within a few
+The paper presets follow its hyper-parameter tables (App. D): ``fruit-tree`` is Table 13,
+``mo-reacher`` Table 12, ``mo-hopper`` Table 10 and ``mo-ant`` Table 8 (each for the 2- and the
+3-objective variant; their TD3 values are ``pcrl.config.TD3Config``'s defaults, so the presets set
+the run's part: 500-step episodes, the lambda schedule, CAGrad's c, 10 evaluation episodes).
+Where a table is silent (the lambda schedule for Fruit-Tree, the number of parallel envs), the
+choice is pcrl's own and the field's docstring says so. Two values differ from Table 13 on
+purpose: the entropy coefficient (0.3, not 0.001) and the per-preference normalization of d.
+With Table 13's values every method here collapses to one deterministic leaf within a few
 rounds (bench/RESULTS.md, issue 6); the exact table is the preset ``fruit-tree-table13``.
 """
 
@@ -48,6 +51,25 @@ _REACHER_TABLE12: dict[str, Any] = {
     "checkpoint_every": 1,
 }
 
+#: MO-Hopper's Table 10 (the TD3 values are TD3Config's defaults): 500-step episodes, lambda 3 -> 11,
+#: EPO eps 3e-4, CAGrad c = 0.1, 10 evaluation episodes; capql-style's SAC temperature 0.2 is pcrl's
+#: choice (SAC's usual fixed alpha; the paper gives none for its continuous CAPQL runs).
+_HOPPER_TABLE10: dict[str, Any] = {
+    "max_episode_steps": 500,
+    "lam_start": 3.0,
+    "lam_end": 11.0,
+    "epo_eps": 3e-4,
+    "cagrad_c": 0.1,
+    "entropy_alpha": 0.2,
+    "eval_episodes": 10,
+}
+
+#: MO-Ant's Table 8: as MO-Hopper's, with lambda 1 -> 5 and CAGrad c = 0.2 (App. D.1).
+_ANT_TABLE8: dict[str, Any] = {**_HOPPER_TABLE10, "lam_start": 1.0, "lam_end": 5.0, "cagrad_c": 0.2}
+
+#: The quick locomotion budget: 5000 env steps (1000 of them random), 2 evaluation episodes per preference.
+_LOCOMOTION_QUICK: dict[str, Any] = {"total_steps": 5000, "start_steps": 1000, "eval_episodes": 2}
+
 #: Every preset, by name.
 PRESETS: dict[str, Preset] = {
     "fruit-tree": Preset(
@@ -57,10 +79,19 @@ PRESETS: dict[str, Preset] = {
         "fruit-tree-table13", "Table 13 exactly (entropy 0.001, d as the core gives it): collapses to one leaf here",
         {"fruit-tree": {"entropy_coef": 0.001, "direction_normalization": "none"}}),
     "mo-reacher": Preset("mo-reacher", "the paper's Table 12", {"mo-reacher": dict(_REACHER_TABLE12)}),
+    "mo-hopper": Preset("mo-hopper", "the paper's Table 10 (PCRL-TD3)",
+                        {"mo-hopper": dict(_HOPPER_TABLE10), "mo-hopper-2obj": dict(_HOPPER_TABLE10)}),
+    "mo-ant": Preset("mo-ant", "the paper's Table 8 (PCRL-TD3)",
+                     {"mo-ant": dict(_ANT_TABLE8), "mo-ant-2obj": dict(_ANT_TABLE8)}),
     "quick": Preset(
-        "quick", "a small budget for a first run (Fruit-Tree: a third of Table 13's, about a minute on two cores)",
+        "quick", "a small budget for a first run (Fruit-Tree: a third of Table 13's, about a minute on two cores; "
+                 "MuJoCo locomotion: 5000 TD3 steps, a minute or two)",
         {"fruit-tree": {"num_preference_samples": 1000, "episodes_per_preference": 20, "checkpoint_every": 5},
-         "mo-reacher": {**_REACHER_TABLE12, "num_preference_samples": 40, "episodes_per_preference": 2}}),
+         "mo-reacher": {**_REACHER_TABLE12, "num_preference_samples": 40, "episodes_per_preference": 2},
+         "mo-hopper": {**_HOPPER_TABLE10, **_LOCOMOTION_QUICK},
+         "mo-hopper-2obj": {**_HOPPER_TABLE10, **_LOCOMOTION_QUICK},
+         "mo-ant": {**_ANT_TABLE8, **_LOCOMOTION_QUICK},
+         "mo-ant-2obj": {**_ANT_TABLE8, **_LOCOMOTION_QUICK}}),
 }
 
 

@@ -1,12 +1,17 @@
-"""Preference-conditioned networks of PCRL-PPO and the observation scaling they read.
+"""Preference-conditioned networks of PCRL-PPO and PCRL-TD3 and the observation scaling they read.
 
-Both networks take the pair (s, p): the (scaled) observation concatenated with the
-preference. The actor outputs the logits of a categorical policy pi(a | s, p); the critic
-outputs m values, one per objective (v(s, p) of eq. 27). Paper default: 3 hidden layers of
-256 ReLU units each (tables 12 and 13).
+Every network takes the pair (s, p): the (scaled) observation concatenated with the
+preference. PPO's actor outputs the logits of a categorical policy pi(a | s, p); its critic
+outputs m values, one per objective (v(s, p) of eq. 27). For continuous actions (TD3) the
+actor is a deterministic mu(s, p) squashed into the action bounds, the SAC-based baseline's
+actor a tanh-squashed Gaussian, and the critic a pair of Q(s, a, p) networks with m outputs
+each, evaluated together as one batched matmul per layer (``TwinCritic``). Paper default: 3
+hidden layers of 256 ReLU units each (tables 8, 10, 12 and 13).
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from torch import nn
@@ -97,4 +102,201 @@ class Critic(nn.Module):
         return self.body(torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1))
 
 
-__all__ = ["mlp", "ObsTransform", "Actor", "Critic"]
+
+
+class SquashedActionScale(nn.Module):
+    """Maps tanh outputs in [-1, 1] onto the action box [low, high] (buffers, no parameters)."""
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor):
+        super().__init__()
+        low = torch.as_tensor(low, dtype=torch.float32).reshape(-1)
+        high = torch.as_tensor(high, dtype=torch.float32).reshape(-1)
+        if low.shape != high.shape or not bool(torch.all(torch.isfinite(low) & torch.isfinite(high) & (high > low))):
+            raise ValueError(f"action bounds: expected finite low < high of one shape, got {low.tolist()} and "
+                             f"{high.tolist()}")
+        self.register_buffer("scale", (high - low) / 2.0)
+        self.register_buffer("centre", (high + low) / 2.0)
+
+    def forward(self, squashed: torch.Tensor) -> torch.Tensor:
+        """Returns centre + scale * squashed."""
+        return self.centre + self.scale * squashed
+
+
+class DeterministicActor(nn.Module):
+    """TD3's deterministic policy mu(s, p): an MLP from [scaled s, p] to tanh-squashed actions in the box."""
+
+    def __init__(self, obs_dim: int, reward_dim: int, low: torch.Tensor, high: torch.Tensor, hidden_layers: int = 3,
+                 hidden_units: int = 256, transform: ObsTransform | None = None):
+        super().__init__()
+        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
+        self.bounds = SquashedActionScale(low, high)
+        self.action_dim = int(self.bounds.scale.numel())
+        self.body = mlp(self.transform.out_dim + reward_dim, self.action_dim, hidden_layers, hidden_units)
+
+    def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """Returns the actions (..., action_dim), inside [low, high]."""
+        x = torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
+        return self.bounds(torch.tanh(self.body(x)))
+
+
+#: Bounds of the Gaussian actor's log standard deviation (the usual SAC range).
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class GaussianActor(nn.Module):
+    """A tanh-squashed Gaussian policy pi(a | s, p) (SAC): an MLP from [scaled s, p] to mean and log std."""
+
+    def __init__(self, obs_dim: int, reward_dim: int, low: torch.Tensor, high: torch.Tensor, hidden_layers: int = 3,
+                 hidden_units: int = 256, transform: ObsTransform | None = None):
+        super().__init__()
+        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
+        self.bounds = SquashedActionScale(low, high)
+        self.action_dim = int(self.bounds.scale.numel())
+        self.body = mlp(self.transform.out_dim + reward_dim, 2 * self.action_dim, hidden_layers, hidden_units)
+
+    def distribution(self, obs: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns the pre-squash mean and log std (..., action_dim); the log std lies in [LOG_STD_MIN, LOG_STD_MAX]."""
+        out = self.body(torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1))
+        mean, raw = out.split(self.action_dim, dim=-1)
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(raw) + 1.0)
+        return mean, log_std
+
+    def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """Returns the deterministic action: the squashed mean, inside [low, high]."""
+        mean, _ = self.distribution(obs, p)
+        return self.bounds(torch.tanh(mean))
+
+    def sample(self, obs: torch.Tensor, p: torch.Tensor, generator: torch.Generator | None = None
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns a reparameterized action sample and its log density log pi(a | s, p) (...,).
+
+        a = centre + scale * tanh(mean + std * eps) with eps ~ N(0, I) drawn from ``generator``; the
+        density includes the tanh and scale Jacobians.
+        """
+        mean, log_std = self.distribution(obs, p)
+        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+        u = mean + log_std.exp() * eps
+        squashed = torch.tanh(u)
+        # Gaussian log density of u, minus log |d a / d u| = log scale + log (1 - tanh^2 u).
+        log_prob = (-0.5 * eps.pow(2) - log_std - 0.5 * math.log(2.0 * math.pi)).sum(-1)
+        log_prob = log_prob - (2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))).sum(-1)
+        log_prob = log_prob - torch.log(self.bounds.scale).sum()
+        return self.bounds(squashed), log_prob
+
+
+class TwinCritic(nn.Module):
+    """TD3's twin critics Q_1, Q_2 (s, a, p), each with m outputs, as one stacked network.
+
+    Layer l holds the weights of both critics as one (2, in, out) tensor, so both are evaluated
+    with one batched matmul per layer (``torch.baddbmm``) instead of two passes. Initialization
+    is ``nn.Linear``'s (weights and biases uniform in +-1/sqrt(in)), independently for each critic.
+    ``q1_with_action_jacobian`` gives Q_1 and its action Jacobian d Q_1i / d a (eq. 26) without
+    autograd, by one reverse pass over the m objectives stacked as rows.
+    """
+
+    def __init__(self, obs_dim: int, reward_dim: int, action_dim: int, hidden_layers: int = 3,
+                 hidden_units: int = 256, transform: ObsTransform | None = None):
+        super().__init__()
+        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
+        self.reward_dim = int(reward_dim)
+        self.action_dim = int(action_dim)
+        self.obs_width = self.transform.out_dim
+        widths = [self.obs_width + self.action_dim + self.reward_dim] + [hidden_units] * hidden_layers + [reward_dim]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        # nn.Linear's default init, drawn for critic 1 then critic 2, layer by layer.
+        for width_in, width_out in zip(widths, widths[1:]):
+            bound = 1.0 / math.sqrt(width_in)
+            self.weights.append(nn.Parameter(torch.empty(2, width_in, width_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(2, 1, width_out).uniform_(-bound, bound)))
+
+    def inputs(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """The critics' input rows [scaled s, a, p] (B, in)."""
+        return torch.cat((self.transform(obs), a.to(torch.float32), p.to(torch.float32)), dim=-1)
+
+    def forward(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """Returns both critics' values (2, B, m) for a batch of (s, a, p)."""
+        x = self.inputs(obs, a, p)
+        h = x.unsqueeze(0).expand(2, *x.shape)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = torch.relu(h)
+        return h
+
+    def q1(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """Returns the first critic's values (B, m)."""
+        h = self.inputs(obs, a, p)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.addmm(b[0], h, w[0])
+            if i < last:
+                h = torch.relu(h)
+        return h
+
+    @torch.no_grad()
+    def squared_error_backward(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor, target: torch.Tensor
+                               ) -> torch.Tensor:
+        """Sets each parameter's ``.grad`` to that of the TD loss and returns the loss (a 0-d tensor).
+
+        The loss is sum over both critics and the m objectives of the batch mean of
+        (Q_k(s, a, p) - target)^2, target (B, m) held fixed. Forward and backward are written out
+        (one batched matmul per layer and pass, in-place ReLU masks) instead of going through
+        autograd; the gradients are autograd's (the tests compare them).
+        """
+        x = self.inputs(obs, a, p)
+        batch = x.shape[0]
+        layers = len(self.weights)
+        # Forward pass, keeping each layer's input (the ReLU outputs).
+        inputs = [x.unsqueeze(0).expand(2, *x.shape)]
+        h = inputs[0]
+        for i in range(layers):
+            h = torch.baddbmm(self.biases[i], h, self.weights[i])
+            if i < layers - 1:
+                h = h.clamp_min_(0.0)
+                inputs.append(h)
+        error = h - target
+        loss = error.pow(2).sum() / batch
+        # Backward pass: g is d loss / d (layer output); ReLU's derivative is sign(h) of its output.
+        g = error.mul_(2.0 / batch)
+        for i in range(layers - 1, -1, -1):
+            self.weights[i].grad = torch.bmm(inputs[i].transpose(1, 2), g)
+            self.biases[i].grad = g.sum(1, keepdim=True)
+            if i > 0:
+                g = torch.bmm(g, self.weights[i].transpose(1, 2)).mul_(torch.sign(inputs[i]))
+        return loss
+
+    @torch.no_grad()
+    def q1_with_action_jacobian(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor
+                                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Returns Q_1 (B, m) and its action Jacobian (m, B, action_dim): [i, b, j] = d Q_1i(s_b, a_b, p_b) / d a_bj.
+
+        The Jacobian is laid out objective-major, so ``jac.reshape(m, B * action_dim)`` is eq. 26's
+        J (row i: objective i, column b * action_dim + j) without a copy. The reverse pass starts
+        from the last layer's weights (every objective at once, m * B rows) and goes back through
+        the ReLU masks of the forward pass; no graph is built.
+        """
+        h = self.inputs(obs, a, p)
+        masks = []
+        last = len(self.weights) - 1
+        # Forward pass of Q_1, keeping each hidden layer's ReLU mask.
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.addmm(b[0], h, w[0])
+            if i < last:
+                h = h.clamp_min_(0.0)
+                # ReLU's derivative as a float mask, sign(h) of its output (a bool mask multiplies slowly).
+                masks.append(torch.sign(h))
+        batch, m = h.shape
+        # Row (i, b) of g is d Q_1i / d (hidden layer) for sample b, starting at the last hidden layer.
+        g = self.weights[last][0].t().unsqueeze(1) * masks[-1].unsqueeze(0)
+        for layer in range(last - 1, 0, -1):
+            g = (g.reshape(m * batch, -1) @ self.weights[layer][0].t()).reshape(m, batch, -1) * masks[layer - 1]
+        # The first layer's action columns give d Q_1i / d a.
+        w_action = self.weights[0][0][self.obs_width:self.obs_width + self.action_dim]
+        jac = (g.reshape(m * batch, -1) @ w_action.t()).reshape(m, batch, self.action_dim)
+        return h, jac
+
+
+__all__ = ["mlp", "ObsTransform", "Actor", "Critic", "SquashedActionScale", "DeterministicActor", "LOG_STD_MIN",
+           "LOG_STD_MAX", "GaussianActor", "TwinCritic"]

@@ -244,22 +244,22 @@ PROFILES: dict[str, EnvProfile] = {
         name="mo-hopper", env_id="pcrl/mo-hopper-v5",
         description="MO-Hopper (MuJoCo, continuous, forward / jump / energy)",
         objectives=("forward velocity", "jump height", "energy"), reward_dims=(3,), default_reward_dim=3,
-        action_family="continuous", energy_objective=True),
+        action_family="continuous", paper_preset="mo-hopper", energy_objective=True),
     "mo-hopper-2obj": LocomotionProfile(
         name="mo-hopper-2obj", env_id="pcrl/mo-hopper-2obj-v5",
         description="MO-Hopper, 2 objectives (MuJoCo, continuous, forward / jump)",
         objectives=("forward velocity", "jump height"), reward_dims=(2,), default_reward_dim=2,
-        action_family="continuous"),
+        action_family="continuous", paper_preset="mo-hopper"),
     "mo-ant": LocomotionProfile(
         name="mo-ant", env_id="pcrl/mo-ant-v5",
         description="MO-Ant (MuJoCo, continuous, x velocity / y velocity / energy)",
         objectives=("x velocity", "y velocity", "energy"), reward_dims=(3,), default_reward_dim=3,
-        action_family="continuous", energy_objective=True),
+        action_family="continuous", paper_preset="mo-ant", energy_objective=True),
     "mo-ant-2obj": LocomotionProfile(
         name="mo-ant-2obj", env_id="pcrl/mo-ant-2obj-v5",
         description="MO-Ant, 2 objectives (MuJoCo, continuous, x velocity / y velocity)",
         objectives=("x velocity", "y velocity"), reward_dims=(2,), default_reward_dim=2,
-        action_family="continuous"),
+        action_family="continuous", paper_preset="mo-ant"),
 }
 
 

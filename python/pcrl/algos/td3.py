@@ -1,0 +1,531 @@
+"""PCRL with TD3: one preference-conditioned agent for continuous actions (App. E.2.1, Tables 8 and 10).
+
+The loop and the update, read top to bottom:
+
+1. Collection. Each env runs episodes with a preference drawn uniformly from the simplex at
+   every new episode; actions are mu(s, p) plus Gaussian noise N(0, 0.1^2) (in units of half
+   the action range) clipped to the box, or uniform random for the first ``start_steps`` env
+   steps. Transitions (s, a, r, s', terminated, p) go to a replay buffer; truncations (the
+   500-step limit of the tables) bootstrap. Every episode-start observation also goes to a
+   small ring of start states, read by the value estimate of eq. 4.
+2. Preference groups of a batch. A batch of 256 transitions holds ~256 different episode
+   preferences, but the direction of a preference needs several columns of J and one value
+   estimate. The reward vector does not depend on p, and TD3's critic target
+   r + gamma Q'(s', mu'(s', p), p) is valid for any p, so pcrl relabels (HER's idea): every
+   update draws ``preference_groups`` K fresh uniform preferences and gives each a contiguous
+   block of B / K sampled transitions, for the critics' and the actor's update alike.
+   ``preference_groups=0`` keeps each transition's own episode preference instead (one group per
+   episode in the batch). bench/RESULTS.md measures both.
+3. Critics. Twin critics Q_1, Q_2 (s, a, p), each with m outputs, learn the target
+   r + gamma (1 - terminated) min_k Q'_k(s', a', p) with a' = mu'(s', p) plus clipped smoothing
+   noise; the minimum is taken per objective.
+4. Actor, every ``policy_delay`` critic updates. The policy-level gradient of eq. 26 is
+   J[i, (b, j)] = d Q_1i(s_b, a, p_b) / d a_j at a = mu(s_b, p_b): an m x (B |A|) float32,
+   C-contiguous matrix (``TwinCritic.q1_with_action_jacobian``, one reverse pass, no autograd).
+   The value of each group is v_g = mean over start states s_0 of Q_1(s_0, mu(s_0, p_g), p_g)
+   (eq. 4). The MOO core turns J into d (one coefficient vector per group:
+   ``pcrl.registry.direction``, any registered method), and the actor ascends the surrogate
+   (mu(s, p) . d).sum() / B with d held fixed. That is eq. 25 with the one gradient step TD3
+   takes per batch: the clip of eq. 25 keeps mu within eps of mu_old, and at mu = mu_old (where
+   the single step's gradient is taken) it is inactive, so its gradient is the surrogate's. With
+   LS, d = J^T p and the update is exactly TD3's -mean p^T Q_1(s, mu(s, p), p).
+   Lambda of PreCo and SDMGrad increases linearly over the actor updates of the run (App. D).
+   The target networks follow with rate tau after every actor update.
+5. ``capql-style`` (``pcrl.algos.sac``): the actor is a tanh-Gaussian, the entropy joins every
+   objective's target, the direction is LS; a SAC-based baseline, named for what it is.
+
+A round is ``steps_per_round`` env steps (1000 by default: two full 500-step episodes). Every
+round resets its envs with seeds derived from (seed, round), so a round starts fresh episodes
+and no env state crosses a round boundary (an episode still running at a round's end is cut,
+like a truncation, and its transitions bootstrap). The checkpoint holds the networks, the
+optimizers, the replay buffer and the start states as tensors; the noise, the batch indices and
+the relabelled preferences of round r come from one generator seeded by (seed, r, 3) and the
+episode preferences from (seed, r, 4, episode), so a run resumed from a round-end checkpoint
+repeats the uninterrupted run bit for bit (single-threaded torch with deterministic algorithms,
+as the run layer sets it).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+import torch
+
+import pcrl_core
+from pcrl.agent import ContinuousAgent, obs_transform_for
+from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
+from pcrl.algos.ppo import final_observations
+from pcrl.algos.sac import soft_actor_objective, soft_target_values
+from pcrl.config import RunConfig, TD3Config
+from pcrl.registry import direction, get_method
+from pcrl.seeding import derive_seed
+
+#: Trainer state format version (inside the run layer's checkpoint).
+STATE_VERSION = 1
+
+#: Episode-start observations kept for the value estimate (the most recent ones).
+START_STATE_CAPACITY = 1000
+
+
+class ReplayBuffer:
+    """A ring buffer of transitions (s, a, r, s', terminated, p) as preallocated float32 tensors."""
+
+    FIELDS = ("obs", "actions", "rewards", "next_obs", "terminated", "prefs")
+
+    def __init__(self, capacity: int, obs_dim: int, action_dim: int, reward_dim: int):
+        self.capacity = int(capacity)
+        self.obs = torch.zeros(self.capacity, obs_dim)
+        self.actions = torch.zeros(self.capacity, action_dim)
+        self.rewards = torch.zeros(self.capacity, reward_dim)
+        self.next_obs = torch.zeros(self.capacity, obs_dim)
+        self.terminated = torch.zeros(self.capacity)
+        self.prefs = torch.zeros(self.capacity, reward_dim)
+        self.pos = 0
+        self.size = 0
+
+    def add(self, obs: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor, next_obs: torch.Tensor,
+            terminated: torch.Tensor, prefs: torch.Tensor) -> None:
+        """Appends n transitions (one row each), overwriting the oldest once full."""
+        n = obs.shape[0]
+        idx = (self.pos + torch.arange(n)) % self.capacity
+        for name, value in zip(self.FIELDS, (obs, actions, rewards, next_obs, terminated, prefs)):
+            getattr(self, name)[idx] = value.to(torch.float32)
+        self.pos = (self.pos + n) % self.capacity
+        self.size = min(self.size + n, self.capacity)
+
+    def sample(self, batch_size: int, generator: torch.Generator) -> tuple[torch.Tensor, ...]:
+        """A uniform batch (with replacement): obs, actions, rewards, next_obs, terminated, prefs."""
+        idx = torch.randint(self.size, (batch_size,), generator=generator)
+        return tuple(getattr(self, name)[idx] for name in self.FIELDS)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The filled rows and the write position (tensors and plain data)."""
+        state: dict[str, Any] = {"capacity": self.capacity, "pos": self.pos, "size": self.size}
+        state.update({name: getattr(self, name)[:self.size].clone() for name in self.FIELDS})
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores a state written by state_dict() into a buffer of the same capacity and shapes."""
+        if int(state["capacity"]) != self.capacity:
+            raise ValueError(f"replay buffer: expected capacity {self.capacity}, got {state['capacity']}")
+        self.size = int(state["size"])
+        self.pos = int(state["pos"])
+        for name in self.FIELDS:
+            target = getattr(self, name)
+            target.zero_()
+            target[:self.size] = state[name]
+
+
+class StartStates:
+    """The most recent episode-start observations (a ring), sampled by the value estimate of eq. 4."""
+
+    def __init__(self, capacity: int, obs_dim: int):
+        self.obs = torch.zeros(capacity, obs_dim)
+        self.pos = 0
+        self.size = 0
+
+    def add(self, obs: torch.Tensor) -> None:
+        """Appends observations (n, obs_dim)."""
+        capacity = self.obs.shape[0]
+        idx = (self.pos + torch.arange(obs.shape[0])) % capacity
+        self.obs[idx] = obs.to(torch.float32)
+        self.pos = (self.pos + obs.shape[0]) % capacity
+        self.size = min(self.size + obs.shape[0], capacity)
+
+    def sample(self, count: int, generator: torch.Generator) -> torch.Tensor:
+        """``count`` start states drawn uniformly (with replacement)."""
+        return self.obs[torch.randint(self.size, (count,), generator=generator)]
+
+    def state_dict(self) -> dict[str, Any]:
+        """The stored rows and the write position."""
+        return {"obs": self.obs[:self.size].clone(), "pos": self.pos, "size": self.size}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores a state written by state_dict()."""
+        self.size = int(state["size"])
+        self.pos = int(state["pos"])
+        self.obs.zero_()
+        self.obs[:self.size] = state["obs"]
+
+
+def make_envs(config: RunConfig, num_envs: int, seed: int) -> Any:
+    """The native vector env of the run's env (its profile's ``make_vec``)."""
+    return config.profile.make_vec(config, num_envs, seed)
+
+
+def lam_at_update(config: RunConfig, update: int, planned: int) -> float:
+    """Lambda of PreCo / SDMGrad at actor update ``update`` of ``planned``: lam_start to lam_end linearly (App. D)."""
+    if planned <= 1:
+        return config.lam_start
+    frac = min(1.0, update / (planned - 1))
+    return config.lam_start + (config.lam_end - config.lam_start) * frac
+
+
+def uniform_preferences(count: int, m: int, generator: torch.Generator) -> torch.Tensor:
+    """``count`` float32 preferences uniform on the simplex: normalized exponential draws (Dirichlet(1))."""
+    e = -torch.log1p(-torch.rand(count, m, generator=generator, dtype=torch.float64))
+    return (e / e.sum(-1, keepdim=True)).to(torch.float32)
+
+
+def relabel_groups(batch_size: int, groups: int) -> torch.Tensor:
+    """The group of each of a batch's rows: K contiguous blocks of (nearly) equal size."""
+    return torch.arange(batch_size) * groups // batch_size
+
+
+def episode_groups(prefs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """One group per distinct stored preference of a batch: (group preferences (G, m), group of each row (B,))."""
+    unique, inverse = torch.unique(prefs, dim=0, return_inverse=True)
+    return unique, inverse
+
+
+def action_jacobian(critic: TwinCritic, obs: torch.Tensor, actions: torch.Tensor, prefs: torch.Tensor
+                    ) -> tuple[torch.Tensor, np.ndarray]:
+    """Q_1 (B, m) and eq. 26's J = grad_a Q_1 as an (m, B * |A|) float32 C-contiguous array (column b * |A| + j)."""
+    q1, jac = critic.q1_with_action_jacobian(obs, actions, prefs)
+    m, batch, action_dim = jac.shape
+    return q1, jac.reshape(m, batch * action_dim).numpy()
+
+
+def group_values(actor: torch.nn.Module, critic: TwinCritic, starts: torch.Tensor, group_prefs: torch.Tensor
+                 ) -> np.ndarray:
+    """v_g = mean over the start states of Q_1(s_0, mu(s_0, p_g), p_g) for each group (G, m) float64 (eq. 4)."""
+    count, groups = starts.shape[0], group_prefs.shape[0]
+    obs = starts.repeat(groups, 1)
+    prefs = group_prefs.repeat_interleave(count, dim=0)
+    with torch.no_grad():
+        values = critic.q1(obs, actor(obs, prefs), prefs)
+    return values.reshape(groups, count, -1).mean(1).double().numpy()
+
+
+def scale_by_group(d: torch.Tensor, row_groups: torch.Tensor, num_groups: int) -> torch.Tensor:
+    """d (B, A) with each group's rows divided by their root mean square (every group then weighs the same)."""
+    square = torch.zeros(num_groups).index_add_(0, row_groups, d.pow(2).sum(-1))
+    count = torch.bincount(row_groups, minlength=num_groups).clamp(min=1).to(d.dtype) * d.shape[1]
+    rms = (square / count).sqrt()
+    return d / (rms[row_groups].unsqueeze(-1) + 1e-12)
+
+
+class Trainer:
+    """PCRL-TD3's loop and update, driven round by round by the run layer (``pcrl.run``)."""
+
+    def __init__(self, config: RunConfig):
+        config.validate()
+        self.config = config
+        self.hp: TD3Config = config.algo_config
+        self.method = get_method(config.method)
+        #: capql-style trains the SAC-based baseline (pcrl.algos.sac) in this loop.
+        self.soft = self.method.augments_reward
+        hp = self.hp
+        self.envs = make_envs(config, hp.num_envs, derive_seed(config.seed, 0, 1))
+        action_space = self.envs.single_action_space
+        if not hasattr(action_space, "low"):
+            raise ValueError(f"env: td3 needs a continuous (Box) action space, got {action_space}")
+        self.obs_dim = int(np.prod(self.envs.single_observation_space.shape))
+        self.action_dim = int(np.prod(action_space.shape))
+        self.action_low = torch.as_tensor(np.asarray(action_space.low, dtype=np.float32))
+        self.action_high = torch.as_tensor(np.asarray(action_space.high, dtype=np.float32))
+        self.action_scale = (self.action_high - self.action_low) / 2.0
+        self.actor, self.critic = build_networks(config, self.obs_dim, self.action_low, self.action_high)
+        self.target_actor = None if self.soft else copy.deepcopy(self.actor)
+        self.target_critic = copy.deepcopy(self.critic)
+        for net in (self.target_actor, self.target_critic):
+            if net is not None:
+                net.requires_grad_(False)
+        # Fused Adam: one kernel per parameter for the whole step (a third of foreach's time here).
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr, fused=True)
+        #: Rounds of the whole run (the last one may be shorter).
+        self.num_rounds = math.ceil(hp.total_steps / hp.steps_per_round)
+        self.buffer = ReplayBuffer(min(hp.buffer_size, hp.total_steps + hp.num_envs), self.obs_dim, self.action_dim,
+                                   config.reward_dim)
+        self.starts = StartStates(START_STATE_CAPACITY, self.obs_dim)
+        #: Actor updates the whole run will make (the lambda schedule's length).
+        self.planned_actor_updates = max(1, (hp.total_steps - hp.start_steps) // hp.policy_delay)
+        self.total_steps = 0
+        self.total_updates = 0
+        self.actor_updates = 0
+
+    # ---- the protocol ------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, targets, optimizers, the replay buffer, the start states and the counters."""
+        return {
+            "version": STATE_VERSION,
+            **self.model_state(),
+            "target_actor": None if self.target_actor is None else self.target_actor.state_dict(),
+            "target_critic": self.target_critic.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "starts": self.starts.state_dict(),
+            "total_steps": self.total_steps,
+            "total_updates": self.total_updates,
+            "actor_updates": self.actor_updates,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores a state written by state_dict()."""
+        if state.get("version") != STATE_VERSION:
+            raise ValueError(f"trainer state: expected version {STATE_VERSION}, got {state.get('version')!r}")
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        if self.target_actor is not None:
+            self.target_actor.load_state_dict(state["target_actor"])
+        self.target_critic.load_state_dict(state["target_critic"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.starts.load_state_dict(state["starts"])
+        self.total_steps = int(state["total_steps"])
+        self.total_updates = int(state["total_updates"])
+        self.actor_updates = int(state["actor_updates"])
+
+    def model_state(self) -> dict[str, Any]:
+        """What model.pt and best.pt hold: the algorithm, the sizes, the action box and both networks."""
+        return {
+            "algo": "td3",
+            "actor_kind": "gaussian" if self.soft else "deterministic",
+            "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim,
+            "action_low": [float(x) for x in self.action_low],
+            "action_high": [float(x) for x in self.action_high],
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+        }
+
+    def agent(self) -> ContinuousAgent:
+        """The current agent over the live networks (for evaluation between rounds)."""
+        return ContinuousAgent(self.config, self.actor, self.critic, self.hp.exploration_noise)
+
+    def close(self) -> None:
+        """Closes the envs."""
+        self.envs.close()
+
+    # ---- the update --------------------------------------------------------------------
+
+    def _batch_preferences(self, prefs: torch.Tensor, gen: torch.Generator
+                           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The batch's preferences (B, m), its groups' preferences (G, m) and each row's group (B,)."""
+        k = self.hp.preference_groups
+        if k == 0:
+            group_prefs, row_groups = episode_groups(prefs)
+            return prefs, group_prefs, row_groups
+        group_prefs = uniform_preferences(k, self.config.reward_dim, gen)
+        row_groups = relabel_groups(prefs.shape[0], k)
+        return group_prefs[row_groups], group_prefs, row_groups
+
+    def _critic_update(self, obs: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor, next_obs: torch.Tensor,
+                       terminated: torch.Tensor, prefs: torch.Tensor, gen: torch.Generator) -> float:
+        """One step on both critics' squared TD errors (summed over critics and objectives, mean over the batch)."""
+        hp = self.hp
+        with torch.no_grad():
+            if self.soft:
+                q_next = soft_target_values(self.actor, self.target_critic, next_obs, prefs,
+                                            self.config.entropy_alpha, gen)
+            else:
+                noise = torch.randn(actions.shape, generator=gen).mul_(hp.policy_noise)
+                noise = noise.clamp_(-hp.noise_clip, hp.noise_clip) * self.action_scale
+                next_actions = torch.maximum(torch.minimum(self.target_actor(next_obs, prefs) + noise,
+                                                           self.action_high), self.action_low)
+                q_next = self.target_critic(next_obs, next_actions, prefs).amin(0)
+            target = rewards + hp.gamma * (1.0 - terminated).unsqueeze(-1) * q_next
+        # The twin critics' squared TD errors and their gradients in one hand-written pass.
+        loss = self.critic.squared_error_backward(obs, actions, prefs, target)
+        self.critic_opt.step()
+        return float(loss.detach())
+
+    def _actor_update(self, obs: torch.Tensor, prefs: torch.Tensor, group_prefs: torch.Tensor,
+                      row_groups: torch.Tensor, gen: torch.Generator) -> dict[str, float]:
+        """One actor step along the MOO direction of eq. 26's J, then the target networks' Polyak step."""
+        cfg, hp = self.config, self.hp
+        batch = obs.shape[0]
+        if self.soft:
+            actions, log_prob = self.actor.sample(obs, prefs, gen)
+        else:
+            actions, log_prob = self.actor(obs, prefs), None
+        q1, J = action_jacobian(self.critic, obs, actions.detach(), prefs)
+        # The value of each group's preference from the start states (eq. 4), for the methods that read it.
+        num_groups = group_prefs.shape[0]
+        if self.method.uses_values:
+            starts = self.starts.sample(hp.value_states, gen)
+            V = group_values(self.actor, self.critic, starts, group_prefs)
+        else:
+            V = np.zeros((num_groups, cfg.reward_dim))
+        lam = lam_at_update(cfg, self.actor_updates, self.planned_actor_updates)
+        column_groups = row_groups.repeat_interleave(self.action_dim).numpy()
+        P = group_prefs.double().numpy()
+        d = direction(cfg.method, J, column_groups, P, V, lam=lam, eps=cfg.epo_eps, c=cfg.cagrad_c, eta=cfg.psi_eta,
+                      cos_weight=cfg.cos_weight)
+        d = torch.as_tensor(d, dtype=torch.float32).reshape(batch, self.action_dim)
+        if hp.direction_scale == "group":
+            d = scale_by_group(d, row_groups, num_groups)
+        # Ascent along d with d held fixed (eq. 25 with one step per batch); SAC adds its entropy term.
+        if self.soft:
+            loss = soft_actor_objective(actions, log_prob, d, cfg.entropy_alpha)
+        else:
+            loss = -(actions * d).sum() / batch
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_opt.step()
+        self.actor_updates += 1
+        # Polyak averaging of the targets: one fused lerp over each parameter list.
+        with torch.no_grad():
+            pairs = [(self.target_critic, self.critic)]
+            if self.target_actor is not None:
+                pairs.append((self.target_actor, self.actor))
+            for target, online in pairs:
+                torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), hp.tau)
+        return {"actor_loss": float(loss.detach()), "lam": lam, "direction_norm": float(d.norm()),
+                "q1_mean": q1.mean(0).tolist()}
+
+    def update(self, gen: torch.Generator) -> dict[str, Any]:
+        """One TD3 update from a replay batch: the critics, and every policy_delay-th time the actor."""
+        hp = self.hp
+        obs, actions, rewards, next_obs, terminated, stored_prefs = self.buffer.sample(hp.batch_size, gen)
+        prefs, group_prefs, row_groups = self._batch_preferences(stored_prefs, gen)
+        stats: dict[str, Any] = {"critic_loss": self._critic_update(obs, actions, rewards, next_obs, terminated,
+                                                                     prefs, gen)}
+        self.total_updates += 1
+        if self.total_updates % hp.policy_delay == 0:
+            stats.update(self._actor_update(obs, prefs, group_prefs, row_groups, gen))
+        return stats
+
+    # ---- the loop ----------------------------------------------------------------------
+
+    def _episode_preferences(self, r: int, episode: int, count: int) -> torch.Tensor:
+        """``count`` preferences uniform on the simplex for the round's next episodes, rounded to float32."""
+        sampled = np.asarray(pcrl_core.sample_preferences(count, self.config.reward_dim,
+                                                          derive_seed(self.config.seed, r, 4, episode)))
+        return torch.as_tensor(sampled, dtype=torch.float32)
+
+    def _explore(self, obs: torch.Tensor, prefs: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+        """The collection actions: uniform before start_steps, then mu + N(0, sigma^2) clipped (or a SAC sample)."""
+        n = obs.shape[0]
+        if self.total_steps < self.hp.start_steps:
+            return self.action_low + (self.action_high - self.action_low) * torch.rand(n, self.action_dim,
+                                                                                       generator=gen)
+        with torch.no_grad():
+            if self.soft:
+                actions, _ = self.actor.sample(obs, prefs, gen)
+                return actions
+            noise = torch.randn(n, self.action_dim, generator=gen) * (self.hp.exploration_noise * self.action_scale)
+            return torch.maximum(torch.minimum(self.actor(obs, prefs) + noise, self.action_high), self.action_low)
+
+    def run_round(self, r: int) -> dict[str, Any]:
+        """Round r: fresh episodes for steps_per_round env steps, one update per env step; returns its record."""
+        cfg, hp = self.config, self.hp
+        n = hp.num_envs
+        gen = torch.Generator().manual_seed(derive_seed(cfg.seed, r, 3))
+        obs_np, _ = self.envs.reset(seed=derive_seed(cfg.seed, r, 2))
+        obs = torch.as_tensor(obs_np, dtype=torch.float32)
+        self.starts.add(obs)
+        prefs = self._episode_preferences(r, 0, n)
+        episodes_started = n
+        steps = min(hp.steps_per_round, hp.total_steps - self.total_steps)
+        finished_returns: list[np.ndarray] = []
+        finished_lengths: list[int] = []
+        sums: dict[str, float] = {}
+        counts: dict[str, int] = {}
+        q1_sum = np.zeros(cfg.reward_dim)
+        for _ in range(math.ceil(steps / n)):
+            actions = self._explore(obs, prefs, gen)
+            next_np, rewards_np, term_np, trunc_np, infos = self.envs.step(actions.numpy())
+            term_np = np.asarray(term_np, dtype=bool)
+            ended_np = term_np | np.asarray(trunc_np, dtype=bool)
+            final = torch.as_tensor(final_observations(next_np, infos, ended_np), dtype=torch.float32)
+            self.buffer.add(obs, actions, torch.as_tensor(np.asarray(rewards_np, dtype=np.float32)), final,
+                            torch.as_tensor(term_np, dtype=torch.float32), prefs)
+            self.total_steps += n
+            obs = torch.as_tensor(next_np, dtype=torch.float32)
+            # Ended episodes: record their returns, start new ones with fresh preferences.
+            if ended_np.any():
+                ended = np.flatnonzero(ended_np)
+                returns, lengths = self.envs.final_returns, self.envs.final_lengths
+                finished_returns.extend(returns[i] for i in ended)
+                finished_lengths.extend(int(lengths[i]) for i in ended)
+                prefs = prefs.clone()
+                prefs[torch.as_tensor(ended)] = self._episode_preferences(r, episodes_started, len(ended))
+                episodes_started += len(ended)
+                self.starts.add(obs[torch.as_tensor(ended)])
+            # One update per env step once the random start steps are over.
+            if self.total_steps >= hp.start_steps and self.buffer.size >= hp.batch_size:
+                for _ in range(n):
+                    stats = self.update(gen)
+                    for key, value in stats.items():
+                        if key == "q1_mean":
+                            q1_sum += np.asarray(value)
+                            counts[key] = counts.get(key, 0) + 1
+                        elif key != "lam":
+                            sums[key] = sums.get(key, 0.0) + value
+                            counts[key] = counts.get(key, 0) + 1
+        record: dict[str, Any] = {
+            "round": r,
+            "steps": self.total_steps,
+            "updates": self.total_updates,
+            "lam": lam_at_update(cfg, self.actor_updates, self.planned_actor_updates),
+            "train/episodes": len(finished_returns),
+        }
+        if finished_returns:
+            record["train/mean_return"] = [float(x) for x in np.mean(finished_returns, axis=0)]
+            record["train/mean_episode_length"] = float(np.mean(finished_lengths))
+        record.update({f"train/{k}": v / counts[k] for k, v in sums.items()})
+        if counts.get("q1_mean"):
+            record["train/q1_mean"] = [float(x) for x in q1_sum / counts["q1_mean"]]
+        return record
+
+
+def build_networks(config: RunConfig, obs_dim: int, low: torch.Tensor, high: torch.Tensor
+                   ) -> tuple[torch.nn.Module, TwinCritic]:
+    """The actor (deterministic, or Gaussian for capql-style) and the twin critics, initialized from the run seed."""
+    hp: TD3Config = config.algo_config
+    torch.manual_seed(config.seed)
+    actor_cls = GaussianActor if get_method(config.method).augments_reward else DeterministicActor
+    actor = actor_cls(obs_dim, config.reward_dim, low, high, hp.hidden_layers, hp.hidden_units,
+                      obs_transform_for(config, obs_dim))
+    critic = TwinCritic(obs_dim, config.reward_dim, int(low.numel()), hp.hidden_layers, hp.hidden_units,
+                        obs_transform_for(config, obs_dim))
+    return actor, critic
+
+
+def load_agent(config: RunConfig, state: dict[str, Any]) -> ContinuousAgent:
+    """The agent of a model file (model.pt, best.pt) or a checkpoint's trainer state."""
+    hp: TD3Config = config.algo_config
+    obs_dim = int(state["obs_dim"])
+    low = torch.tensor(state["action_low"], dtype=torch.float32)
+    high = torch.tensor(state["action_high"], dtype=torch.float32)
+    kinds = {"deterministic": DeterministicActor, "gaussian": GaussianActor}
+    if state.get("actor_kind") not in kinds:
+        raise ValueError(f"model: expected actor_kind deterministic or gaussian, got {state.get('actor_kind')!r}")
+    actor = kinds[state["actor_kind"]](obs_dim, config.reward_dim, low, high, hp.hidden_layers, hp.hidden_units,
+                                       obs_transform_for(config, obs_dim))
+    actor.load_state_dict(state["actor"])
+    critic = TwinCritic(obs_dim, config.reward_dim, int(state["action_dim"]), hp.hidden_layers, hp.hidden_units,
+                        obs_transform_for(config, obs_dim))
+    critic.load_state_dict(state["critic"])
+    return ContinuousAgent(config, actor.eval(), critic.eval(), hp.exploration_noise)
+
+
+#: The run layer's name for this module's trainer (``pcrl.algos.algo_module("td3").Trainer``).
+TD3Trainer = Trainer
+
+__all__ = [
+    "STATE_VERSION",
+    "START_STATE_CAPACITY",
+    "ReplayBuffer",
+    "StartStates",
+    "make_envs",
+    "lam_at_update",
+    "uniform_preferences",
+    "relabel_groups",
+    "episode_groups",
+    "action_jacobian",
+    "group_values",
+    "scale_by_group",
+    "Trainer",
+    "TD3Trainer",
+    "build_networks",
+    "load_agent",
+]
