@@ -39,7 +39,8 @@ class CommandError(Exception):
 def _parser() -> argparse.ArgumentParser:
     """The top-level parser with one sub-parser per command."""
     parser = argparse.ArgumentParser(prog="pcrl", description="Preference-controllable multi-objective RL.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{train,eval,plot,report,presets,toy,bench}")
+    sub = parser.add_subparsers(dest="command", required=True,
+                                metavar="{train,eval,plot,report,presets,toy,bench,sweep,reproduce}")
 
     envs = ", ".join(f"{name} ({profile.description})" for name, profile in PROFILES.items())
     train = sub.add_parser(
@@ -93,6 +94,8 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--method", default="preco", choices=METHOD_NAMES)
     bench.add_argument("--reward-dim", type=_positive_int, default=6)
     bench.add_argument("--rounds", type=_positive_int, default=10, help="rounds to time (default 10)")
+
+    _add_sweep_parsers(sub)
     return parser
 
 
@@ -259,6 +262,125 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_sweep_parsers(sub: Any) -> None:
+    """The parsers of ``pcrl sweep`` and ``pcrl reproduce`` (pcrl.sweep, pcrl.sweep_studies)."""
+    from pcrl.sweep import add_sweep_arguments
+    from pcrl.sweep_studies import STUDIES, describe_studies
+
+    engine_help = ("--workers N: tasks at a time (default: the CPUs here, or the Ray cluster's); --ray local starts "
+                   "a local Ray with N CPUs, --ray ADDRESS or auto joins a Ray cluster (pip install 'pcrl[ray]'; "
+                   "the sweep directory must be on storage every node shares). Each worker is single-threaded.")
+    sweep = sub.add_parser(
+        "sweep", help="train a grid of runs on a process pool or Ray (finished runs are skipped)",
+        description="Expand a grid (envs x every setting given as a comma list) to runs, each `pcrl train` in "
+                    "DIR/runs/<name> (log: DIR/logs/<name>.log), and write the report (DIR/report). Starting the "
+                    "same sweep again skips finished runs and resumes killed ones from their checkpoints; a "
+                    "failed run is retried, then recorded as failed (exit code 1).",
+        epilog="example: pcrl sweep fruit-tree --methods preco,ls --seeds 0-1 --preset quick "
+               "--num-preference-samples 20 --out sweeps/quick\n" + engine_help,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sweep.add_argument("env_name", nargs="?", metavar="ENV", help=f"env(s), a comma list: {', '.join(PROFILES)}")
+    sweep.add_argument("--file", help="a sweep TOML file (env, preset, methods, seeds, reward_dims, [settings]; "
+                                      "see pcrl.sweep.read_toml); flags given here override it")
+    sweep.add_argument("--resume", metavar="DIR", help="continue the sweep stored in DIR as it is")
+    sweep.add_argument("--out", metavar="DIR", help="the sweep directory")
+    sweep.add_argument("--preset", choices=sorted(PRESETS), help="preset of every run (default: each env's paper "
+                                                                 "preset)")
+    _add_engine_arguments(sweep)
+    sweep.add_argument("--plots", action="store_true", help="draw each run's figures (the report draws the sweep's)")
+    sweep.add_argument("--no-report", action="store_true", help="skip the report at the end")
+    add_sweep_arguments(sweep)
+
+    reproduce = sub.add_parser(
+        "reproduce", help="run one of the paper's studies as a sweep, then its report",
+        description="Run a study of the paper with its settings (5 seeds, the env's paper preset) and write the "
+                    "report. --budget F scales each run's training budget (PPO: the preference samples, rounded "
+                    "to whole rounds of num_envs preferences; at least one round).",
+        epilog="studies:\n" + describe_studies() + "\n" + engine_help,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    reproduce.add_argument("name", choices=list(STUDIES), metavar="NAME", help=f"the study: {', '.join(STUDIES)}")
+    reproduce.add_argument("--budget", type=float, default=1.0,
+                           help="fraction of the paper's training budget (default 1; 0.1 for a small machine)")
+    reproduce.add_argument("--out", metavar="DIR",
+                           help="the sweep directory (default: sweeps/NAME, or sweeps/NAME-bF with --budget F)")
+    _add_engine_arguments(reproduce)
+
+
+def _add_engine_arguments(parser: argparse.ArgumentParser) -> None:
+    """--workers, --retries and --ray of the sweep commands."""
+    parser.add_argument("--workers", type=_positive_int, help="tasks at a time (default: the CPUs here or the "
+                                                              "Ray cluster's)")
+    parser.add_argument("--retries", type=_nonnegative_int, help="attempts after the first for a failed task "
+                                                                 "(default 2)")
+    parser.add_argument("--ray", metavar="local|ADDRESS|auto",
+                        help="run on Ray: local starts one here (num_cpus = --workers), ADDRESS or auto joins a "
+                             "cluster")
+
+
+def _nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def _run_sweep_and_report(out: str, grid: Any, args: argparse.Namespace, options: dict[str, Any],
+                          report: bool = True, plots: bool = False) -> int:
+    """Runs a sweep, writes its report and returns the exit code (1 when a task failed, 130 when stopped)."""
+    from pcrl.sweep import run_sweep, write_report
+
+    retries = args.retries if args.retries is not None else int(options.get("retries", 2))
+    try:
+        result = run_sweep(out, grid, workers=args.workers or options.get("workers"), retries=retries,
+                           ray=args.ray or options.get("ray"), plots=plots)
+    except KeyboardInterrupt:
+        return 130
+    if report:
+        for path in write_report(out):
+            print(f"wrote {path}")
+    for name in result.failed:
+        state = result.status[name]
+        print(f"failed: {name} after {state['attempts']} attempt(s): {state['error']} "
+              f"(log: {Path(out) / state['log']})")
+    return 0 if result.ok else 1
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``pcrl sweep``: a grid of runs on a process pool or Ray, then the report."""
+    from pcrl.sweep import Grid, read_toml, settings_from_args
+
+    file_grid, options = read_toml(args.file) if args.file else (None, {})
+    settings = settings_from_args(args)
+    if args.resume:
+        if args.env_name or args.file or args.preset or settings:
+            raise CommandError("sweep --resume DIR: the sweep's sweep.json is used; give no ENV, --file, --preset "
+                               "or settings")
+        return _run_sweep_and_report(args.resume, None, args, options, not args.no_report, args.plots)
+    envs = args.env_name.split(",") if args.env_name else (file_grid.envs if file_grid else None)
+    if not envs:
+        raise CommandError(f"sweep: give an ENV ({', '.join(PROFILES)}), --file FILE or --resume DIR")
+    merged = {**(file_grid.settings if file_grid else {}), **settings}
+    grid = Grid(envs=[env.strip() for env in envs], preset=args.preset or (file_grid.preset if file_grid else None),
+                settings=merged)
+    out = args.out or options.get("out")
+    if not out:
+        raise CommandError("sweep: give --out DIR, the sweep directory")
+    return _run_sweep_and_report(str(out), grid, args, options, not args.no_report, args.plots)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``pcrl reproduce``: one of the paper's studies as a sweep, then its report."""
+    from pcrl.sweep_studies import study_grid
+
+    grid = study_grid(args.name, args.budget)
+    out = args.out or f"sweeps/{args.name}" + ("" if args.budget == 1.0 else f"-b{args.budget:g}")
+    return _run_sweep_and_report(out, grid, args, {})
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pcrl`` console script; returns the exit code (2 for a bad request)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -268,7 +390,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(toy.main(argv[1:]) or 0)
     args = _parser().parse_args(argv)
     handlers = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot, "report": cmd_report, "presets": cmd_presets,
-                "bench": cmd_bench}
+                "bench": cmd_bench, "sweep": cmd_sweep, "reproduce": cmd_reproduce}
     from pcrl import io as pio
     from pcrl.run import RunError, RunExistsError
 

@@ -11,7 +11,8 @@ in one leaf. A perfect policy of each kind picks, for each p:
 
 The set of chosen leaves is scored as ``pcrl eval`` scores an agent: HV against the origin, the
 mean cosine similarity over the grid and the number of distinct values. ``leaves`` is the HV of
-all non-dominated leaves, the most any greedy policy set can reach (the profile's best HV).
+all non-dominated leaves, the most any greedy policy set can reach (the profile's best HV, from
+the same leaf returns the evaluation reaches: the env's rewards, stepped).
 ``bench/fruit_tree_oracles.py`` prints the same numbers as a table.
 """
 
@@ -79,8 +80,13 @@ def fruit_tree_ceilings(reward_dim: int, depth: int = 6, gamma: float = 1.0, res
     nutrients of a depth-``depth`` tree, leaf returns discounted with ``gamma`` (1.0: undiscounted,
     the evaluation's default), on the grid of step ``resolution``, HV against the origin.
     """
-    env = pcrl_core.FruitTreeEnv(depth=depth, reward_dim=reward_dim)
-    values = np.ascontiguousarray(env.leaf_returns(gamma), dtype=np.float64)
+    from types import SimpleNamespace
+
+    from pcrl.envs.profiles import get_profile
+
+    # The leaves as the evaluation reaches them (the env's float32 rewards, summed like rollout_values).
+    settings = SimpleNamespace(depth=depth, reward_dim=reward_dim, eval_gamma=gamma)
+    values = np.ascontiguousarray(get_profile("fruit-tree").leaves(settings), dtype=np.float64)
     prefs = np.asarray(pcrl_core.preference_grid(reward_dim, resolution))
     ref = np.zeros(reward_dim)
     front = values[np.asarray(pcrl_core.non_dominated(values))]
