@@ -30,8 +30,9 @@ Objective names, heatmap preferences and positions come from the env profile
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

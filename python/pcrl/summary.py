@@ -176,7 +176,8 @@ def best_agent_line(best: dict[str, Any]) -> str:
             f"HV {_num(float(m['eval/hypervolume']))}")
     if "eval/hv_fraction" in m:
         text += f" ({100 * float(m['eval/hv_fraction']):.1f} %)"
-    return text + f", CS {float(m['eval/cosine_similarity']):.3f}, {m['eval/distinct_values']} distinct [best-eval.json]"
+    text += f", CS {float(m['eval/cosine_similarity']):.3f}, {m['eval/distinct_values']} distinct"
+    return text + " [best-eval.json]"
 
 
 __all__ = ["ceilings", "reference_words", "protocol_words", "paper_lines",

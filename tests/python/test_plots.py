@@ -13,6 +13,7 @@ from pcrl import io as pio
 from pcrl import plots
 from pcrl.config import make_config
 from pcrl.evaluate import EvalResult, compute_metrics, write_eval
+from pcrl.loading import read_config
 from pcrl.oracles import oracle_leaves
 
 
@@ -152,7 +153,9 @@ def test_controllability_is_a_simplex_map_for_three_objectives_and_a_histogram_o
     for m, resolution in ((3, 0.1), (5, 0.25)):
         run = tmp_path / f"run{m}"
         prefs, values = synthetic_run(run, reward_dim=m, resolution=resolution, kind="ls")
-        plots.plot_run(run)
+        config = read_config(run)
+        reference, label = plots._aligned_cosines(config, prefs, {"eval/stochastic": False})
+        plots.plot_controllability(prefs, values, config.profile.objective_names(m), run, "t", reference, label)
         fig = captured["controllability.png"]
         cos = plots.cosines(prefs, values)
         if m == 3:
@@ -175,7 +178,9 @@ def test_controllability_is_a_simplex_map_for_three_objectives_and_a_histogram_o
 def test_training_curves_show_selection_entropy_lambda_returns(tmp_path, captured):
     run = tmp_path / "run"
     synthetic_run(run, select=True)
-    plots.plot_run(run)
+    final = json.loads((run / "eval.json").read_text())
+    plots.plot_training(pio.read_metrics(run), ["Protein", "Carbs", "Fats"], run, "t", final=final,
+                        best_hv=final["eval/best_hypervolume"])
     fig = captured["training.png"]
     titles = [ax.get_title() for ax in fig.axes]
     assert titles[:6] == ["hypervolume (test grid)", "cosine similarity (test grid)", "policy entropy",

@@ -12,9 +12,9 @@ import subprocess
 
 import numpy as np
 import pytest
+from test_plots import synthetic_run
 
 from pcrl import cli, report
-from test_plots import synthetic_run
 
 #: Browsers tried in order; PCRL_CHROMIUM names another one.
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")

@@ -53,7 +53,7 @@ def test_fruit_tree_summary_states_values_meanings_ceilings_and_the_paper():
     assert f"a perfect LS policy {100 * tops['ls']['hv_fraction']:.1f} %" in flat
     # The paper's Table 1 entry for 3-objective PreCo.
     paper = paper_result("fruit-tree", 3, "preco")
-    assert f"paper (Table 1, preco, 3 objectives" in text
+    assert "paper (Table 1, preco, 3 objectives" in text
     assert f"HV {paper['hypervolume']:.6g} ± {paper['hypervolume_std']:.6g}, CS {paper['cosine_similarity']:.6g}" \
            in text
     # Explanation lines are wrapped.
