@@ -76,7 +76,7 @@ def test_presets_follow_the_paper_tables():
     assert quick.algo_config.num_preference_samples < tree.num_preference_samples and quick.reward_dim == 5
     quick_reacher = build_config("mo-reacher", "quick", {})
     assert (quick_reacher.max_episode_steps, quick_reacher.algo_config.num_preference_samples) == (250, 40)
-    assert set(PRESETS) == {"fruit-tree", "fruit-tree-table13", "mo-reacher", "quick"}
+    assert set(PRESETS) == {"fruit-tree", "fruit-tree-table13", "mo-reacher", "mo-hopper", "mo-ant", "quick"}
 
 
 def test_presets_command_lists_what_each_preset_sets(capsys):
