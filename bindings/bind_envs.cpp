@@ -66,19 +66,52 @@ py::dict from_options(const EnvOptions& options) {
   return d;
 }
 
-// Converts an action (number, sequence, array, tensor) to action_dim float64 values.
-DoubleArray to_action(const EnvSpec& spec, const py::handle& action) {
-  DoubleArray a = DoubleArray::ensure(action);
-  if (!a) {
+// A contiguous float32 array (float32 input only: no conversion).
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+
+// An action converted once: float32 input stays float32 (Gymnasium's reward arithmetic
+// then rounds in float32, as numpy does for a float32 action); anything else becomes float64.
+struct Action {
+  FloatArray f32;
+  DoubleArray f64;
+  bool is_float32 = false;
+};
+
+// Returns `obj` as a numpy array of its own dtype (a tensor through __array__, a list as
+// numpy would make it), or a null array when numpy cannot convert it.
+py::array as_array(const py::handle& obj) {
+  py::array a = py::array::ensure(obj);
+  if (!a) PyErr_Clear();
+  return a;
+}
+
+// Returns whether a converted array holds float32 values.
+bool is_float32(const py::array& a) { return a && a.dtype().is(py::dtype::of<float>()); }
+
+// Converts an action (number, sequence, array, tensor) to action_dim float32 or float64 values.
+Action to_action(const EnvSpec& spec, const py::handle& action) {
+  Action out;
+  const py::array native = as_array(action);
+  out.is_float32 = is_float32(native);
+  py::ssize_t size = 0;
+  py::object shape;
+  if (out.is_float32) {
+    out.f32 = FloatArray::ensure(native);
+    if (out.f32) size = out.f32.size(), shape = out.f32.attr("shape");
+  } else if (native) {
+    out.f64 = DoubleArray::ensure(native);
+    if (out.f64) size = out.f64.size(), shape = out.f64.attr("shape");
+  }
+  if (!shape) {
     PyErr_Clear();
     throw py::type_error("action: expected a number or an array of " + std::to_string(spec.action_dim) +
                          " numbers, got " + py::cast<std::string>(py::str(py::type::of(action).attr("__name__"))));
   }
-  if (a.size() != spec.action_dim) {
+  if (size != spec.action_dim) {
     throw py::value_error("action: expected " + std::to_string(spec.action_dim) + " value(s), got an array of shape " +
-                          py::cast<std::string>(py::str(a.attr("shape"))));
+                          py::cast<std::string>(py::str(shape)));
   }
-  return a;
+  return out;
 }
 
 // Wraps a vector of doubles as a new 1-D float64 array.
@@ -183,7 +216,7 @@ void bind_env(py::module_& m) {
           "step",
           [](Env& e, const py::object& action) {
             const EnvSpec& s = e.spec();
-            const DoubleArray a = to_action(s, action);
+            const Action a = to_action(s, action);
             py::array_t<double> obs(s.obs_dim);
             py::array_t<float> reward(s.reward_dim);
             double* o = obs.mutable_data();
@@ -191,11 +224,14 @@ void bind_env(py::module_& m) {
             env::StepResult res;
             {
               py::gil_scoped_release release;
-              res = e.step(a.data(), o, r);
+              res = a.is_float32 ? e.step(a.f32.data(), o, r) : e.step(a.f64.data(), o, r);
             }
             return py::make_tuple(obs, reward, res.terminated, res.truncated);
           },
-          py::arg("action"), "Applies one action; returns (obs float64, reward float32, terminated, truncated).")
+          py::arg("action"),
+          "Applies one action; returns (obs float64, reward float32, terminated, truncated). A float32 "
+          "array or tensor takes the float32 path (action-dependent rewards round in float32, as "
+          "Gymnasium's numpy arithmetic does for a float32 action); anything else is converted to float64.")
       .def("clone", &Env::clone, "Returns a fresh env of the same kind and options, not yet reset.")
       .def_property_readonly("supports_snapshot", &Env::supports_snapshot,
                              "Whether snapshot() and restore() work for this env.")
@@ -267,7 +303,19 @@ void bind_vector_env(py::module_& m) {
           "step",
           [](VectorEnv& v, const py::handle& actions) {
             const EnvSpec& s = v.spec();
-            DoubleArray a = DoubleArray::ensure(actions);
+            // float32 stays float32 (see Env.step); anything else is converted to float64.
+            const py::array native = as_array(actions);
+            const bool f32 = is_float32(native);
+            FloatArray af;
+            DoubleArray ad;
+            py::array a = native;
+            if (f32) {
+              af = FloatArray::ensure(native);
+              a = af;
+            } else if (native) {
+              ad = DoubleArray::ensure(native);
+              a = ad;
+            }
             if (!a) {
               PyErr_Clear();
               throw py::type_error("actions: expected a numeric array of shape (" + std::to_string(v.num_envs()) +
@@ -284,11 +332,16 @@ void bind_vector_env(py::module_& m) {
                                                        : ", " + std::to_string(s.action_dim) + ")") +
                                     ", got " + got);
             }
-            const double* data = a.data();
             py::gil_scoped_release release;
-            v.step(data);
+            if (f32) {
+              v.step(af.data());
+            } else {
+              v.step(ad.data());
+            }
           },
-          py::arg("actions"), "Steps every env with its row of actions (any numeric dtype, converted once to float64).")
+          py::arg("actions"),
+          "Steps every env with its row of actions: float32 arrays as float32 (action-dependent rewards "
+          "round in float32, as in Gymnasium), any other numeric dtype converted once to float64.")
       .def_property_readonly("obs",
                              [](py::object self) {
                                const auto& v = self.cast<const VectorEnv&>();

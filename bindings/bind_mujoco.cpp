@@ -127,8 +127,8 @@ void bind_mujoco(py::module_& m) {
             e.set_state(p.data(), v.data());
           },
           py::arg("qpos"), py::arg("qvel"),
-          "Sets qpos (nq) and qvel (nv) after resetting mjData (time, ctrl, warm start), then runs "
-          "mj_forward; the state afterwards depends on (qpos, qvel) only.")
+          "Sets qpos (nq) and qvel (nv), then runs mj_forward, as Gymnasium's MujocoEnv.set_state does: "
+          "the rest of mjData (solver warm start, time, ctrl, the last step's cfrc_ext) is kept.")
       .def(
           "state_vector",
           [](const MujocoEnv& e) {
@@ -149,6 +149,10 @@ void bind_mujoco(py::module_& m) {
           "qpos", [](const MujocoEnv& e) { return copy_array(e.data().qpos, e.nq()); }, "A copy of mjData.qpos.")
       .def_property_readonly(
           "qvel", [](const MujocoEnv& e) { return copy_array(e.data().qvel, e.nv()); }, "A copy of mjData.qvel.")
+      .def_property_readonly(
+          "qacc_warmstart", [](const MujocoEnv& e) { return copy_array(e.data().qacc_warmstart, e.nv()); },
+          "A copy of mjData.qacc_warmstart, the solver's warm start that set_state and step read (mj_forward "
+          "writes it).")
       .def_property_readonly("nq", &MujocoEnv::nq, "Number of generalized coordinates.")
       .def_property_readonly("nv", &MujocoEnv::nv, "Number of degrees of freedom.")
       .def_property_readonly("nu", &MujocoEnv::nu, "Number of actuators.")
@@ -166,7 +170,7 @@ void bind_mujoco(py::module_& m) {
             for (int i = 0; i < mjNWARNING; ++i) d[kWarningNames[i]] = counts[i];
             return d;
           },
-          "How often each MuJoCo warning fired since the last reset / set_state (e.g. badqacc: the "
+          "How often each MuJoCo warning fired since the last reset (e.g. badqacc: the "
           "simulation went unstable and MuJoCo reset it).");
 
   // The concrete envs, so make_env returns objects of these classes.

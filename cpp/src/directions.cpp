@@ -2,8 +2,6 @@
 // per batch and per group.
 #include "pcrl/directions.hpp"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,6 +9,7 @@
 
 #include "pcrl/check.hpp"
 #include "pcrl/gram.hpp"
+#include "pcrl/parallel.hpp"
 #include "pcrl/similarity.hpp"
 
 namespace pcrl {
@@ -261,8 +260,8 @@ void group_impl(Method method, const JRef& J,
   const Eigen::Index gstride = groups.innerStride();
   const Eigen::Index mm = m * m;
   // Pass 1: the upper triangles of all G Gram matrices, one run of equal ids at a time.
-  const bool parallel = m * B >= kGramParallelMinElements && omp_get_max_threads() > 1;
-  const int threads = parallel ? omp_get_max_threads() : 1;
+  const bool parallel = m * B >= kGramParallelMinElements && max_threads() > 1;
+  const int threads = parallel ? max_threads() : 1;
   std::vector<double>& scratch = group_scratch();
   const size_t need = static_cast<size_t>((threads + 1) * ng * mm + 3 * m);
   if (scratch.size() < need) scratch.resize(need);
@@ -280,22 +279,18 @@ void group_impl(Method method, const JRef& J,
     }
     return -1;
   };
-  int used = 1;
+  const int used = threads;
   if (!parallel) {
     bad = accumulate(0, B, scratch.data());
   } else {
+    // Share t of `threads` contiguous shares of the columns goes to worker t.
     std::vector<Eigen::Index> bad_at(static_cast<size_t>(threads), -1);
-#pragma omp parallel num_threads(threads)
-    {
-      const int t = omp_get_thread_num();
-      const int nt = omp_get_num_threads();
-#pragma omp single
-      used = nt;
-      const Eigen::Index per = (B + nt - 1) / nt;
+    parallel_run(threads, [&](int t) {
+      const Eigen::Index per = (B + threads - 1) / threads;
       const Eigen::Index lo = std::min(B, per * t);
       const Eigen::Index hi = std::min(B, lo + per);
       bad_at[static_cast<size_t>(t)] = accumulate(lo, hi, scratch.data() + static_cast<size_t>(t) * ng * mm);
-    }
+    });
     for (int t = 0; t < used && bad < 0; ++t) bad = bad_at[static_cast<size_t>(t)];
     // Thread partial sums combined in thread order.
     for (int t = 1; t < used; ++t)
@@ -337,14 +332,11 @@ void group_impl(Method method, const JRef& J,
   if (!parallel) {
     combine(0, B);
   } else {
-#pragma omp parallel num_threads(threads)
-    {
-      const int t = omp_get_thread_num();
-      const int nt = omp_get_num_threads();
-      const Eigen::Index per = (B + nt - 1) / nt;
+    parallel_run(threads, [&](int t) {
+      const Eigen::Index per = (B + threads - 1) / threads;
       const Eigen::Index lo = std::min(B, per * t);
       combine(lo, std::min(B, lo + per));
-    }
+    });
   }
   for (Eigen::Index g = 0; g < ng; ++g)
     for (Eigen::Index i = 0; i < m; ++i) C(g, i) = cp[g * m + i];

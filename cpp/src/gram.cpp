@@ -1,13 +1,12 @@
 // The Gram matrix G = J J^T in one fused pass, and the combine pass d = J^T c.
 #include "pcrl/gram.hpp"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
 #include "pcrl/check.hpp"
+#include "pcrl/parallel.hpp"
 
 namespace pcrl {
 namespace detail {
@@ -184,11 +183,12 @@ void gram_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index B, 
     // per chunk, added in chunk order: the result is independent of the thread count.
     const Eigen::Index chunks = (B + kChunkColumns - 1) / kChunkColumns;
     std::vector<double> partial(static_cast<size_t>(chunks * m * m), 0.0);
-#pragma omp parallel for schedule(dynamic, 1)
-    for (Eigen::Index k = 0; k < chunks; ++k) {
-      const Eigen::Index lo = k * kChunkColumns;
-      gram_range(J, stride, m, lo, std::min(B, lo + kChunkColumns), partial.data() + k * m * m);
-    }
+    parallel_for(0, chunks, 1, [&](std::int64_t begin, std::int64_t end, int) {
+      for (Eigen::Index k = begin; k < end; ++k) {
+        const Eigen::Index lo = k * kChunkColumns;
+        gram_range(J, stride, m, lo, std::min(B, lo + kChunkColumns), partial.data() + k * m * m);
+      }
+    });
     for (Eigen::Index k = 0; k < chunks; ++k)
       for (Eigen::Index t = 0; t < m * m; ++t) acc[t] += partial[static_cast<size_t>(k * m * m + t)];
   }
@@ -237,11 +237,12 @@ void combine_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index 
   }
   // Chunks handed out dynamically; each entry's sum is independent of the split.
   const Eigen::Index chunks = (B + kChunkColumns - 1) / kChunkColumns;
-#pragma omp parallel for schedule(dynamic, 1)
-  for (Eigen::Index k = 0; k < chunks; ++k) {
-    const Eigen::Index lo = k * kChunkColumns;
-    combine_block_range(J, stride, m, cp, lo, std::min(B, lo + kChunkColumns), out);
-  }
+  parallel_for(0, chunks, 1, [&](std::int64_t begin, std::int64_t end, int) {
+    for (Eigen::Index k = begin; k < end; ++k) {
+      const Eigen::Index lo = k * kChunkColumns;
+      combine_block_range(J, stride, m, cp, lo, std::min(B, lo + kChunkColumns), out);
+    }
+  });
 }
 
 }  // namespace

@@ -19,12 +19,12 @@
 #include <utility>
 #include <vector>
 
-#include <omp.h>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
 
 #include "pcrl/check.hpp"
+#include "pcrl/parallel.hpp"
 
 // The 4-D sweeps start on a 64-byte boundary: their timing at d = 4, n = 200 moved by 15 %
 // with where unrelated code placed them (loop alignment), with the same instructions.
@@ -911,7 +911,7 @@ const double* prepare(PointsRef points, const Eigen::Ref<const Eigen::VectorXd>&
   return sort_and_filter(m, d, ws);
 }
 
-int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
+int resolve_threads(int threads) { return threads > 0 ? threads : max_threads(); }
 
 // The top level of hv_slices() for m d-dimensional points (d >= 5) sorted by the last
 // coordinate ascending, split over threads. Term i needs the (d-1)-D set of the points above
@@ -927,14 +927,12 @@ double hv_top(const double* x, int m, int d, int nthreads) {
   std::vector<int> order;
   std::vector<double> terms(static_cast<std::size_t>(m), 0.0);
   nthreads = std::max(1, std::min(nthreads, m));
-#pragma omp parallel num_threads(nthreads)
-  {
-    // Alive: no later point covers j (ties go to the later one). Death: the nearest earlier
-    // point that covers j and differs from it; its first test compares every coordinate
-    // (one branch), which measured faster at d = 5 and 6 than the early-exit test (kept for
-    // the alive loop and the second test, where it measured faster at d = 5, n = 50).
-#pragma omp for schedule(dynamic, 16)
-    for (int j = 0; j < m; ++j) {
+  // Alive: no later point covers j (ties go to the later one). Death: the nearest earlier
+  // point that covers j and differs from it; its first test compares every coordinate
+  // (one branch), which measured faster at d = 5 and 6 than the early-exit test (kept for
+  // the alive loop and the second test, where it measured faster at d = 5, n = 50).
+  parallel_for(nthreads, m, 16, [&](std::int64_t begin, std::int64_t end, int) {
+    for (int j = static_cast<int>(begin); j < end; ++j) {
       const double* pj = x + j * d;
       bool is_alive = true;
       for (int l = j + 1; l < m && is_alive; ++l) is_alive = !covers(x + l * d, pj, kk);
@@ -949,20 +947,20 @@ double hv_top(const double* x, int m, int d, int nthreads) {
       alive[static_cast<std::size_t>(j)] = is_alive ? 1 : 0;
       death[static_cast<std::size_t>(j)] = dies;
     }
-    // The alive points ordered by coordinate d-2, so every limit set comes out sorted.
-#pragma omp single
-    {
-      for (int j = 0; j < m; ++j) {
-        if (alive[static_cast<std::size_t>(j)]) order.push_back(j);
-      }
-      std::stable_sort(order.begin(), order.end(),
-                       [x, d, key](int a, int b) { return x[a * d + key] < x[b * d + key]; });
-    }
-    // The terms: a covered point (not alive) has none.
+  });
+  // The alive points ordered by coordinate d-2, so every limit set comes out sorted.
+  for (int j = 0; j < m; ++j) {
+    if (alive[static_cast<std::size_t>(j)]) order.push_back(j);
+  }
+  std::stable_sort(order.begin(), order.end(), [x, d, key](int a, int b) { return x[a * d + key] < x[b * d + key]; });
+  // The terms: a covered point (not alive) has none. Each worker makes its workspace once.
+  TaskQueue queue(m, 1);
+  parallel_run(nthreads, [&](int) {
     HvWorkspace ws(m, d);
     double* limit = ws.raw[static_cast<std::size_t>(kk)].data();
-#pragma omp for schedule(dynamic, 1)
-    for (int i = 0; i < m; ++i) {
+    std::int64_t begin = 0, end = 0;
+    while (queue.next(begin, end)) {
+      const int i = static_cast<int>(begin);
       if (!alive[static_cast<std::size_t>(i)]) continue;
       const double* p = x + i * d;
       int nl = 0;
@@ -976,7 +974,7 @@ double hv_top(const double* x, int m, int d, int nthreads) {
       const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
       terms[static_cast<std::size_t>(i)] = p[d - 1] * excl;
     }
-  }
+  });
   double volume = 0.0;
   for (int i = m - 1; i >= 0; --i) volume += terms[static_cast<std::size_t>(i)];
   return volume;
@@ -1026,12 +1024,13 @@ void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, E
   // Each contribution is the exclusive HV of one row against all other rows; rows are
   // independent, so they split across threads.
   const int nthreads = std::min(detail::resolve_threads(threads), m);
-#pragma omp parallel num_threads(nthreads)
-  {
+  detail::TaskQueue queue(m, 1);
+  detail::parallel_run(nthreads, [&](int) {
     detail::HvWorkspace ws(m, d);
     std::vector<double> others(static_cast<std::size_t>(m) * d);
-#pragma omp for schedule(dynamic, 1)
-    for (int r = 0; r < m; ++r) {
+    std::int64_t begin = 0, end = 0;
+    while (queue.next(begin, end)) {
+      const int r = static_cast<int>(begin);
       // Pack the other rows densely, then take the exclusive HV in all d coordinates.
       int t = 0;
       for (int j = 0; j < m; ++j) {
@@ -1049,7 +1048,7 @@ void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, E
       }
       out[inside[static_cast<std::size_t>(r)]] = value;
     }
-  }
+  });
 }
 
 Eigen::VectorXd hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int threads) {

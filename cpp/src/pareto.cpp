@@ -8,6 +8,7 @@
 #include <string>
 
 #include "pcrl/check.hpp"
+#include "pcrl/parallel.hpp"
 
 namespace pcrl {
 namespace detail {
@@ -139,29 +140,30 @@ void onr(const std::vector<PointsRef>& fronts, Eigen::Ref<Eigen::VectorXd> out) 
               pool.data() + order[static_cast<std::size_t>(r)] * d + d, sorted.data() + r * d);
   }
   std::vector<char> dominated(static_cast<std::size_t>(total), 0);
-#pragma omp parallel for schedule(dynamic, 64)
-  for (Eigen::Index r = 0; r < total; ++r) {
-    const double* p = sorted.data() + r * d;
-    bool found = false;
-    Eigen::Index k = 0;
-    // Groups of four without early exit inside a group: straight code.
-    for (; k + 4 <= r && !found; k += 4) {
-      bool any = false;
-      for (int g = 0; g < 4; ++g) {
-        const double* q = sorted.data() + (k + g) * d;
-        bool ge = true;
-        bool gt = false;
-        for (Eigen::Index c = 0; c < d; ++c) {
-          ge &= q[c] >= p[c];
-          gt |= q[c] > p[c];
+  detail::parallel_for(0, total, 64, [&](std::int64_t begin, std::int64_t end, int) {
+    for (Eigen::Index r = begin; r < end; ++r) {
+      const double* p = sorted.data() + r * d;
+      bool found = false;
+      Eigen::Index k = 0;
+      // Groups of four without early exit inside a group: straight code.
+      for (; k + 4 <= r && !found; k += 4) {
+        bool any = false;
+        for (int g = 0; g < 4; ++g) {
+          const double* q = sorted.data() + (k + g) * d;
+          bool ge = true;
+          bool gt = false;
+          for (Eigen::Index c = 0; c < d; ++c) {
+            ge &= q[c] >= p[c];
+            gt |= q[c] > p[c];
+          }
+          any |= ge && gt;
         }
-        any |= ge && gt;
+        found = any;
       }
-      found = any;
+      for (; k < r && !found; ++k) found = detail::dominates(sorted.data() + k * d, p, d);
+      dominated[static_cast<std::size_t>(r)] = found ? 1 : 0;
     }
-    for (; k < r && !found; ++k) found = detail::dominates(sorted.data() + k * d, p, d);
-    dominated[static_cast<std::size_t>(r)] = found ? 1 : 0;
-  }
+  });
   std::vector<Eigen::Index> count(static_cast<std::size_t>(m), 0);
   for (Eigen::Index r = 0; r < total; ++r) {
     if (!dominated[static_cast<std::size_t>(r)]) {

@@ -8,6 +8,7 @@
 
 #include "pcrl/check.hpp"
 #include "pcrl/directions.hpp"
+#include "pcrl/parallel.hpp"
 #include "pcrl/simplex.hpp"
 
 namespace pcrl::toy {
@@ -135,12 +136,18 @@ void losses_batch(const Eigen::Ref<const Points>& x, Eigen::Ref<Points> out) {
   PCRL_CHECK(x.allFinite(), "x: expected finite coordinates, got a NaN or inf");
   // Rows are independent; the loop is cheap enough that threads only pay for big grids.
   const Eigen::Index n = x.rows();
-#pragma omp parallel for schedule(static) if (n > 20000)
-  for (Eigen::Index i = 0; i < n; ++i) {
-    double l[2];
-    detail::eval_losses(x(i, 0), x(i, 1), l);
-    out(i, 0) = l[0];
-    out(i, 1) = l[1];
+  const auto rows = [&](std::int64_t begin, std::int64_t end, int) {
+    for (Eigen::Index i = begin; i < end; ++i) {
+      double l[2];
+      detail::eval_losses(x(i, 0), x(i, 1), l);
+      out(i, 0) = l[0];
+      out(i, 1) = l[1];
+    }
+  };
+  if (n > 20000) {
+    pcrl::detail::parallel_for(0, n, 4096, rows);
+  } else {
+    rows(0, n, 0);
   }
 }
 

@@ -407,26 +407,91 @@ TEST_CASE("equal seeds give bitwise equal rollouts; clones share the model", "[m
   }
 }
 
-TEST_CASE("set_state makes the state a function of (qpos, qvel) alone", "[mujoco][state]") {
+TEST_CASE("set_state writes qpos and qvel only, as Gymnasium's does", "[mujoco][state]") {
   MoAnt env(true);
+  std::vector<double> obs(105), state(29), action(8, 0.3);
+  std::vector<float> reward(3);
+  env.seed(1);
+  env.reset(obs.data());
+  for (int t = 0; t < 8; ++t) env.step(action.data(), obs.data(), reward.data());
+  // Time, controls and the last step's contact forces survive a set_state of another state.
+  const double time = env.data().time;
+  const std::vector<double> ctrl(env.data().ctrl, env.data().ctrl + 8);
+  const std::vector<double> cfrc(env.data().cfrc_ext, env.data().cfrc_ext + 6 * 14);
+  env.state_vector(state.data());
+  state[2] += 0.01;
+  env.set_state(state.data(), state.data() + 15);
+  CHECK(time > 0.0);
+  CHECK(env.data().time == time);
+  CHECK(std::vector<double>(env.data().ctrl, env.data().ctrl + 8) == ctrl);
+  CHECK(std::vector<double>(env.data().cfrc_ext, env.data().cfrc_ext + 6 * 14) == cfrc);
+  // mj_forward wrote the warm start of the new state (Gymnasium's next step starts from it).
+  CHECK(std::memcmp(env.data().qacc_warmstart, env.data().qacc, sizeof(double) * 14) == 0);
+}
+
+TEST_CASE("after reset, set_state depends on the seed and (qpos, qvel) only", "[mujoco][state]") {
   std::vector<double> obs_a(105), obs_b(105), state(29), action(8, 0.3);
   std::vector<float> ra(3), rb(3);
-  // Two different histories, then the same state: identical futures.
-  env.seed(1);
-  env.reset(obs_a.data());
-  env.step(action.data(), obs_a.data(), ra.data());
-  env.state_vector(state.data());
-  env.seed(9);
-  env.reset(obs_b.data());
-  env.set_state(state.data(), state.data() + 15);
-  env.step(action.data(), obs_b.data(), rb.data());
-  MoAnt other(true);
-  other.reset(obs_a.data());
-  other.step(action.data(), obs_a.data(), ra.data());
-  other.set_state(state.data(), state.data() + 15);
-  other.step(action.data(), obs_a.data(), ra.data());
-  CHECK(obs_a == obs_b);
-  CHECK(ra == rb);
+  MoAnt a(true), b(true);
+  // Different histories, then the same seeded reset and the same state: identical futures.
+  a.seed(1);
+  a.reset(obs_a.data());
+  for (int t = 0; t < 5; ++t) a.step(action.data(), obs_a.data(), ra.data());
+  a.state_vector(state.data());
+  b.seed(9);
+  b.reset(obs_b.data());
+  a.seed(4);
+  a.reset(obs_a.data());
+  b.seed(4);
+  b.reset(obs_b.data());
+  a.set_state(state.data(), state.data() + 15);
+  b.set_state(state.data(), state.data() + 15);
+  for (int t = 0; t < 20; ++t) {
+    a.step(action.data(), obs_a.data(), ra.data());
+    b.step(action.data(), obs_b.data(), rb.data());
+    REQUIRE(obs_a == obs_b);
+    REQUIRE(ra == rb);
+  }
+}
+
+TEST_CASE("the control cost rounds in the precision of the action", "[mujoco][action]") {
+  // Hand-made sums: float32 squares summed in float32, float64 squares in float64.
+  const double a[3] = {0.1, -0.7, 0.30000001};
+  float f = 0.0f;
+  for (double x : a) f += static_cast<float>(x) * static_cast<float>(x);
+  double g = 0.0;
+  for (double x : a) g += x * x;
+  CHECK(detail::action_sum_of_squares(a, 3, detail::ActionPrecision::Float32) == static_cast<double>(f));
+  CHECK(detail::action_sum_of_squares(a, 3, detail::ActionPrecision::Float64) == g);
+  // Through the envs: the float32 overload equals the float64 one on the float32-rounded
+  // action except in the energy objective, which differs for some actions.
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int differing = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    MoHopper h32(true), h64(true);
+    std::vector<double> o32(11), o64(11);
+    std::vector<float> r32(3), r64(3);
+    h32.reset(o32.data());
+    h64.reset(o64.data());
+    float action32[3];
+    double action64[3];
+    for (int i = 0; i < 3; ++i) {
+      action32[i] = static_cast<float>(u(rng));
+      action64[i] = action32[i];
+    }
+    h32.step(action32, o32.data(), r32.data());
+    h64.step(action64, o64.data(), r64.data());
+    REQUIRE(o32 == o64);
+    REQUIRE(r32[0] == r64[0]);
+    REQUIRE(r32[1] == r64[1]);
+    // The float32 path is np.square of a float32 array: one float32 rounding per square.
+    float s32 = 0.0f;
+    for (float x : action32) s32 += x * x;
+    REQUIRE(r32[2] == static_cast<float>(-(1e-3 * static_cast<double>(s32)) / 1e-3) + 1.0f);
+    differing += r32[2] != r64[2];
+  }
+  CHECK(differing > 0);
 }
 
 TEST_CASE("hopper and ant terminate when unhealthy", "[mujoco][termination]") {

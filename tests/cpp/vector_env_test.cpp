@@ -14,9 +14,11 @@
 #include "pcrl/env/fruit_tree.hpp"
 
 using pcrl::env::BatchMatrixXd;
+using pcrl::env::BatchMatrixXf;
 using pcrl::env::Env;
 using pcrl::env::EnvOptions;
 using pcrl::env::EnvSpec;
+using pcrl::env::make_env;
 using pcrl::env::StepResult;
 using pcrl::env::VectorEnv;
 
@@ -256,4 +258,53 @@ TEST_CASE("vector env automatic thread count follows the spec's hint", "[vector_
   // More threads than envs are capped at the number of envs.
   VectorEnv tiny("fruit-tree-v0", 2, 0, {}, 8);
   CHECK(tiny.threads() == 2);
+}
+
+TEST_CASE("vector env float32 actions take each env's float32 step", "[vector_env]") {
+  // Fruit-Tree: the float32 indices widen exactly, so both paths give the same bits.
+  EnvOptions o;
+  o.numbers["depth"] = 6;
+  VectorEnv a("fruit-tree-v0", 8, 0, o, 2), b("fruit-tree-v0", 8, 0, o, 2);
+  for (int t = 0; t < 12; ++t) {
+    BatchMatrixXf f(8, 1);
+    for (int i = 0; i < 8; ++i) f(i, 0) = static_cast<float>((i + t) % 2);
+    a.step(f);
+    b.step(BatchMatrixXd(f.cast<double>()));
+    REQUIRE(a.obs() == b.obs());
+    REQUIRE(a.rewards() == b.rewards());
+  }
+  // A bad float32 action names its row and leaves the batch alone.
+  BatchMatrixXf bad = BatchMatrixXf::Zero(8, 1);
+  bad(3, 0) = 0.5f;
+  const BatchMatrixXd before = a.obs();
+  CHECK_THROWS_WITH(a.step(bad), Catch::Contains("actions[3]"));
+  CHECK(a.obs() == before);
+#ifdef PCRL_WITH_MUJOCO
+  // MO-Hopper: row i equals a single env's float32 step, for 1 and 2 threads.
+  for (int threads : {1, 2}) {
+    VectorEnv v("mo-hopper-v5", 5, 3, {}, threads);
+    std::vector<std::unique_ptr<Env>> singles;
+    std::vector<double> obs(11);
+    for (int i = 0; i < 5; ++i) {
+      singles.push_back(make_env("mo-hopper-v5"));
+      singles.back()->seed(3 + static_cast<std::uint64_t>(i));
+      singles.back()->reset(obs.data());
+    }
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    for (int t = 0; t < 40; ++t) {
+      BatchMatrixXf actions(5, 3);
+      for (int k = 0; k < actions.size(); ++k) actions.data()[k] = u(rng);
+      v.step(actions);
+      for (int i = 0; i < 5; ++i) {
+        std::vector<float> reward(3);
+        const StepResult r =
+            singles[static_cast<std::size_t>(i)]->step(actions.row(i).data(), obs.data(), reward.data());
+        REQUIRE(std::memcmp(reward.data(), v.rewards().row(i).data(), sizeof(float) * 3) == 0);
+        if (r.terminated || r.truncated) singles[static_cast<std::size_t>(i)]->reset(obs.data());
+        REQUIRE(std::memcmp(obs.data(), v.obs().row(i).data(), sizeof(double) * 11) == 0);
+      }
+    }
+  }
+#endif
 }

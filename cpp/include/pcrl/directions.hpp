@@ -186,9 +186,9 @@ Direction cagrad_direction(const Eigen::Ref<const RowMatrixXd>& J, const Eigen::
 /// d[b] = J[:, b]^T c_{groups[b]}. P and V are G x m (V is read only by methods that use
 /// values; V may be empty, 0 x 0, for methods that do not). A group with no column gets the
 /// coefficients of a zero Jacobian. One pass over
-/// J builds all G Gram matrices, one pass writes d; both use OpenMP for large batches (m * B >=
-/// kGramParallelMinElements), each thread summing a contiguous share of the columns, so there
-/// the last bits of C can depend on the thread count.
+/// J builds all G Gram matrices, one pass writes d; both use pcrl's thread pool for large batches
+/// (m * B >= kGramParallelMinElements), each of max_threads() workers summing a contiguous share
+/// of the columns, so there the last bits of C can depend on max_threads().
 void group_directions(Method method, const Eigen::Ref<const RowMatrixXd>& J,
                       const Eigen::Ref<const Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>>& groups,
                       const Eigen::Ref<const RowMatrixXd>& P, const Eigen::Ref<const RowMatrixXd>& V,

@@ -101,6 +101,33 @@ void Env::restore(const std::vector<double>& state) {
   throw std::logic_error(spec().id + ": this env does not support restore()");
 }
 
+StepResult Env::step(const float* action, double* obs, float* reward) {
+  // Widen (exactly) and take the float64 path; an action longer than the stack buffer is rare.
+  const int n = spec().action_dim;
+  double small[16];
+  std::vector<double> large;
+  double* wide = small;
+  if (n > 16) {
+    large.resize(static_cast<std::size_t>(n));
+    wide = large.data();
+  }
+  for (int j = 0; j < n; ++j) wide[j] = static_cast<double>(action[j]);
+  return step(static_cast<const double*>(wide), obs, reward);
+}
+
+void check_action(const EnvSpec& spec, const float* action, const char* where) {
+  // Every float32 value is exact in float64: check the widened entries one by one.
+  if (spec.action_kind == ActionKind::Discrete) {
+    const double v = static_cast<double>(action[0]);
+    check_action(spec, &v, where);
+    return;
+  }
+  for (int j = 0; j < spec.action_dim; ++j) {
+    const double v = static_cast<double>(action[j]);
+    PCRL_CHECK(std::isfinite(v), where, ": expected finite action entries, got ", v, " at index ", j);
+  }
+}
+
 void check_action(const EnvSpec& spec, const double* action, const char* where) {
   if (spec.action_kind == ActionKind::Discrete) {
     const double v = action[0];

@@ -1,25 +1,30 @@
 // The batched vector env: N envs, preallocated buffers, SAME_STEP autoreset, OpenMP.
 #include "pcrl/env/vector_env.hpp"
 
-#include <omp.h>
-
 #include <algorithm>
-#include <exception>
 #include <string>
 
 #include "pcrl/check.hpp"
+#include "pcrl/parallel.hpp"
 
 namespace pcrl::env {
 namespace detail {
 
 // Picks the thread count: the request if positive, else enough threads that each gets at
-// least min_envs_per_thread envs, capped by OpenMP's maximum.
+// least min_envs_per_thread envs, capped by max_threads().
 int choose_threads(int requested, int num_envs, const EnvSpec& spec) {
-  const int max_threads = std::max(1, omp_get_max_threads());
+  const int max_threads = pcrl::max_threads();
   if (requested > 0) return std::min(requested, std::max(1, num_envs));
   const int per_thread = std::max(1, spec.min_envs_per_thread);
   const int useful = std::max(1, num_envs / per_thread);
   return std::min(max_threads, useful);
+}
+
+// Envs per task of a threaded step: about four tasks per thread, so a thread that is slow
+// to start leaves most of its share to the others.
+std::int64_t env_chunk(int num_envs, int threads) {
+  const std::int64_t tasks = 4 * static_cast<std::int64_t>(std::max(1, threads));
+  return std::max<std::int64_t>(1, (num_envs + tasks - 1) / tasks);
 }
 
 }  // namespace detail
@@ -77,21 +82,16 @@ void VectorEnv::seed(const std::vector<std::uint64_t>& seeds) {
 
 void VectorEnv::reset() {
   const int n = num_envs();
-  // Resets are independent per env; the same thread split as step().
+  // Resets are independent per env; chunks handed out as in step().
   if (threads_ <= 1) {
     for (int i = 0; i < n; ++i) envs_[static_cast<std::size_t>(i)]->reset(obs_.row(i).data());
   } else {
-    std::exception_ptr error;
-#pragma omp parallel for num_threads(threads_) schedule(static)
-    for (int i = 0; i < n; ++i) {
-      try {
-        envs_[static_cast<std::size_t>(i)]->reset(obs_.row(i).data());
-      } catch (...) {
-#pragma omp critical(pcrl_vector_env_error)
-        if (!error) error = std::current_exception();
-      }
-    }
-    if (error) std::rethrow_exception(error);
+    pcrl::detail::parallel_for(threads_, n, detail::env_chunk(n, threads_),
+                               [this](std::int64_t begin, std::int64_t end, int) {
+                                 for (std::int64_t i = begin; i < end; ++i) {
+                                   envs_[static_cast<std::size_t>(i)]->reset(obs_.row(i).data());
+                                 }
+                               });
   }
   rewards_.setZero();
   terminated_.setConstant(false);
@@ -116,18 +116,30 @@ void VectorEnv::step(Eigen::Ref<const BatchMatrixXd> actions) {
   const EnvSpec& s = spec();
   PCRL_CHECK(actions.rows() == num_envs() && actions.cols() == s.action_dim, "actions: expected shape (", num_envs(),
              ", ", s.action_dim, "), got (", actions.rows(), ", ", actions.cols(), ")");
-  step(actions.data());
+  step_all(actions.data());
 }
 
-void VectorEnv::step(const double* actions) {
+void VectorEnv::step(Eigen::Ref<const BatchMatrixXf> actions) {
+  const EnvSpec& s = spec();
+  PCRL_CHECK(actions.rows() == num_envs() && actions.cols() == s.action_dim, "actions: expected shape (", num_envs(),
+             ", ", s.action_dim, "), got (", actions.rows(), ", ", actions.cols(), ")");
+  step_all(actions.data());
+}
+
+void VectorEnv::step(const double* actions) { step_all(actions); }
+
+void VectorEnv::step(const float* actions) { step_all(actions); }
+
+template <typename T>
+void VectorEnv::step_all(const T* actions) {
   const EnvSpec& s = spec();
   const int n = num_envs();
   const int a_dim = s.action_dim;
   // Check every action first, so a bad one leaves the whole batch untouched.
   for (int i = 0; i < n; ++i) {
-    const double* a = actions + static_cast<std::ptrdiff_t>(i) * a_dim;
+    const T* a = actions + static_cast<std::ptrdiff_t>(i) * a_dim;
     if (s.action_kind == ActionKind::Discrete) {
-      const double v = a[0];
+      const double v = static_cast<double>(a[0]);
       if (!(v >= 0.0 && v < s.num_actions && v == static_cast<double>(static_cast<long long>(v)))) {
         const std::string where = "actions[" + std::to_string(i) + "]";
         check_action(s, a, where.c_str());
@@ -137,30 +149,21 @@ void VectorEnv::step(const double* actions) {
       check_action(s, a, where.c_str());
     }
   }
-  // One thread: a plain loop (an OpenMP region costs more than a small batch of steps).
+  // One thread: a plain loop (a parallel region costs more than a small batch of steps).
   if (threads_ <= 1) {
     step_range(0, n, actions);
     return;
   }
-  // Each thread steps one contiguous chunk; envs touch only their own rows, so any split
-  // gives the same bits.
-  std::exception_ptr error;
-  const int t = threads_;
-#pragma omp parallel for num_threads(t) schedule(static, 1)
-  for (int c = 0; c < t; ++c) {
-    const int begin = static_cast<int>(static_cast<long long>(n) * c / t);
-    const int end = static_cast<int>(static_cast<long long>(n) * (c + 1) / t);
-    try {
-      step_range(begin, end, actions);
-    } catch (...) {
-#pragma omp critical(pcrl_vector_env_error)
-      if (!error) error = std::current_exception();
-    }
-  }
-  if (error) std::rethrow_exception(error);
+  // Chunks of envs handed out dynamically; envs touch only their own rows, so any split
+  // and any assignment to threads give the same bits.
+  pcrl::detail::parallel_for(threads_, n, detail::env_chunk(n, threads_),
+                             [this, actions](std::int64_t begin, std::int64_t end, int) {
+                               step_range(static_cast<int>(begin), static_cast<int>(end), actions);
+                             });
 }
 
-void VectorEnv::step_range(int begin, int end, const double* actions) {
+template <typename T>
+void VectorEnv::step_range(int begin, int end, const T* actions) {
   const Eigen::Index od = obs_.cols(), rd = rewards_.cols();
   const int a_dim = static_cast<int>(envs_.front()->spec().action_dim);
   // Blocks of envs small enough to stay in L1 between the two passes.

@@ -15,9 +15,26 @@ The physics is Debian's MuJoCo 2.2.2, which steps these models bit-identically t
 mujoco 2.3.1-2.3.3 Python wheels; against mujoco 4.x the reference itself drifts (the
 reacher still matches, hopper and ant only statistically).
 
+Gymnasium's semantics, bit for bit (tests/python/test_mujoco_envs.py):
+
+- ``set_state(qpos, qvel)`` writes qpos and qvel and runs ``mj_forward``, nothing else, as
+  Gymnasium's ``MujocoEnv.set_state`` does: the solver's warm start, time, ctrl and the last
+  step's contact forces (which MO-Ant observes) stay as they were. A call sequence of steps
+  and set_state calls from the same mjData gives the same bits as MO-Gymnasium's.
+- An action's dtype sets the precision of the control cost, as numpy's arithmetic does in
+  MO-Gymnasium: a float32 array or tensor is squared and summed in float32, a float64 array
+  (what ``np.array([...])`` gives) or a list in float64. Other dtypes (integers, float16) are
+  converted to float64 first (exact for integers; float16's own rounding is not reproduced).
+
 The reset noise comes from pcrl's own random stream (``std::mt19937_64`` seeded by
-``reset(seed=...)``), not numpy's: to reproduce a reference trajectory, set the state with
-``env.unwrapped.set_state(qpos, qvel)`` after ``reset``.
+``reset(seed=...)``), not numpy's; its distributions are MO-Gymnasium's (a Kolmogorov-Smirnov
+comparison per state coordinate). To reproduce a reference trajectory, set the state with
+``env.unwrapped.set_state(qpos, qvel)`` after ``reset``. One difference remains there, by
+design: ``mj_forward`` writes the solver's warm start, so after a reset it carries the reset
+noise, and set_state keeps it. A reference trajectory that starts with ``reset(seed)`` +
+``set_state`` therefore matches pcrl's to the solver's tolerance (differences of ~1e-14 in
+MO-Ant's observations), not bit for bit, unless the warm start is made equal too
+(``core.qacc_warmstart`` exposes pcrl's; the parity tests copy it into the reference).
 """
 
 from __future__ import annotations
@@ -62,8 +79,8 @@ class MujocoNativeEnv(NativeEnv):
     # ---- the names Gymnasium's MuJoCo envs use ----
 
     def set_state(self, qpos, qvel) -> None:
-        """Sets qpos (nq) and qvel (nv), then runs mj_forward (after resetting mjData, so the
-        state depends on (qpos, qvel) alone)."""
+        """Sets qpos (nq) and qvel (nv), then runs mj_forward, as Gymnasium's set_state does: the
+        rest of mjData (solver warm start, time, ctrl, the last step's contact forces) is kept."""
         self.core.set_state(np.asarray(qpos, dtype=np.float64), np.asarray(qvel, dtype=np.float64))
 
     def state_vector(self) -> np.ndarray:
@@ -91,7 +108,7 @@ class MujocoNativeEnv(NativeEnv):
         return self.core.model_info
 
     def warning_counts(self) -> dict[str, int]:
-        """How often each MuJoCo warning fired since the last reset or set_state."""
+        """How often each MuJoCo warning fired since the last reset."""
         return self.core.warning_counts()
 
     def _init_arguments(self) -> tuple[tuple[Any, ...], dict[str, Any]]:

@@ -47,6 +47,8 @@ class FruitTreeEnv final : public Env {
   /// Takes one branch; throws std::invalid_argument for an action other than 0 or 1 and
   /// std::logic_error when the episode has already terminated.
   StepResult step(const double* action, double* obs, float* reward) override;
+  // The float32 overload of Env (widens the index and calls the one above).
+  using Env::step;
   /// Returns a fresh tree with the same depth and reward_dim.
   std::unique_ptr<Env> clone() const override;
   /// Returns true: the state is [row, col, terminated].

@@ -44,8 +44,9 @@ class MoAnt final : public MujocoEnv {
  protected:
   /// Writes the initial state of a new episode (see the file comment), drawing from rng().
   void sample_initial_state(double* qpos, double* qvel) override;
-  /// Applies a validated action, writes the reward vector, returns whether it terminated.
-  bool act(const double* action, float* reward) override;
+  /// Applies a validated action, writes the reward vector (the control cost in the action's
+  /// precision), returns whether it terminated.
+  bool act(const double* action, detail::ActionPrecision precision, float* reward) override;
   /// Writes the observation of the current state.
   void write_observation(double* obs) const override;
 

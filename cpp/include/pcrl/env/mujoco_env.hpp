@@ -25,8 +25,18 @@
 /// seed() (0 until then). A uniform draw on [lo, hi) is lo + (hi - lo) * u with
 /// u = (engine() >> 11) * 2^-53; a standard normal is the Box-Muller transform of two
 /// such draws (both values are used, in order). The stream is pcrl's own: it does not
-/// reproduce numpy's, so parity with MO-Gymnasium is tested by setting the initial state
-/// explicitly with set_state().
+/// reproduce numpy's, so bitwise parity with MO-Gymnasium is tested by setting the initial
+/// state explicitly with set_state(), and the reset-noise distributions are compared with
+/// MO-Gymnasium's statistically (tests/python/test_mujoco_envs.py).
+///
+/// Gymnasium semantics. Two details follow Gymnasium's MujocoEnv exactly, so that the same
+/// call sequence gives the same bits whatever it is:
+///  - set_state() writes qpos and qvel and runs mj_forward, nothing else: the solver's warm
+///    start, time, ctrl and the last step's mj_rnePostConstraint outputs (MO-Ant observes
+///    cfrc_ext) stay as the previous step left them;
+///  - the control cost reads the action in the precision it arrived in: the float32 step
+///    overload squares and sums in float32 (np.square of a float32 array), the float64 one
+///    in float64 (np.square of a float64 array, what np.array([...]) gives).
 
 #include <mujoco/mujoco.h>
 
@@ -65,6 +75,9 @@ struct DataDeleter {
 
 /// An owned mjData.
 using DataPtr = std::unique_ptr<mjData, DataDeleter>;
+
+/// The floating-point type an action arrived in (which step() overload was called).
+enum class ActionPrecision { Float32, Float64 };
 
 /// Installs pcrl's MuJoCo error and warning handlers; safe to call from any thread, any
 /// number of times (the first call installs them).
@@ -138,6 +151,11 @@ T numpy_sum(const T* a, int n) {
   return numpy_sum(a, half) + numpy_sum(a + half, n - half);
 }
 
+/// Returns np.sum(np.square(a)) of n action entries as numpy computes it for an action of
+/// the given precision: float32 squares summed in float32 (returned widened to double), or
+/// float64 squares summed in float64; numpy's pairwise order either way.
+double action_sum_of_squares(const double* a, int n, ActionPrecision precision);
+
 }  // namespace detail
 
 /// Loads and compiles an MJCF file. Throws std::invalid_argument when `path` is not a
@@ -184,15 +202,20 @@ class MujocoEnv : public Env {
   /// Starts an episode: detail::reset_state (mj_resetData's effect), the env's
   /// initial-state noise, mj_forward; writes the first observation.
   void reset(double* obs) override;
-  /// Applies one action and advances the simulation by frame_skip physics steps.
+  /// Applies one float64 action and advances the simulation by frame_skip physics steps;
+  /// an action-dependent reward term is computed in float64 (see the file comment).
   /// Throws std::logic_error before the first reset() or after the episode ended,
   /// std::invalid_argument for an invalid action and MujocoError when MuJoCo fails.
   StepResult step(const double* action, double* obs, float* reward) override;
+  /// Applies one float32 action as the float64 overload does, computing an
+  /// action-dependent reward term in float32 (see the file comment).
+  StepResult step(const float* action, double* obs, float* reward) override;
 
-  /// Sets the physics state: detail::reset_state (time, controls and solver warm start back
-  /// to mj_resetData's defaults), then qpos (nq doubles) and qvel (nv doubles), then mj_forward. The
-  /// state afterwards depends on (qpos, qvel) only; the episode's step count is kept.
-  /// Throws std::invalid_argument for a non-finite entry.
+  /// Sets the physics state as Gymnasium's MujocoEnv.set_state does: qpos (nq doubles) and
+  /// qvel (nv doubles), then mj_forward. Everything else in mjData is kept (the solver's
+  /// warm start, time, ctrl, the last step's cfrc_ext), so the state afterwards depends on
+  /// the history as Gymnasium's does; after reset() it depends on (qpos, qvel) only. The
+  /// episode's step count is kept. Throws std::invalid_argument for a non-finite entry.
   void set_state(const double* qpos, const double* qvel);
   /// Sets the physics state as set_state(const double*, const double*) does, checking that
   /// qpos has nq entries and qvel nv (std::invalid_argument otherwise).
@@ -225,7 +248,7 @@ class MujocoEnv : public Env {
   /// Returns this env's simulation data.
   const mjData& data() const { return *data_; }
   /// Returns how often each MuJoCo warning kind (mjtWarning order) fired since the last
-  /// reset or set_state.
+  /// reset (set_state keeps the counts, as it keeps the rest of mjData).
   std::array<int, mjNWARNING> warning_counts() const;
 
   /// Snapshots are supported: pickling mid-episode continues bit for bit.
@@ -248,8 +271,9 @@ class MujocoEnv : public Env {
   /// Writes the initial qpos (nq) and qvel (nv) of a new episode, drawing from rng().
   virtual void sample_initial_state(double* qpos, double* qvel) = 0;
   /// Applies a validated action: writes the reward and returns whether the episode
-  /// terminated. Implementations call simulate() once.
-  virtual bool act(const double* action, float* reward) = 0;
+  /// terminated. `precision` says which step() overload the action came through (an
+  /// action-dependent reward term is computed in it). Implementations call simulate() once.
+  virtual bool act(const double* action, detail::ActionPrecision precision, float* reward) = 0;
   /// Writes the observation of the current state.
   virtual void write_observation(double* obs) const = 0;
 
@@ -269,6 +293,8 @@ class MujocoEnv : public Env {
  private:
   // Runs mj_forward under the error trap.
   void forward();
+  // The checks, act(), the observation and the time limit shared by both step() overloads.
+  StepResult step_checked(const double* action, detail::ActionPrecision precision, double* obs, float* reward);
 
   EnvSpec spec_;
   std::shared_ptr<const mjModel> model_;
@@ -278,6 +304,8 @@ class MujocoEnv : public Env {
   int elapsed_ = 0;
   // Whether an episode is running (reset() was called and it has not ended).
   bool running_ = false;
+  // The widened float32 action of the current step (action_dim doubles, allocated once).
+  std::vector<double> wide_action_;
 };
 
 }  // namespace pcrl::env

@@ -5,8 +5,12 @@
 ///
 /// Observations are written as float64 (Fruit-Tree's integer [row, col] are exact in
 /// float64; its Python wrapper casts them to int32). Rewards are float32 vectors, as
-/// MO-Gymnasium emits them. Actions arrive as float64: a discrete action is its index
-/// stored as a double (it must be integral and in range, or step() throws).
+/// MO-Gymnasium emits them. Actions arrive as float64 or float32 (step() has an overload
+/// for each): a discrete action is its index stored as a number (it must be integral and
+/// in range, or step() throws). The two overloads exist because Gymnasium's reward
+/// arithmetic on the action follows the action's numpy dtype (np.square(action) rounds in
+/// float32 for a float32 action, in float64 for a float64 one): an env whose reward reads
+/// the action (MuJoCo's control costs) computes it in the precision of the overload called.
 
 #include <cstdint>
 #include <functional>
@@ -74,6 +78,11 @@ class Env {
   /// Applies one action (spec().action_dim doubles), writes the next observation and the
   /// reward (spec().reward_dim floats), and says whether the episode ended.
   virtual StepResult step(const double* action, double* obs, float* reward) = 0;
+  /// Applies one float32 action, as step(const double*, ...) does; an env whose reward
+  /// reads the action computes that part in float32 arithmetic, as Gymnasium does for a
+  /// float32 action. The default widens the action to float64 and calls the other
+  /// overload (right for envs whose rewards do not read the action).
+  virtual StepResult step(const float* action, double* obs, float* reward);
   /// Returns a fresh env of the same kind and options (sharing immutable data such as a
   /// compiled mjModel), not yet reset.
   virtual std::unique_ptr<Env> clone() const = 0;
@@ -91,6 +100,9 @@ class Env {
 /// `spec`: an integral index in [0, num_actions) for a discrete env, finite entries for a
 /// continuous one. `where` prefixes the message (e.g. "actions[3]").
 void check_action(const EnvSpec& spec, const double* action, const char* where = "action");
+
+/// Checks a float32 action as check_action(const EnvSpec&, const double*, const char*) does.
+void check_action(const EnvSpec& spec, const float* action, const char* where = "action");
 
 /// Constructor options of an env, by name: numbers (depth, reward_dim, max_episode_steps)
 /// and strings (a model path). Unknown names are an error for the env that receives them.

@@ -61,6 +61,11 @@ class VectorEnv {
   void step(Eigen::Ref<const BatchMatrixXd> actions);
   /// Same as step(Ref), reading N * action_dim contiguous doubles.
   void step(const double* actions);
+  /// Steps with float32 actions (N x action_dim): each env takes its float32 step()
+  /// overload, so action-dependent rewards round as Gymnasium's do for float32 actions.
+  void step(Eigen::Ref<const BatchMatrixXf> actions);
+  /// Same as step(Ref of float32), reading N * action_dim contiguous floats.
+  void step(const float* actions);
 
   /// Observations after the last reset or step (N x obs_dim).
   const BatchMatrixXd& obs() const { return obs_; }
@@ -92,8 +97,12 @@ class VectorEnv {
   void restore_row(int i, const double* obs, const double* episode_return, std::int64_t episode_length);
 
  private:
+  // Checks every action, then steps the batch (T: double or float).
+  template <typename T>
+  void step_all(const T* actions);
   // Steps envs [begin, end) (actions already checked), then autoresets the ones that ended.
-  void step_range(int begin, int end, const double* actions);
+  template <typename T>
+  void step_range(int begin, int end, const T* actions);
 
   std::string id_;
   EnvOptions options_;

@@ -85,7 +85,7 @@ bool MoAnt::healthy() const {
   return 0.2 <= d.qpos[2] && d.qpos[2] <= 1.0;
 }
 
-bool MoAnt::act(const double* action, float* reward) {
+bool MoAnt::act(const double* action, detail::ActionPrecision precision, float* reward) {
   // Torso speed from xpos (one substep behind qpos), (after - before) / dt.
   const double x_before = data().xpos[3 * kTorso];
   const double y_before = data().xpos[3 * kTorso + 1];
@@ -94,14 +94,8 @@ bool MoAnt::act(const double* action, float* reward) {
   const double step_dt = dt();
   const double x_velocity = (d.xpos[3 * kTorso] - x_before) / step_dt;
   const double y_velocity = (d.xpos[3 * kTorso + 1] - y_before) / step_dt;
-  // Control cost: float32 squares of the float32 action, summed in numpy's order.
-  float squares[kNu];
-  for (int i = 0; i < kNu; ++i) {
-    const float a = static_cast<float>(action[i]);
-    squares[i] = a * a;
-  }
-  const float sum_squares = float(0) + detail::numpy_sum(squares, kNu);
-  const double reward_ctrl = -(kCtrlCostWeight * static_cast<double>(sum_squares));
+  // Control cost: np.sum(np.square(action)) in the action's precision, numpy's order.
+  const double reward_ctrl = -(kCtrlCostWeight * detail::action_sum_of_squares(action, kNu, precision));
   // Contact cost: squares of the clipped external forces of every body, float64.
   double forces[6 * kNbody];
   for (int i = 0; i < 6 * kNbody; ++i) {

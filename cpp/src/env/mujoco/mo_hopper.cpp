@@ -78,21 +78,15 @@ bool MoHopper::healthy() const {
   return 0.7 < z && z < std::numeric_limits<double>::infinity() && -0.2 < angle && angle < 0.2;
 }
 
-bool MoHopper::act(const double* action, float* reward) {
+bool MoHopper::act(const double* action, detail::ActionPrecision precision, float* reward) {
   // Forward speed from the root x slide, (after - before) / dt.
   const double x_before = data().qpos[0];
   simulate(action);
   const mjData& d = data();
   const double x_velocity = (d.qpos[0] - x_before) / dt();
   const double height = 10 * (d.qpos[1] - model().qpos0[1]);
-  // Control cost: float32 squares of the float32 action, summed in numpy's order.
-  float squares[3];
-  for (int i = 0; i < 3; ++i) {
-    const float a = static_cast<float>(action[i]);
-    squares[i] = a * a;
-  }
-  const float sum_squares = float(0) + detail::numpy_sum(squares, 3);
-  const double reward_ctrl = -(kCtrlCostWeight * static_cast<double>(sum_squares));
+  // Control cost: np.sum(np.square(action)) in the action's precision, numpy's order.
+  const double reward_ctrl = -(kCtrlCostWeight * detail::action_sum_of_squares(action, 3, precision));
   const bool is_healthy = healthy();
   const float survive = is_healthy ? 1.0f : 0.0f;
   // The vector, cast to float32, then the shared terms added in float32.

@@ -69,7 +69,9 @@ void MoReacher::sample_initial_state(double* qpos, double* qvel) {
   for (int i = 2; i < 10; ++i) qvel[i] = 0.0;
 }
 
-bool MoReacher::act(const double* action, float* reward) {
+bool MoReacher::act(const double* action, detail::ActionPrecision precision, float* reward) {
+  // A discrete index: its precision changes nothing.
+  (void)precision;
   // Rewards from the pre-step fingertip position.
   const mjData& d = data();
   const double tip_x = d.xpos[3 * fingertip_];

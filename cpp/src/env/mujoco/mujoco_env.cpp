@@ -181,6 +181,22 @@ std::size_t ResetRng::load(const std::vector<double>& in, std::size_t pos) {
   return in.size();
 }
 
+double action_sum_of_squares(const double* a, int n, ActionPrecision precision) {
+  // Squares in the action's own precision, then numpy's pairwise sum in the same precision.
+  constexpr int kMaxAction = 64;
+  if (precision == ActionPrecision::Float32) {
+    float squares[kMaxAction];
+    for (int i = 0; i < n; ++i) {
+      const float x = static_cast<float>(a[i]);
+      squares[i] = x * x;
+    }
+    return static_cast<double>(float(0) + numpy_sum(squares, n));
+  }
+  double squares[kMaxAction];
+  for (int i = 0; i < n; ++i) squares[i] = a[i] * a[i];
+  return 0.0 + numpy_sum(squares, n);
+}
+
 }  // namespace detail
 
 std::shared_ptr<const mjModel> load_model(const std::string& path) {
@@ -267,6 +283,9 @@ MujocoEnv::MujocoEnv(EnvSpec spec, std::shared_ptr<const mjModel> model, int fra
     throw MujocoError("MuJoCo could not allocate mjData: " + message);
   }
   data_.reset(ctx.d);
+  PCRL_CHECK(spec_.action_dim >= 1 && spec_.action_dim <= 64, "spec: expected an action_dim in [1, 64], got ",
+             spec_.action_dim);
+  wide_action_.assign(static_cast<std::size_t>(spec_.action_dim), 0.0);
 }
 
 MujocoEnv::MujocoEnv(const MujocoEnv& other) : MujocoEnv(other.spec_, other.model_, other.frame_skip_) {}
@@ -306,8 +325,7 @@ void MujocoEnv::set_state(const double* qpos, const double* qvel) {
   for (int i = 0; i < model_->nv; ++i) {
     PCRL_CHECK(std::isfinite(qvel[i]), "qvel: expected finite entries, got ", qvel[i], " at ", i);
   }
-  // A state that depends on (qpos, qvel) only: reset the data first.
-  detail::reset_state(model_.get(), data_.get());
+  // Gymnasium's set_state: qpos and qvel, then mj_forward; the rest of mjData is kept.
   std::memcpy(data_->qpos, qpos, sizeof(double) * model_->nq);
   std::memcpy(data_->qvel, qvel, sizeof(double) * model_->nv);
   forward();
@@ -436,6 +454,18 @@ void MujocoEnv::simulate(const double* ctrl) {
 }
 
 StepResult MujocoEnv::step(const double* action, double* obs, float* reward) {
+  return step_checked(action, detail::ActionPrecision::Float64, obs, reward);
+}
+
+StepResult MujocoEnv::step(const float* action, double* obs, float* reward) {
+  // Widen exactly into the env's own buffer; the reward terms still round in float32.
+  const int n = spec_.action_dim;
+  for (int i = 0; i < n; ++i) wide_action_[static_cast<std::size_t>(i)] = static_cast<double>(action[i]);
+  return step_checked(wide_action_.data(), detail::ActionPrecision::Float32, obs, reward);
+}
+
+StepResult MujocoEnv::step_checked(const double* action, detail::ActionPrecision precision, double* obs,
+                                   float* reward) {
   // The episode must be running, and the action valid for the spec.
   if (!running_) {
     throw std::logic_error(
@@ -445,7 +475,7 @@ StepResult MujocoEnv::step(const double* action, double* obs, float* reward) {
   check_action(spec_, action, "action");
   // Env-specific action, physics and reward.
   StepResult result;
-  result.terminated = act(action, reward);
+  result.terminated = act(action, precision, reward);
   write_observation(obs);
   // Time limit, as Gymnasium's TimeLimit counts it.
   ++elapsed_;
