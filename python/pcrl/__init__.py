@@ -15,14 +15,16 @@ __all__ = sorted(name for name in dir(_core) if not name.startswith("_"))
 from pcrl import envs  # noqa: E402  (registers the pcrl/... Gymnasium ids)
 
 
-def load(run_dir, which="final"):
+def load(run_dir, which="final", *, calibrated=False):
     """Loads the trained agent of a run directory; ``agent.act(obs, p)`` picks actions (imports torch).
 
     ``which="best"`` loads the best agent of a run trained with ``--select-every``.
+    ``calibrated=True`` loads it with its App. H calibration (``pcrl calibrate RUN``): ``act(obs, p)``
+    then acts on the input p' that eq. 42 finds for p (solved once per distinct p and cached).
     """
     from pcrl.loading import load as _load
 
-    return _load(run_dir, which)
+    return _load(run_dir, which, calibrated=calibrated)
 
 
 def train(config, run_dir=None, **kwargs):

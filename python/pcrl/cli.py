@@ -8,6 +8,8 @@ Examples::
     pcrl eval runs/fruit-tree-6d-preco-s0 [more runs...]  # HV, CS (+ ONR across runs)
     pcrl plot runs/fruit-tree-6d-preco-s0                 # Fig. 4-style figures
     pcrl report runs/fruit-tree-6d-preco-s0               # one self-contained HTML page
+    pcrl calibrate runs/fruit-tree-6d-preco-s0            # App. H: fit the GP p -> v, store it
+    pcrl eval --calibrated runs/fruit-tree-6d-preco-s0    # CS and HV before and after calibration
     pcrl presets                                         # what each preset sets
     pcrl train mo-reacher --method epo --seed 1
 
@@ -40,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     """The top-level parser with one sub-parser per command."""
     parser = argparse.ArgumentParser(prog="pcrl", description="Preference-controllable multi-objective RL.")
     sub = parser.add_subparsers(dest="command", required=True,
-                                metavar="{train,eval,plot,report,presets,toy,bench,sweep,reproduce}")
+                                metavar="{train,eval,calibrate,plot,report,presets,toy,bench,sweep,reproduce}")
 
     envs = ", ".join(f"{name} ({profile.description})" for name, profile in PROFILES.items())
     train = sub.add_parser(
@@ -72,6 +74,31 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--agent", choices=("final", "best"), default="final",
                     help="the agent at the end of training (default) or the best one kept by --select-every; "
                          "the best agent's files are named best-eval*.json/csv")
+    ev.add_argument("--calibrated", action="store_true",
+                    help="act on the calibrated preferences of `pcrl calibrate RUN` (App. H); writes "
+                         "eval-calibrated*.json/csv and figures/calibration_front.png, and prints CS and HV before "
+                         "and after")
+
+    cal = sub.add_parser("calibrate", help="learn which preferences the agent reaches and steer it there (App. H)",
+                         description="Roll the agent out on the simplex corners and N uniform preferences, fit a "
+                                     "Gaussian process p -> v (scikit-learn; pip install 'pcrl[calibrate]') and store "
+                                     "it with the run (calibration.json). pcrl.load(RUN, calibrated=True) and "
+                                     "`pcrl eval --calibrated RUN` then give the agent, for a desired p, the input p' "
+                                     "that maximizes the expected similarity of eq. 42.")
+    cal.add_argument("run", metavar="RUN", help="run directory")
+    cal.add_argument("--samples", type=_positive_int, help="uniform preferences besides the m corners (default 50 m)")
+    cal.add_argument("--episodes", type=_positive_int, help="episodes per preference (default: the run's evaluation's)")
+    cal.add_argument("--seed", type=_nonnegative_int, help="seed of the preferences, envs, GP restarts and Monte Carlo "
+                                                           "draws (default: the run's seed)")
+    cal.add_argument("--agent", choices=("final", "best"), default="final",
+                     help="calibrate the final agent (default) or the best one (best-calibration.json)")
+    cal.add_argument("--stochastic", action="store_true", help="calibrate the sampling policy instead of its mode")
+    cal.add_argument("--similarity", choices=("cosine", "psi"), default="cosine",
+                     help="what eq. 42 maximizes in expectation: cos(p, v), the CS metric's (default), or Psi (eq. 8)")
+    cal.add_argument("--candidates", choices=("auto", "grid", "samples"), default="auto",
+                     help="inputs p' searched: a fine grid refined by pattern search, the sampled preferences only, "
+                          "or auto (samples when the sampled values are few discrete outcomes, else grid)")
+    cal.add_argument("--no-plots", action="store_true", help="skip the GP-fit figure")
 
     plot = sub.add_parser("plot", help="draw the figures of a run",
                           description="Pareto-front views (Fig. 4) and, where the env has them, position heatmaps "
@@ -174,13 +201,27 @@ def cmd_eval(args: argparse.Namespace) -> int:
     configs = [read_config(run) for run in args.runs]
     for run in args.runs:
         model_path(run, args.agent)
+    evaluate = evaluate_run
+    if args.calibrated:
+        from pcrl.calibrate import evaluate_calibrated as evaluate
+        from pcrl.calibration import calibration_file
+
+        # Every run needs its calibration before any is evaluated.
+        for run in args.runs:
+            if not (Path(run) / calibration_file(args.agent)).exists():
+                agent = " --agent best" if args.agent == "best" else ""
+                raise CommandError(f"eval --calibrated: {run} has no {calibration_file(args.agent)} "
+                                   f"(run pcrl calibrate{agent} {run} first)")
     evaluated = []
     for run in args.runs:
         # One progress line per run (the evaluation takes seconds to minutes).
         start = time.perf_counter()
         print(f"evaluating {run} ...", end="", file=sys.stderr, flush=True)
-        evaluated.append(evaluate_run(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
+        try:
+            evaluated.append(evaluate(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
                                       resolution=args.resolution, which=args.agent))
+        except ImportError as error:
+            raise CommandError(str(error)) from None
         print(f" {time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
     results = [result for result, _ in evaluated]
     if len(results) > 1:
@@ -190,9 +231,41 @@ def cmd_eval(args: argparse.Namespace) -> int:
         # The run's own protocol rewrites eval.json; another one gets files of its own.
         write_eval(Path(run), result, stem)
         agent = " (the best agent)" if args.agent == "best" else ""
-        print(summary_text(config, result.metrics, label=f"{run}{agent}", resolution=args.resolution))
+        calibrated = " with calibration" if args.calibrated else ""
+        print(summary_text(config, result.metrics, label=f"{run}{agent}{calibrated}", resolution=args.resolution))
         print(f"wrote {Path(run) / (stem + '.json')}")
+        if args.calibrated:
+            _calibration_comparison(run, result, stem, config, args.agent)
     return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """``pcrl calibrate``: fit App. H's calibration of a run and store it with the run (pcrl.calibrate)."""
+    from pcrl.calibrate import calibrate_run, summary_lines
+    from pcrl.loading import model_path, read_config
+
+    config = read_config(args.run)
+    model_path(args.run, args.agent)
+    print(f"calibrating {args.run} ...", file=sys.stderr, flush=True)
+    try:
+        result = calibrate_run(Path(args.run), samples=args.samples, episodes=args.episodes, seed=args.seed,
+                               which=args.agent, stochastic=args.stochastic or None, similarity=args.similarity,
+                               candidates=args.candidates, plots=not args.no_plots)
+    except ImportError as error:
+        raise CommandError(str(error)) from None
+    print("\n".join(summary_lines(result, config)))
+    return 0
+
+
+def _calibration_comparison(run: str, result: Any, stem: str, config: Any, which: str) -> None:
+    """Prints CS and HV before and after calibration and draws the Fig. 16-style figure (``pcrl eval --calibrated``)."""
+    from pcrl.calibrate import comparison_lines, plot_comparison, uncalibrated_counterpart
+
+    before, evaluated = uncalibrated_counterpart(run, result, stem, which=which)
+    if evaluated:
+        print(f"  (evaluated {run} without calibration too, for the comparison)")
+    print("\n".join(comparison_lines(before, result)))
+    print(f"wrote {plot_comparison(run, before, result, stem, config)}")
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -389,7 +462,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return int(toy.main(argv[1:]) or 0)
     args = _parser().parse_args(argv)
-    handlers = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot, "report": cmd_report, "presets": cmd_presets,
+    handlers = {"train": cmd_train, "eval": cmd_eval, "calibrate": cmd_calibrate, "plot": cmd_plot,
+                "report": cmd_report, "presets": cmd_presets,
                 "bench": cmd_bench, "sweep": cmd_sweep, "reproduce": cmd_reproduce}
     from pcrl import io as pio
     from pcrl.run import RunError, RunExistsError

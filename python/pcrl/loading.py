@@ -52,12 +52,16 @@ def model_path(run_dir: str | os.PathLike, which: str = "final") -> Path:
     return path
 
 
-def load(run_dir: str | os.PathLike, which: str = "final") -> Any:
+def load(run_dir: str | os.PathLike, which: str = "final", *, calibrated: bool = False) -> Any:
     """Loads the agent of a run directory.
 
     ``which="final"``: the agent at the end of training (model.pt, else the last checkpoint).
     ``which="best"``: the best agent a run trained with ``select_every`` kept (best.pt; its
     round and score are in best.json).
+    ``calibrated=True``: the agent wrapped in its App. H calibration (``pcrl calibrate RUN``
+    writes it), a ``pcrl.calibration.CalibratedAgent`` whose ``act(obs, p)`` acts on eq. 42's
+    p'(p); FileNotFoundError when the run has no calibration, ValueError when it was fitted for
+    another model file.
     """
     if which not in ("final", "best"):
         raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
@@ -66,7 +70,12 @@ def load(run_dir: str | os.PathLike, which: str = "final") -> Any:
     state = pio.load_torch(path)
     # A checkpoint holds the model under "trainer"; model.pt and best.pt hold it at the top.
     model = state["trainer"] if path.name == pio.CHECKPOINT_FILE and "trainer" in state else state
-    return algo_module(config.algo).load_agent(config, model)
+    agent = algo_module(config.algo).load_agent(config, model)
+    if not calibrated:
+        return agent
+    from pcrl.calibration import CalibratedAgent, open_calibration
+
+    return CalibratedAgent(agent, open_calibration(run_dir, which, path))
 
 
 __all__ = ["read_config", "model_path", "load"]

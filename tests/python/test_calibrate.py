@@ -1,0 +1,281 @@
+"""Calibration (App. H): the GP and eq. 42's solver (pcrl.calibration), and a run's calibration (pcrl.calibrate)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import pcrl
+import pcrl_core
+from pcrl import cli
+from pcrl.calibration import (
+    CalibratedAgent,
+    CalibrationModel,
+    SolverSettings,
+    cosine_batch,
+    psi_batch,
+    resolve_candidates,
+)
+
+
+def _squared_direction(p: np.ndarray, radius: float = 10.0) -> np.ndarray:
+    """A synthetic agent: for input p it reaches radius * p^2 / ||p^2||, a known distortion of the ray along p."""
+    q = np.asarray(p, dtype=np.float64) ** 2
+    return radius * q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _samples(m: int, n: int, seed: int = 1) -> np.ndarray:
+    """The corners and n uniform preferences."""
+    return np.concatenate([np.eye(m), np.asarray(pcrl_core.sample_preferences(n, m, seed))])
+
+
+def _cs(prefs: np.ndarray, values: np.ndarray) -> float:
+    """Mean cosine similarity, as the evaluation computes it."""
+    return float(np.mean([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)]))
+
+
+@pytest.fixture(scope="module")
+def synthetic3() -> CalibrationModel:
+    """A model of the synthetic agent with 3 objectives (grid candidates)."""
+    prefs = _samples(3, 60)
+    return CalibrationModel.fit(prefs, _squared_direction(prefs), restarts=1, seed=0,
+                                solver=SolverSettings(candidates="grid"))
+
+
+def test_batched_similarities_equal_the_core_row_by_row():
+    rng = np.random.default_rng(7)
+    for m in (2, 3, 5):
+        grid = np.asarray(pcrl_core.preference_grid(m, 0.25))
+        prefs = grid[rng.integers(0, len(grid), 200)]  # many rows with zero entries
+        values = rng.normal(size=(200, m)) * 5
+        values[:5] = 0.0
+        psi = psi_batch(prefs, values)
+        cos = cosine_batch(prefs, values)
+        for i in range(200):
+            assert psi[i] == pytest.approx(pcrl_core.psi(prefs[i], values[i]), rel=1e-12, abs=1e-12), (m, i)
+            assert cos[i] == pytest.approx(pcrl_core.cosine_similarity(prefs[i], values[i]), rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("m,similarity", [(2, "cosine"), (2, "psi"), (3, "cosine")])
+def test_calibration_recovers_the_inverse_of_a_known_distortion(m, similarity, synthetic3):
+    # The agent reaches p^2 / ||p^2||: the input that reaches the ray along p is sqrt(p) / sum(sqrt(p)).
+    if m == 3 and similarity == "cosine":
+        model = synthetic3
+    else:
+        prefs = _samples(m, 40)
+        model = CalibrationModel.fit(prefs, _squared_direction(prefs), restarts=1, seed=0,
+                                     solver=SolverSettings(similarity=similarity, candidates="grid"))
+    grid = np.asarray(pcrl_core.preference_grid(m, 0.1))
+    solution = model.solve(grid)
+    before, after = _cs(grid, _squared_direction(grid)), _cs(grid, _squared_direction(solution.inputs))
+    assert before < 0.99 and after > 0.9995, (before, after)
+    inverse = np.sqrt(grid) / np.sqrt(grid).sum(axis=1, keepdims=True)
+    interior = np.all(grid > 0, axis=1)
+    assert np.max(np.abs(solution.inputs[interior] - inverse[interior])) < 0.03
+    # Every p' is on the simplex and scores at least what p itself scores under the model.
+    assert np.all(solution.inputs >= 0) and np.allclose(solution.inputs.sum(axis=1), 1.0, atol=1e-12)
+    assert np.all(solution.expected_similarity >= solution.identity_similarity)
+
+
+def test_samples_candidates_keep_to_the_sampled_inputs(synthetic3):
+    model = CalibrationModel.from_dict({**synthetic3.to_dict(), "solver": {**synthetic3.to_dict()["solver"],
+                                                                           "candidates": "samples"}})
+    grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
+    inputs = model.solve(grid).inputs
+    sampled = {tuple(row) for row in np.round(model.prefs, 12)} | {tuple(row) for row in np.round(grid, 12)}
+    assert all(tuple(row) in sampled for row in np.round(inputs, 12))
+    # Coarser than the grid's search, still far better than no calibration.
+    assert _cs(grid, _squared_direction(inputs)) > 0.99
+
+
+def test_auto_candidates_follow_the_number_of_distinct_outcomes():
+    prefs = _samples(3, 40)
+    smooth = resolve_candidates(SolverSettings(), _squared_direction(prefs))
+    leaves = np.where(prefs[:, :1] > 0.5, [[9.0, 1.0, 1.0]], [[1.0, 5.0, 8.0]])
+    assert smooth.candidates == "grid"
+    assert resolve_candidates(SolverSettings(), leaves).candidates == "samples"
+    assert resolve_candidates(SolverSettings(candidates="grid"), leaves).candidates == "grid"
+
+
+def test_reloaded_model_predicts_and_solves_bit_for_bit(synthetic3):
+    text = json.dumps(synthetic3.to_dict())
+    assert "pickle" not in text
+    reloaded = CalibrationModel.from_dict(json.loads(text))
+    probe = np.concatenate([np.asarray(pcrl_core.preference_grid(3, 0.05)), _samples(3, 30, seed=9)])
+    for got, want in zip(reloaded.predict(probe), synthetic3.predict(probe)):
+        np.testing.assert_array_equal(got, want)
+    grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
+    np.testing.assert_array_equal(reloaded.solve(grid).inputs, synthetic3.solve(grid).inputs)
+    # Kernel hyper-parameters are the fitted ones, not re-optimized.
+    for a, b in zip(reloaded.gps, synthetic3.gps):
+        np.testing.assert_array_equal(a.kernel_.theta, b.kernel_.theta)
+
+
+def test_solve_is_deterministic_and_independent_of_the_batch(synthetic3):
+    grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
+    first = synthetic3.solve(grid).inputs
+    np.testing.assert_array_equal(synthetic3.solve(grid).inputs, first)
+    one_by_one = np.stack([synthetic3.solve(p).inputs[0] for p in grid[::7]])
+    np.testing.assert_allclose(one_by_one, first[::7], rtol=0, atol=1e-12)
+
+
+def test_another_seed_draws_other_monte_carlo_samples(synthetic3):
+    data = synthetic3.to_dict()
+    other = CalibrationModel.from_dict({**data, "solver": {**data["solver"], "seed": 5}})
+    assert not np.array_equal(other.draws(), synthetic3.draws())
+    np.testing.assert_array_equal(other.draws()[:64], -other.draws()[64:])  # antithetic pairs
+
+
+def test_bad_inputs_get_clear_errors(synthetic3):
+    with pytest.raises(ValueError, match="p: expected entries summing to 1"):
+        synthetic3.solve([0.5, 0.6, 0.1])
+    with pytest.raises(ValueError, match="p: expected 3 entries per preference"):
+        synthetic3.solve([0.5, 0.5])
+    with pytest.raises(ValueError, match="p: expected finite, non-negative entries"):
+        synthetic3.solve([1.2, -0.2, 0.0])
+    with pytest.raises(ValueError, match="similarity: expected one of cosine, psi, got 'l2'"):
+        SolverSettings(similarity="l2").validate()
+    with pytest.raises(ValueError, match="mc_samples: expected an even number >= 2, got 3"):
+        SolverSettings(mc_samples=3).validate()
+    prefs = _samples(3, 10)
+    with pytest.raises(ValueError, match=r"values: expected shape \(13, 3\)"):
+        CalibrationModel.fit(prefs, np.ones((13, 2)))
+    with pytest.raises(ValueError, match="values: expected finite entries"):
+        CalibrationModel.fit(prefs, np.full((13, 3), np.nan))
+    data = synthetic3.to_dict()
+    with pytest.raises(ValueError, match="expected a 'pcrl-calibration' file, got format 'other'"):
+        CalibrationModel.from_dict({**data, "format": "other"})
+    with pytest.raises(ValueError, match="expected calibration version 1, got 2"):
+        CalibrationModel.from_dict({**data, "version": 2})
+    with pytest.raises(ValueError, match="a malformed calibration"):
+        CalibrationModel.from_dict({k: v for k, v in data.items() if k != "gp"})
+    # Hyper-parameters that do not reproduce the stored predictions are caught on load.
+    tampered = json.loads(json.dumps(data))
+    tampered["gp"]["objectives"][0]["theta"][1] += 0.5
+    with pytest.raises(ValueError, match="does not reproduce the stored predictions"):
+        CalibrationModel.from_dict(tampered)
+
+
+class _RecordingAgent:
+    """A stand-in agent that records the preferences it is given."""
+
+    def __init__(self, m: int):
+        self.reward_dim = m
+        self.config = None
+        self.seen: list[np.ndarray] = []
+
+    def act(self, obs, p, *, deterministic=True, rng=None):
+        self.seen.append(np.atleast_2d(p).copy())
+        return np.zeros(np.atleast_2d(obs).shape[0], dtype=np.int64)
+
+
+def test_calibrated_agent_acts_on_p_prime_and_caches_per_distinct_p(synthetic3, monkeypatch):
+    base = _RecordingAgent(3)
+    agent = CalibratedAgent(base, synthetic3)
+    calls = []
+    solve = synthetic3.solve
+    monkeypatch.setattr(synthetic3, "solve", lambda p: calls.append(np.atleast_2d(p).shape[0]) or solve(p))
+    prefs = np.array([[0.2, 0.3, 0.5], [0.6, 0.2, 0.2], [0.2, 0.3, 0.5]])
+    agent.act(np.zeros((3, 4)), prefs)
+    agent.act(np.zeros(4), [0.6, 0.2, 0.2])
+    assert calls == [2]  # two distinct preferences, solved together once
+    expected = solve(prefs[:2]).inputs
+    np.testing.assert_array_equal(base.seen[0], expected[[0, 1, 0]])
+    np.testing.assert_array_equal(base.seen[1], expected[[1]])
+    with pytest.raises(ValueError, match="p: expected entries summing to 1"):
+        agent.act(np.zeros(4), [0.3, 0.3, 0.3])
+    with pytest.raises(ValueError, match="calibration: expected 2 objectives"):
+        CalibratedAgent(_RecordingAgent(2), synthetic3)
+
+
+def test_cache_drops_the_least_recently_used(synthetic3):
+    agent = CalibratedAgent(_RecordingAgent(3), synthetic3)
+    agent._cache.limit = 2
+    for p in ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]):
+        agent.calibrated_preference(p)
+    kept = [np.frombuffer(key) for key in agent._cache.entries]
+    np.testing.assert_array_equal(kept, [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_gp_figure_for_two_objectives(tmp_path):
+    from pcrl.calibrate import plot_gp_fit
+
+    prefs = _samples(2, 20)
+    model = CalibrationModel.fit(prefs, _squared_direction(prefs), restarts=0)
+    path = plot_gp_fit(model, ["a", "b"], tmp_path / "gp.png")
+    assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A tiny trained 3-objective Fruit-Tree run (seconds)."""
+    run = tmp_path_factory.mktemp("calibrate") / "run"
+    argv = ["train", "fruit-tree", "--run-dir", str(run), "--reward-dim", "3", "--num-preference-samples", "4",
+            "--episodes-per-preference", "1", "--num-envs", "2", "--timesteps-per-update", "4",
+            "--hidden-units", "8", "--eval-resolution", "0.25", "--no-progress", "--no-plots"]
+    assert cli.main(argv) == 0
+    return run
+
+
+def test_a_run_without_calibration_is_a_clear_error(tiny_run, capsys):
+    with pytest.raises(FileNotFoundError, match="has no calibration.json .run pcrl calibrate"):
+        pcrl.load(tiny_run, calibrated=True)
+    assert cli.main(["eval", "--calibrated", str(tiny_run)]) == 2
+    assert "has no calibration.json" in capsys.readouterr().err
+    assert not list(tiny_run.glob("eval-calibrated*"))
+
+
+def test_calibrate_and_evaluate_a_run(tiny_run, capsys):
+    capsys.readouterr()
+    assert cli.main(["calibrate", str(tiny_run), "--samples", "12", "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "15 samples (3 corners + 12 uniform" in out and "next: pcrl eval --calibrated" in out
+    data = json.loads((tiny_run / "calibration.json").read_text())
+    assert data["format"] == "pcrl-calibration" and data["version"] == 1 and len(data["prefs"]) == 15
+    assert data["calibration_seed"] == 3 and data["model_file"] == "model.pt"
+    assert (tiny_run / "figures" / "calibration_gp.png").exists()
+    # The loaded agent acts on p'(p), and p' is what the stored model solves.
+    agent = pcrl.load(tiny_run, calibrated=True)
+    base = pcrl.load(tiny_run)
+    envs = agent.config.profile.make_vec(agent.config, 5, 0)
+    obs = np.asarray(envs.reset()[0], dtype=np.float64)
+    envs.close()
+    p = np.array([0.2, 0.3, 0.5])
+    p_prime = agent.calibrated_preference(p)
+    np.testing.assert_array_equal(p_prime, agent.model.solve(p).inputs[0])
+    np.testing.assert_array_equal(agent.act(obs, p), base.act(obs, p_prime))
+    # pcrl eval --calibrated writes its own files beside eval.json and compares.
+    before = (tiny_run / "eval.json").read_bytes()
+    assert cli.main(["eval", "--calibrated", str(tiny_run)]) == 0
+    out = capsys.readouterr().out
+    assert "calibration: CS" in out and "per test preference" in out
+    assert (tiny_run / "eval.json").read_bytes() == before
+    payload = json.loads((tiny_run / "eval-calibrated.json").read_text())
+    assert payload["eval/calibrated"] is True and len(payload["calibrate/inputs"]) == len(payload["prefs"]) == 15
+    assert (tiny_run / "eval-calibrated.csv").exists() and (tiny_run / "figures" / "calibration_front.png").exists()
+    # Rerunning calibrate with the same seed writes the same model.
+    assert cli.main(["calibrate", str(tiny_run), "--samples", "12", "--seed", "3", "--no-plots"]) == 0
+    again = json.loads((tiny_run / "calibration.json").read_text())
+    for key in ("prefs", "values", "gp", "solver", "check"):
+        assert again[key] == data[key], key
+
+
+def test_calibration_of_another_model_or_protocol_is_refused(tiny_run, capsys):
+    path = tiny_run / "calibration.json"
+    if not path.exists():
+        assert cli.main(["calibrate", str(tiny_run), "--samples", "12", "--no-plots"]) == 0
+    data = json.loads(path.read_text())
+    assert cli.main(["eval", "--calibrated", "--stochastic", str(tiny_run)]) == 2
+    assert "the calibration was fitted with the policy's mode" in capsys.readouterr().err
+    path.write_text(json.dumps({**data, "model_sha256": "0" * 64}))
+    try:
+        with pytest.raises(ValueError, match="was fitted for another model.pt"):
+            pcrl.load(tiny_run, calibrated=True)
+    finally:
+        path.write_text(json.dumps(data))
+    with pytest.raises(SystemExit):
+        cli.main(["calibrate", str(tiny_run), "--samples", "0"])
+    assert cli.main(["calibrate", str(tiny_run / "missing")]) == 2
+    assert "does not exist" in capsys.readouterr().err
