@@ -12,8 +12,15 @@ For comparison the same update is also timed in a plain implementation: two sepa
 nn.Sequential critics, J by m autograd backward passes, a Python loop for the Polyak step, Adam
 without foreach. Both compute the same quantities.
 
+Timing: CPU time of the benchmark's thread, in blocks interleaved between the matmul and the
+variants so that each sees the same background load; the medians are reported.
+
+``--grouping RUN`` measures instead how well a preference group's direction estimates the
+preference's direction under the two groupings of a replay batch (``grouping_fidelity``).
+
 Usage:
-    python bench/td3_bench.py [--env mo-hopper-2obj] [--method preco] [--updates 200] [--repeats 7]
+    python bench/td3_bench.py [--env mo-hopper-2obj mo-ant-2obj] [--method preco ls] [--updates 20] [--repeats 15]
+    python bench/td3_bench.py --grouping runs/td3/hopper2-preco-s0 --method preco mgda
 """
 
 from __future__ import annotations
@@ -58,28 +65,29 @@ def update_flops(obs_dim: int, action_dim: int, m: int, hp: Any, uses_values: bo
     jac = linear_flops(B, critic_w) + sum(2 * m * B * H * H for _ in range(L - 1)) + 2 * m * B * H * action_dim
     actor = linear_flops(B, actor_w) + jac + backward_flops(B, actor_w)
     if uses_values:
-        rows = hp.value_states * max(hp.preference_groups, 1)
+        # One value per group; episode groups (K = 0) count as one group per sample (the most there can be).
+        rows = hp.value_states * (hp.preference_groups or B)
         actor += linear_flops(rows, actor_w) + linear_flops(rows, critic_w)
     return {"critic": critic, "actor": actor, "per_step": critic + actor / hp.policy_delay}
 
 
-def matmul_rate(repeats: int) -> float:
-    """FLOP/s of a 256 x 256 x 256 float32 matmul on this thread (median of ``repeats``)."""
-    a, b, out = torch.randn(256, 256), torch.randn(256, 256), torch.empty(256, 256)
-    for _ in range(50):
+def matmul_seconds() -> float:
+    """Seconds of one 256 x 256 by 256 x 256 float32 matmul on this thread (the mean of a block of 200)."""
+    a, b, out = _MATMUL
+    start = time.thread_time()
+    for _ in range(200):
         torch.mm(a, b, out=out)
-    times = []
-    for _ in range(repeats):
-        start = time.thread_time()
-        for _ in range(200):
-            torch.mm(a, b, out=out)
-        times.append((time.thread_time() - start) / 200)
-    return 2 * 256 ** 3 / statistics.median(times)
+    return (time.thread_time() - start) / 200
 
 
-def filled_trainer(env: str, method: str, seed: int = 0) -> td3.Trainer:
+#: The matmul of the rate measurement: its operands and output, made once.
+_MATMUL = (torch.randn(256, 256), torch.randn(256, 256), torch.empty(256, 256))
+
+
+def filled_trainer(env: str, method: str, seed: int = 0, **settings: Any) -> td3.Trainer:
     """A Trainer whose replay buffer and start states hold random transitions of the env's shapes."""
-    config = build_config(env, None, {"method": method, "seed": seed, "progress": False, "total_steps": 20000})
+    config = build_config(env, None, {"method": method, "seed": seed, "progress": False, "total_steps": 20000,
+                                      **settings})
     trainer = td3.Trainer(config)
     gen = torch.Generator().manual_seed(seed)
     n, m = 10000, config.reward_dim
@@ -149,47 +157,122 @@ class PlainUpdate:
                     pt.mul_(1 - hp.tau).add_(po, alpha=hp.tau)
 
 
-def time_updates(step: Any, updates: int, repeats: int, gen: torch.Generator) -> float:
-    """Median seconds per update over ``repeats`` runs of ``updates`` updates (after a warm-up)."""
-    for _ in range(20):
-        step(gen)
-    times = []
-    for _ in range(repeats):
-        start = time.thread_time()
-        for _ in range(updates):
+def interleaved_medians(steps: dict[str, Any], updates: int, repeats: int, gen: torch.Generator
+                        ) -> dict[str, float]:
+    """Median seconds per call of each step (and of the reference matmul), timed in interleaved blocks.
+
+    Each repeat times one block of the matmul, then ``updates`` calls of each step in turn, so
+    every variant sees the same background load; CPU time of this thread (``time.thread_time``)
+    leaves out the time other processes hold the core.
+    """
+    for step in steps.values():
+        for _ in range(10):
             step(gen)
-        times.append((time.thread_time() - start) / updates)
-    return statistics.median(times)
+    times: dict[str, list[float]] = {"matmul": [], **{name: [] for name in steps}}
+    for _ in range(repeats):
+        times["matmul"].append(matmul_seconds())
+        for name, step in steps.items():
+            start = time.thread_time()
+            for _ in range(updates):
+                step(gen)
+            times[name].append((time.thread_time() - start) / updates)
+    return {name: statistics.median(values) for name, values in times.items()}
+
+
+def grouping_fidelity(run_dir: str, method: str, draws: int, seed: int = 0) -> None:
+    """How well one preference group's direction estimates that preference's direction, per grouping.
+
+    From a run's checkpoint (its networks, replay buffer and start states), for ``draws`` random
+    preferences p: a reference direction from 4096 buffer samples relabelled with p and v from 64
+    start states; then the direction training would use for a group of that p, from the columns
+    and start states one group has (relabelling with K = 8: 32 samples and 8 start states;
+    episode groups: about 1 sample and 1 start state). Each group direction is compared on its
+    own columns with the reference coefficients applied to the same columns (cosine), so the
+    number says how much of the group's update points where the preference's full-batch
+    direction points.
+    """
+    import pcrl_core
+    from pcrl import io as pio
+    from pcrl.loading import read_config
+
+    config = read_config(run_dir)
+    trainer = td3.Trainer(config)
+    trainer.load_state_dict(pio.load_torch(f"{run_dir}/checkpoint.pt")["trainer"])
+    cfg, m = trainer.config, trainer.config.reward_dim
+    gen = torch.Generator().manual_seed(seed)
+    lam = cfg.lam_end
+    kwargs = {"lam": lam, "eps": cfg.epo_eps, "c": cfg.cagrad_c, "eta": cfg.psi_eta}
+
+    def coefficients(p: torch.Tensor, samples: int, starts: int) -> tuple[np.ndarray, torch.Tensor]:
+        # The coefficients of p's direction from `samples` buffer states and `starts` start states.
+        obs = trainer.buffer.sample(samples, gen)[0]
+        prefs = p.expand(samples, m)
+        with torch.no_grad():
+            actions = trainer.actor(obs, prefs)
+        _, J = td3.action_jacobian(trainer.critic, obs, actions, prefs)
+        V = td3.group_values(trainer.actor, trainer.critic, trainer.starts.sample(starts, gen), p.unsqueeze(0))
+        _, c = pcrl_core.direction(method, J, p.double().numpy(), V[0], return_coeffs=True, **kwargs)
+        return np.asarray(c), obs
+
+    print(f"{run_dir}: {method}, lambda {lam}, {draws} preferences")
+    print("grouping                 samples  starts  mean cos  median cos  cos < 0")
+    results: dict[str, list[float]] = {"relabel K=8": [], "episode groups": []}
+    for _ in range(draws):
+        p = td3.uniform_preferences(1, m, gen)[0]
+        c_ref, _ = coefficients(p, 4096, 64)
+        for name, samples, starts in (("relabel K=8", 32, 8), ("episode groups", 1, 1)):
+            c_group, obs = coefficients(p, samples, starts)
+            prefs = p.expand(samples, m)
+            with torch.no_grad():
+                actions = trainer.actor(obs, prefs)
+            _, J = td3.action_jacobian(trainer.critic, obs, actions, prefs)
+            d_group, d_ref = J.T.astype(np.float64) @ c_group, J.T.astype(np.float64) @ c_ref
+            denom = np.linalg.norm(d_group) * np.linalg.norm(d_ref)
+            results[name].append(float(d_group @ d_ref / denom) if denom > 0 else 0.0)
+    for name, samples, starts in (("relabel K=8", 32, 8), ("episode groups", 1, 1)):
+        cos = np.asarray(results[name])
+        print(f"{name:24s} {samples:7d}  {starts:6d}  {cos.mean():8.3f}  {np.median(cos):10.3f}  "
+              f"{(cos < 0).mean():7.2f}")
+    trainer.close()
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", nargs="+", default=["mo-hopper-2obj", "mo-ant-2obj"], help="env profiles")
     parser.add_argument("--method", nargs="+", default=["preco", "ls"], help="update methods")
-    parser.add_argument("--updates", type=int, default=100, help="updates per timed repeat (even)")
-    parser.add_argument("--repeats", type=int, default=7, help="timed repeats (the median is reported)")
+    parser.add_argument("--updates", type=int, default=20, help="updates per timed block (even)")
+    parser.add_argument("--repeats", type=int, default=15, help="timed blocks per variant (the median is reported)")
     parser.add_argument("--no-plain", action="store_true", help="skip the plain implementation")
+    parser.add_argument("--preference-groups", type=int, default=8, help="K (0: episode groups)")
+    parser.add_argument("--value-states", type=int, default=8, help="start states per group for v")
+    parser.add_argument("--grouping", metavar="RUN", help="instead: the grouping fidelity of RUN's checkpoint")
+    parser.add_argument("--draws", type=int, default=200, help="preferences drawn by --grouping")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
+    if args.grouping:
+        for method in args.method:
+            grouping_fidelity(args.grouping, method, args.draws)
+        return 0
     print(f"torch {torch.__version__}, 1 thread")
     print("env              method  batch  GFLOP/update  matmul GFLOP/s  floor ms  pcrl ms  ratio  plain ms  ratio")
     for env in args.env:
         for method in args.method:
-            trainer = filled_trainer(env, method)
+            trainer = filled_trainer(env, method, preference_groups=args.preference_groups,
+                                     value_states=args.value_states)
             hp = trainer.hp
             flops = update_flops(trainer.obs_dim, trainer.action_dim, trainer.config.reward_dim, hp,
                                  get_method(method).uses_values)["per_step"]
-            gen = torch.Generator().manual_seed(1)
-            rate_before = matmul_rate(args.repeats)
-            pcrl_s = time_updates(trainer.update, args.updates, args.repeats, gen)
-            plain_s = float("nan") if args.no_plain else time_updates(PlainUpdate(trainer), args.updates,
-                                                                      args.repeats, gen)
-            rate = max(rate_before, matmul_rate(args.repeats))
+            steps: dict[str, Any] = {"pcrl": trainer.update}
+            if not args.no_plain:
+                steps["plain"] = PlainUpdate(trainer)
+            seconds = interleaved_medians(steps, args.updates, args.repeats, torch.Generator().manual_seed(1))
+            rate = 2 * 256 ** 3 / seconds["matmul"]
             floor = flops / rate
+            plain = seconds.get("plain", float("nan"))
             print(f"{env:16s} {method:7s} {hp.batch_size:5d}  {flops / 1e9:12.3f}  {rate / 1e9:14.1f}  "
-                  f"{floor * 1e3:8.2f}  {pcrl_s * 1e3:7.2f}  {pcrl_s / floor:5.2f}  {plain_s * 1e3:8.2f}  "
-                  f"{plain_s / floor:5.2f}")
+                  f"{floor * 1e3:8.2f}  {seconds['pcrl'] * 1e3:7.2f}  {seconds['pcrl'] / floor:5.2f}  "
+                  f"{plain * 1e3:8.2f}  {plain / floor:5.2f}")
             trainer.close()
     return 0
 

@@ -14,7 +14,7 @@ and evaluation), with these SAC parts:
   for PPO, here in soft Q-learning form), the minimum taken per objective over the twin targets;
 - the actor minimizes E[alpha log pi(a | s, p) - a . d] over reparameterized samples a, with
   d = J^T p the LS direction of the MOO core on J = grad_a Q_1 (so the a . d term is
-  -p^T Q_1's gradient, as in CAPQL);
+  -p^T Q_1's gradient; TD3's Q_1, where SAC implementations often take the twins' minimum);
 - alpha is the run config's ``entropy_alpha``, fixed (no automatic temperature tuning), and
   there is no target actor.
 """
