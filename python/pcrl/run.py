@@ -7,7 +7,12 @@ update:
   selection evaluation and the final evaluation; TensorBoard too with ``tensorboard=True``);
 - ``checkpoint.pt``, written atomically every ``checkpoint_every`` rounds and after the last, with
   the trainer's state, the run's counters and the global RNG states (tensors and plain data only,
-  loaded with ``weights_only=True``); a killed run resumed from it repeats the uninterrupted run;
+  loaded with ``weights_only=True``); a killed run resumed from it repeats the uninterrupted run.
+  The checkpoint before it stays as ``checkpoint.prev.pt``: a resume falls back to it (with a
+  ``CheckpointFallbackWarning``) when checkpoint.pt is truncated or corrupt, or when metrics.jsonl
+  no longer holds the records checkpoint.pt continues (each checkpoint stores their length and
+  SHA-256). A full disk during a write raises ``pcrl.io.RunWriteError`` and keeps the last
+  checkpoint; temporary files of killed writers are removed when a run directory is opened;
 - best-agent selection (``select_every``): ``best.pt``, ``best.json``, ``best-eval.json/.csv``;
 - ``model.pt`` after the last round, the final evaluation (``eval.json/.csv``), the figures, and
   ``result.json``, whose presence marks a finished run (resuming one returns its result);
@@ -32,6 +37,7 @@ import random
 import shutil
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Protocol
@@ -67,6 +73,10 @@ class ConfigMismatchError(RunError):
 
 #: Another process holds the run directory's lock.
 RunLockedError = pio.RunLockedError
+
+
+class CheckpointFallbackWarning(UserWarning):
+    """A resume skipped a bad checkpoint.pt and continued from checkpoint.prev.pt (the message says why)."""
 
 
 class Trainer(Protocol):
@@ -174,7 +184,8 @@ def _set_rng_state(state: dict[str, Any]) -> None:
     random.setstate((py["version"], tuple(py["state"]), py["gauss"]))
 
 
-def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[str]:
+def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "",
+                 where: tuple[str, str] = ("in the run", "given")) -> list[str]:
     # Names of the settings whose values differ between two to_dict() outputs.
     out = []
     for key in sorted(set(a) | set(b)):
@@ -182,9 +193,9 @@ def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list
             continue
         va, vb = a.get(key), b.get(key)
         if isinstance(va, dict) and isinstance(vb, dict):
-            out += _differences(va, vb, f"{prefix}{key}.")
+            out += _differences(va, vb, f"{prefix}{key}.", where)
         elif va != vb:
-            out.append(f"{prefix}{key} ({va!r} in the run, {vb!r} given)")
+            out.append(f"{prefix}{key} ({va!r} {where[0]}, {vb!r} {where[1]})")
     return out
 
 
@@ -196,6 +207,8 @@ class Run:
         self.run_dir = Path(run_dir)
         self.next_round = 0
         self.metrics_offset: int | None = None
+        #: SHA-256 of metrics.jsonl up to metrics_offset (what a resume checks it continues).
+        self.metrics_digest: str | None = None
         self.train_seconds = 0.0
         #: The best agent so far when ``select_every`` > 0: round, steps, score and metrics.
         self.best: dict[str, Any] | None = None
@@ -206,31 +219,88 @@ class Run:
     def checkpoint_state(self) -> dict[str, Any]:
         """The checkpoint: the config, the run's counters, the RNG states and the trainer's state."""
         return {"version": CHECKPOINT_VERSION, "config": self.config.to_dict(),
-                "run": {"next_round": self.next_round, "metrics_offset": self.metrics_offset, "best": self.best,
-                        "train_seconds": self.train_seconds},
+                "run": {"next_round": self.next_round, "metrics_offset": self.metrics_offset,
+                        "metrics_sha256": self.metrics_digest, "best": self.best, "train_seconds": self.train_seconds},
                 "rng": _rng_state(), "trainer": self.trainer.state_dict()}
 
     def save_checkpoint(self) -> None:
-        """Writes checkpoint.pt atomically."""
-        pio.atomic_torch_save(self.run_dir / pio.CHECKPOINT_FILE, self.checkpoint_state())
+        """Writes checkpoint.pt atomically; the checkpoint it replaces becomes checkpoint.prev.pt."""
+        try:
+            pio.atomic_torch_save(self.run_dir / pio.CHECKPOINT_FILE, self.checkpoint_state(),
+                                  previous=self.run_dir / pio.CHECKPOINT_PREV_FILE)
+        except pio.RunWriteError as error:
+            error.args = (f"{error.args[0]}; resume the run with `pcrl train --resume {self.run_dir}` "
+                          f"once there is room",)
+            raise
 
     def load_checkpoint(self) -> bool:
-        """Restores the last checkpoint if there is one; returns whether there was."""
-        path = self.run_dir / pio.CHECKPOINT_FILE
-        if not path.exists():
-            return False
+        """Restores the last good checkpoint; returns whether there was one.
+
+        checkpoint.pt is tried first, then checkpoint.prev.pt. A good checkpoint reads back (every
+        part matches its checksum), has this version, was written with this run's config, and
+        metrics.jsonl still holds the records it continues. Falling back to checkpoint.prev.pt
+        warns (CheckpointFallbackWarning); the rounds after it are repeated and give the same
+        result. With no checkpoint the run starts at round 0; with none good, RunFileError names
+        each file and what is wrong with it. A file that holds more than tensors and plain data
+        (UnsafeRunFileError) and a config that differs (ConfigMismatchError) stop the resume at once.
+        """
+        problems: list[str] = []
+        for name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE):
+            path = self.run_dir / name
+            if not path.exists():
+                continue
+            try:
+                state = self._read_checkpoint(path)
+            except pio.UnsafeRunFileError:
+                raise
+            except pio.RunFileError as error:
+                problems.append(str(error))
+                continue
+            if problems:
+                round_ = state["run"]["next_round"]
+                warnings.warn(f"{'; '.join(problems)}; resuming from {path} instead (round {round_})",
+                              CheckpointFallbackWarning, stacklevel=2)
+            self._restore(state)
+            return True
+        if problems:
+            raise pio.RunFileError("no good checkpoint to resume from: " + "; ".join(problems)
+                                   + " (--overwrite starts the run again)")
+        return False
+
+    def _read_checkpoint(self, path: Path) -> dict[str, Any]:
+        # One checkpoint, read and checked against the run's config and metrics.jsonl.
         state = pio.load_torch(path)
         if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
             version = state.get("version") if isinstance(state, dict) else None
             raise pio.RunFileError(f"{path}: expected a checkpoint of version {CHECKPOINT_VERSION}, got {version!r}")
+        # The config the resume was given (config.json for `pcrl train --resume`) must be the one it was written with.
+        diff = _differences(state["config"], self.config.to_dict(), where=(f"in {path.name}", "in config.json"))
+        if diff:
+            raise ConfigMismatchError(f"{self.run_dir / pio.CONFIG_FILE}: differs from the settings {path.name} was "
+                                      f"written with (edited or corrupt): " + "; ".join(diff))
+        # The metrics records it continues must still be there, byte for byte.
+        run, metrics = state["run"], self.run_dir / pio.METRICS_FILE
+        offset, want = run["metrics_offset"], run.get("metrics_sha256")
+        if offset is not None:
+            got = pio.metrics_digest(self.run_dir, offset)
+            if got is None:
+                raise pio.RunFileError(f"{metrics}: truncated or missing, {path.name} continues its first {offset} "
+                                       f"bytes")
+            if want is not None and got != want:
+                raise pio.RunFileError(f"{metrics}: its first {offset} bytes differ from the records {path.name} "
+                                       f"continues (edited or corrupt)")
+        return state
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        # Puts a checked checkpoint's state into the trainer, the run's counters and the RNGs.
         run = state["run"]
         self.trainer.load_state_dict(state["trainer"])
         self.next_round = int(run["next_round"])
         self.metrics_offset = run["metrics_offset"]
+        self.metrics_digest = run.get("metrics_sha256")
         self.best = run["best"]
         self.train_seconds = float(run["train_seconds"])
         _set_rng_state(state["rng"])
-        return True
 
     # ---- best-agent selection ----------------------------------------------------------
 
@@ -291,7 +361,7 @@ class Run:
                 if cfg.select_every and (self.next_round % cfg.select_every == 0
                                          or self.next_round == trainer.num_rounds):
                     self.select(log)
-                self.metrics_offset = log.offset
+                self.metrics_offset, self.metrics_digest = log.offset, log.digest
                 if self.next_round % cfg.checkpoint_every == 0 or self.next_round == trainer.num_rounds:
                     self.save_checkpoint()
                 if bar is not None:
@@ -413,9 +483,12 @@ def train(config: RunConfig | dict[str, Any], run_dir: str | os.PathLike | None 
     Raises:
         ValueError: a setting is out of range (the message names it).
         RunExistsError: ``run_dir`` holds a run and neither ``resume`` nor ``overwrite`` is set.
-        ConfigMismatchError: ``resume`` with a config that differs from the run's.
+        ConfigMismatchError: ``resume`` with a config that differs from the run's (or from the
+            one its checkpoint was written with).
         RunLockedError: another process is training into ``run_dir``.
-        pcrl.io.RunFileError: a file of the run is truncated, corrupt or unsafe to load.
+        pcrl.io.RunFileError: a file of the run is truncated, corrupt or unsafe to load
+            (``pcrl.io.UnsafeRunFileError``), or none of its checkpoints is good.
+        pcrl.io.RunWriteError: the disk is full (the message names the file; the last checkpoint is kept).
     """
     if isinstance(config, dict):
         config = RunConfig.from_dict(config)
@@ -430,6 +503,8 @@ def train(config: RunConfig | dict[str, Any], run_dir: str | os.PathLike | None 
     lock = pio.RunLock(run_dir)
     lock.acquire()
     try:
+        # Holding the lock, no other writer is in the directory: a killed one's temporary files can go.
+        pio.remove_stale_temporaries(run_dir)
         resuming = False
         if _has_run(run_dir):
             if overwrite:
@@ -469,4 +544,4 @@ def resume(run_dir: str | os.PathLike, **kwargs: Any) -> TrainResult:
 
 
 __all__ = ["CHECKPOINT_VERSION", "RESULT_FILE", "RunError", "RunExistsError", "ConfigMismatchError", "RunLockedError",
-           "Trainer", "TrainResult", "Run", "read_result", "train", "resume"]
+           "CheckpointFallbackWarning", "Trainer", "TrainResult", "Run", "read_result", "train", "resume"]

@@ -241,6 +241,8 @@ def test_truncated_files_name_themselves(tmp_path):
     _train(config, tmp_path / "run")
     checkpoint = tmp_path / "run" / pio.CHECKPOINT_FILE
     checkpoint.write_bytes(checkpoint.read_bytes()[:100])
+    # Without the previous checkpoint to fall back to (tests/python/test_faults.py covers the fallback).
+    (tmp_path / "run" / pio.CHECKPOINT_PREV_FILE).unlink()
     (tmp_path / "run" / "result.json").unlink()
     with pytest.raises(pio.RunFileError, match=r"checkpoint\.pt: truncated or corrupt"):
         _train(config, tmp_path / "run", resume=True)
