@@ -270,6 +270,8 @@ TEST_CASE("group_directions equals per-group calls (serial and threaded)", "[dir
       const pcrl::RowMatrixXd P = pcrl::sample_preferences(ng, m, 3);
       pcrl::RowMatrixXd V(ng, m);
       for (Eigen::Index g = 0; g < ng; ++g) V.row(g) = random_vector(m, rng, 2.0).transpose();
+      // Groups 0 and 2 have their value on their preference's ray: EPO takes its MGDA branch there.
+      for (Eigen::Index g = 0; g < ng - 1; g += 2) V.row(g) = 1.5 * P.row(g);
       const pcrl::RowMatrixXd J0 = J;
       for (pcrl::Method method : {pcrl::Method::preco, pcrl::Method::ls, pcrl::Method::mgda, pcrl::Method::sdmgrad,
                                   pcrl::Method::epo, pcrl::Method::cagrad}) {
@@ -283,6 +285,12 @@ TEST_CASE("group_directions equals per-group calls (serial and threaded)", "[dir
           pcrl::RowMatrixXd Jg(m, static_cast<Eigen::Index>(cols.size()));
           for (size_t k = 0; k < cols.size(); ++k) Jg.col(static_cast<Eigen::Index>(k)) = J.col(cols[k]);
           const pcrl::Direction r = pcrl::direction(method, Jg, P.row(g).transpose(), V.row(g).transpose());
+          if (method == pcrl::Method::epo) {
+            // Both branches occur: the MGDA weights for the aligned groups, the similarity gradient elsewhere.
+            const Eigen::VectorXd branch =
+                g % 2 == 0 ? pcrl::mgda_direction(Jg).c : pcrl::psi_grad(P.row(g).transpose(), V.row(g).transpose());
+            CHECK((r.c - branch).cwiseAbs().maxCoeff() == 0.0);
+          }
           const double cs = 1.0 + r.c.cwiseAbs().maxCoeff();
           CHECK((out.C.row(g).transpose() - r.c).cwiseAbs().maxCoeff() <= 1e-12 * cs);
           double worst = 0.0;

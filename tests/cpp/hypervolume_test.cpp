@@ -288,10 +288,18 @@ TEST_CASE("hypervolume: one and several threads agree bit for bit", "[hypervolum
     std::mt19937_64 rng(500u + d);
     const PointMatrix p = simplex_points(rng, 120, d);
     const VectorXd ref = VectorXd::Constant(d, -0.1);
-    const double one = pcrl::hypervolume(p, ref, 1);
     INFO("d = " << d);
-    CHECK(pcrl::hypervolume(p, ref, 2) == one);
-    CHECK(pcrl::hypervolume(p, ref, 3) == one);
+    // hypervolume() splits its top level over threads from d = 5 on (d <= 4 sweeps serially):
+    // 120 mutually non-dominated points give every thread work there.
+    if (d >= 5) {
+      REQUIRE(pcrl::non_dominated(p).size() == p.rows());
+      const double one = pcrl::hypervolume(p, ref, 1);
+      for (int threads : {2, 3, 4}) {
+        INFO("threads = " << threads);
+        CHECK(pcrl::hypervolume(p, ref, threads) == one);
+      }
+    }
+    // hv_contributions() splits its points over threads at every d.
     const VectorXd c1 = pcrl::hv_contributions(p.topRows(40), ref, 1);
     const VectorXd c2 = pcrl::hv_contributions(p.topRows(40), ref, 2);
     CHECK((c1.array() == c2.array()).all());

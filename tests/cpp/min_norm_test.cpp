@@ -213,13 +213,19 @@ TEST_CASE("min_norm: the allocation-free overload, options and no input mutation
   CHECK(G == G0);
   CHECK(u == u0);
   // A one-iteration cap on a problem that needs more reports converged = false.
+  const pcrl::MinNormResult full = pcrl::min_norm(G);
+  REQUIRE(full.converged);
+  REQUIRE(full.iterations > 1);
   pcrl::MinNormOptions opt;
   opt.max_iter = 1;
   const pcrl::MinNormResult capped = pcrl::min_norm(G, opt);
-  if (!capped.converged) CHECK(capped.iterations == 1);
+  CHECK_FALSE(capped.converged);
+  CHECK(capped.iterations == 1);
+  CHECK(capped.gap > 0.0);
   CHECK(capped.w.minCoeff() >= 0.0);
   CHECK(capped.w.sum() == Approx(1.0));
-  CHECK(pcrl::min_norm(G).iterations >= 1);
+  // Stopped early, it is no better than the converged point.
+  CHECK(capped.objective >= full.objective);
 }
 
 TEST_CASE("min_norm rejects bad input", "[min_norm]") {

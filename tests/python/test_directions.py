@@ -1,6 +1,7 @@
 """Tests of pcrl_core.gram and the direction functions (single batch and grouped)."""
 
 import threading
+import time
 import tracemalloc
 
 import numpy as np
@@ -145,7 +146,15 @@ def test_contiguous_jacobians_are_not_copied(dtype):
 @pytest.mark.parametrize("seed", range(15))
 def test_directions_match_numpy_reference(method, seed):
     J, p, v = instance(seed)
+    aligned = method == "epo" and seed % 2 == 1
+    if aligned:
+        # v close to the ray along p (1 - cos ~ 1e-7 < eps = 1e-4): EPO's MGDA branch.
+        v = 2.5 * p * (1 + 1e-3 * np.random.default_rng(seed).normal(size=len(p)))
     d, c = call(method, J, p, v, lam=0.3 * (seed % 5), return_coeffs=True)
+    if method == "epo":
+        # The branch taken: the MGDA weights when aligned, the similarity gradient (eq. 44) otherwise.
+        want = pc.mgda_direction(J, return_coeffs=True)[1] if aligned else ref_psi_grad(p, v)
+        np.testing.assert_allclose(c, want, rtol=1e-12, atol=1e-14, err_msg=f"seed {seed}")
     assert d.dtype == np.float64 and d.shape == (J.shape[1],) and c.shape == (J.shape[0],)
     np.testing.assert_allclose(d, J.T @ c, rtol=1e-12, atol=1e-12 * (1 + np.abs(c).sum()), err_msg=f"seed {seed}")
     c_ref = ref_coeffs(method, J, p, v, lam=0.3 * (seed % 5))
@@ -269,8 +278,15 @@ def test_group_directions_equal_per_group_calls(method, B, sorted_ids):
     groups = np.sort(rng.integers(0, ng - 1, B)) if sorted_ids else rng.integers(0, ng - 1, B)
     P = rng.dirichlet(np.ones(m), ng)
     V = rng.normal(0, 2, (ng, m))
+    # Every other group's value on its preference's ray: EPO takes its MGDA branch there, its first mode elsewhere.
+    V[::2] = 1.5 * P[::2]
     d, C = pc.group_directions(method, J, groups, P, V, lam=0.7, eps=1e-3, c=0.4)
     assert d.shape == (B,) and C.shape == (ng, m)
+    if method == "epo":
+        for g in range(ng - 1):
+            mgda = pc.mgda_direction(np.ascontiguousarray(J[:, groups == g]), return_coeffs=True)[1]
+            want = mgda if g % 2 == 0 else ref_psi_grad(P[g], V[g])
+            np.testing.assert_allclose(C[g], want, rtol=1e-12, atol=1e-14, err_msg=f"group {g}")
     for g in range(ng - 1):
         cols = groups == g
         dg, cg = call(method, np.ascontiguousarray(J[:, cols]), P[g], V[g], lam=0.7, eps=1e-3, c=0.4,
@@ -294,7 +310,57 @@ def test_group_directions_float32_and_empty_values():
     np.testing.assert_array_equal(C_ls, P)
 
 
-def test_gil_is_released_and_threads_agree():
+def _python_progress_during(call) -> bool:
+    """Whether a Python thread runs in the middle half of ``call`` (made in this thread).
+
+    The other thread stamps the time at most once a millisecond. While ``call`` holds the GIL that
+    thread runs no Python at all, apart from at most one switch interval (5 ms) before the call
+    starts and after it ends; the middle half of a call of 100 ms or more gets no stamp then.
+    """
+    stamps, stop, running = [], threading.Event(), threading.Event()
+
+    def stamp():
+        running.set()
+        last = 0.0
+        while not stop.is_set():
+            now = time.perf_counter()
+            if now - last > 1e-3:
+                stamps.append(now)
+                last = now
+
+    thread = threading.Thread(target=stamp)
+    thread.start()
+    running.wait()
+    start = time.perf_counter()
+    call()
+    end = time.perf_counter()
+    stop.set()
+    thread.join()
+    assert end - start > 0.1, f"the call took {end - start:.3f} s, too short to tell"
+    lo, hi = start + 0.25 * (end - start), start + 0.75 * (end - start)
+    return any(lo < t < hi for t in stamps)
+
+
+def test_gil_is_released_during_a_long_direction_call():
+    rng = np.random.default_rng(0)
+    m, B, ng = 6, 200_000, 20_000
+    J = rng.normal(size=(m, B))
+    groups = np.sort(rng.integers(0, ng, B))
+    groups = np.searchsorted(np.unique(groups), groups).astype(np.int64)
+    n = int(groups.max()) + 1
+    P, V = rng.dirichlet(np.ones(m), n), rng.normal(size=(n, m))
+
+    def core():
+        pc.group_directions("cagrad", J, groups, P, V, c=0.4)
+
+    # A call that holds the GIL (list.sort of floats runs no Python code): the probe must see no progress.
+    floats = rng.random(1_500_000).tolist()
+    assert not _python_progress_during(lambda: sorted(floats))
+    # The core call: the other thread runs meanwhile (up to 3 tries, for a machine busy with other work).
+    assert any(_python_progress_during(core) for _ in range(3))
+
+
+def test_threads_agree():
     J, p, v = instance(8, m=6, B=400_000)
     ref = pc.preco_direction(J, p, 1.0, v)
     out = [None] * 4

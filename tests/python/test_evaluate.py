@@ -160,11 +160,27 @@ def test_reacher_tip_from_observation():
     np.testing.assert_allclose(reacher_tip_xy(obs(np.pi / 2, 0.0)), [[0.0, 0.21]], atol=1e-12)
 
 
-def test_metrics_use_the_core():
-    # A cross-check of the CS definition against the core's own function.
-    p, v = np.array([0.2, 0.8]), np.array([1.0, 3.0])
-    m = ev.compute_metrics(p[None], v[None], np.zeros(2))
-    assert m["eval/cosine_similarity"] == pytest.approx(pcrl_core.cosine_similarity(p, v))
+def test_metrics_against_an_independent_computation():
+    # CS by the cosine formula in numpy, HV by moocore (an independent WFG, minimizing: the negated set).
+    import moocore
+
+    rng = np.random.default_rng(0)
+    prefs = np.asarray(pcrl_core.preference_grid(3, 0.25))
+    values = rng.uniform(0.5, 5.0, size=(len(prefs), 3))
+    values[4] = values[3]  # a duplicate value: one distinct value less
+    values[5] = 0.0  # a zero value: cos(p, 0) is defined as 0
+    m = ev.compute_metrics(prefs, values, np.zeros(3), best_hv=200.0)
+    norms = np.linalg.norm(prefs, axis=1) * np.linalg.norm(values, axis=1)
+    cos = np.divide(np.sum(prefs * values, axis=1), norms, out=np.zeros(len(prefs)), where=norms > 0)
+    assert m["eval/cosine_similarity"] == pytest.approx(cos.mean(), rel=1e-12)
+    hv = float(moocore.hypervolume(-values, ref=np.zeros(3)))
+    assert m["eval/hypervolume"] == pytest.approx(hv, rel=1e-12)
+    assert m["eval/hv_fraction"] == pytest.approx(hv / 200.0, rel=1e-12)
+    assert m["eval/distinct_values"] == len(prefs) - 1 and m["eval/num_preferences"] == len(prefs)
+    # Two objectives by hand: (1, 3) for p = (0.2, 0.8), the staircase {(1, 3), (2, 1)} from the origin.
+    two = ev.compute_metrics(np.array([[0.2, 0.8], [1.0, 0.0]]), np.array([[1.0, 3.0], [2.0, 1.0]]), np.zeros(2))
+    assert two["eval/cosine_similarity"] == pytest.approx((2.6 / np.sqrt(0.68 * 10) + 2 / np.sqrt(5)) / 2, rel=1e-12)
+    assert two["eval/hypervolume"] == pytest.approx(1 * 3 + 1 * 1, rel=1e-12)
 
 
 def test_pcrl_load_is_lazy_and_loads_a_run(tmp_path):

@@ -268,14 +268,19 @@ def test_contributions_are_exclusive_volumes():
         )
 
 
-@pytest.mark.parametrize("d", [3, 4, 5, 6])
+@pytest.mark.parametrize("d", [3, 4, 5, 6, 7])
 def test_threads_bitwise_equal(d):
     rng = np.random.default_rng(d)
     p = simplex_front(rng, 150, d)
     ref = np.full(d, -0.1)
-    one = pcrl_core.hypervolume(p, ref, threads=1)
-    assert pcrl_core.hypervolume(p, ref, threads=2) == one
-    assert pcrl_core.hypervolume(p, ref) == one
+    # hypervolume() splits its top level over threads from d = 5 on (d <= 4 sweeps serially).
+    if d >= 5:
+        assert len(pcrl_core.non_dominated(p)) == len(p)
+        one = pcrl_core.hypervolume(p, ref, threads=1)
+        assert pcrl_core.hypervolume(p, ref, threads=2) == one
+        assert pcrl_core.hypervolume(p, ref, threads=3) == one
+        assert pcrl_core.hypervolume(p, ref) == one
+    # hv_contributions() splits its points over threads at every d.
     c1 = pcrl_core.hv_contributions(p[:40], ref, threads=1)
     c2 = pcrl_core.hv_contributions(p[:40], ref, threads=2)
     assert np.array_equal(c1, c2)

@@ -49,6 +49,17 @@ def enumerate_supports(G, u, lam):
     return best, best_w
 
 
+def checked_objective(G, u, lam, r, seed):
+    """f(w) recomputed here from the solver's w, after checking that w lies on the simplex and that the
+    objective the solver reports is that f(w); the tests compare this value, not the reported one."""
+    w = np.asarray(r.w)
+    assert w.shape == (len(G),) and np.all(np.isfinite(w)), f"seed {seed}: w = {w}"
+    assert w.min() >= 0.0 and abs(w.sum() - 1.0) <= 1e-12, f"seed {seed}: w = {w} is off the simplex"
+    value = f(G, u, lam, w)
+    assert abs(r.objective - value) <= 1e-12 * (1 + abs(value) + np.abs(G).max()), (seed, r.objective, value)
+    return value
+
+
 def kkt_residual(G, u, lam, w):
     q = G @ w + lam * G @ u
     mu = w @ q
@@ -78,10 +89,11 @@ def test_matches_quadprog_and_kkt(seed):
     r = pc.min_norm(G, u, lam)
     assert r.converged, f"seed {seed}"
     assert kkt_residual(G, u, lam, r.w) < 1e-10, f"seed {seed}"
+    value = checked_objective(G, u, lam, r, seed)
     w_ref = quadprog_solve(G, u, lam)
     scale = 1 + abs(f(G, u, lam, w_ref))
-    assert abs(r.objective - f(G, u, lam, w_ref)) <= 1e-8 * scale, f"seed {seed}"
-    assert r.objective <= f(G, u, lam, w_ref) + 1e-12 * scale, f"seed {seed}"
+    assert abs(value - f(G, u, lam, w_ref)) <= 1e-8 * scale, f"seed {seed}"
+    assert value <= f(G, u, lam, w_ref) + 1e-12 * scale, f"seed {seed}"
     # Well-conditioned G has a unique minimiser: the weights agree too.
     if np.linalg.eigvalsh(G).min() > 1e-3 * np.linalg.eigvalsh(G).max():
         np.testing.assert_allclose(r.w, w_ref, atol=1e-8, err_msg=f"seed {seed}")
@@ -97,7 +109,7 @@ def test_matches_scipy_slsqp(seed):
         options={"ftol": 1e-15, "maxiter": 1000},
     )
     r = pc.min_norm(G, u, lam)
-    assert r.objective <= res.fun + 1e-9 * (1 + abs(res.fun)), f"seed {seed}"
+    assert checked_objective(G, u, lam, r, seed) <= res.fun + 1e-9 * (1 + abs(res.fun)), f"seed {seed}"
 
 
 DEGENERATE = {
@@ -122,7 +134,8 @@ def test_degenerate_instances_reach_the_optimum(name, lam):
     r = pc.min_norm(G, u, lam)
     assert r.converged
     best, _ = enumerate_supports(G, u, lam)
-    assert abs(r.objective - best) <= 1e-10 * (1 + abs(best)), (r.objective, best)
+    value = checked_objective(G, u, lam, r, name)
+    assert abs(value - best) <= 1e-10 * (1 + abs(best)), (value, best)
     assert kkt_residual(G, u, lam, r.w) < 1e-9
 
 
@@ -147,8 +160,12 @@ def test_result_object_and_options():
     assert "MinNormResult(w=" in repr(r)
     G5 = pc.gram(np.random.default_rng(2).normal(size=(6, 30)))
     capped = pc.min_norm(G5, max_iter=1)
-    assert capped.iterations <= 1 and abs(capped.w.sum() - 1) < 1e-12
-    assert pc.min_norm(G5).iterations > 1
+    assert capped.iterations == 1 and abs(capped.w.sum() - 1) < 1e-12
+    full = pc.min_norm(G5)
+    assert full.iterations > 1 and full.converged
+    # The cap stops it before the gap closes: it says so.
+    assert not capped.converged and capped.gap > full.gap
+    assert checked_objective(G5, np.zeros(6), 0.0, capped, "capped") >= full.objective
 
 
 def test_inputs_not_mutated():

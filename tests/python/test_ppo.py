@@ -225,10 +225,11 @@ def test_pdmorl_style_direction_matches_numpy(seed):
                                              ("preco", "none", 0.1)])
 def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypatch, tmp_path):
     """Spy on a real training run: the d the actor is trained with is the core's d for J, p, v."""
-    calls, batches, used, pointers = [], [], [], []
+    calls, batches, used, pointers, orders = [], [], [], [], []
     real_group_directions = pcrl_core.group_directions
     real_update_direction = ppo.update_direction
     real_objective = ppo.actor_objective
+    real_randperm = torch.randperm
 
     def spy_directions(name, J, groups, P, V, **kw):
         out = real_group_directions(name, J, groups, P, V, **kw)
@@ -241,10 +242,17 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
         return real_update_direction(config, batch, group_prefs, group_values, lam)
 
     def spy_objective(actor, obs, prefs, actions, probs_old, d, clip_eps, entropy_coef):
-        used.append(d.clone())
+        used.append((d.clone(), actions.clone(), probs_old.clone()))
         return real_objective(actor, obs, prefs, actions, probs_old, d, clip_eps, entropy_coef)
 
+    def spy_randperm(n, *args, **kwargs):
+        # The minibatch order of an update (one epoch, one minibatch: one order per update).
+        out = real_randperm(n, *args, **kwargs)
+        orders.append(out.clone())
+        return out
+
     monkeypatch.setattr(ppo.pcrl_core, "group_directions", spy_directions)
+    monkeypatch.setattr(ppo.torch, "randperm", spy_randperm)
     monkeypatch.setattr(ppo, "update_direction", spy_update_direction)
     monkeypatch.setattr(ppo, "actor_objective", spy_objective)
     config = make_config(method=method, reward_dim=3, num_preference_samples=4, episodes_per_preference=2,
@@ -255,9 +263,11 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
     train(config, tmp_path / "run", evaluate=False, plots=False,
           trainer=lambda c: trainers.append(ppo.Trainer(c)) or trainers[-1])
     trainer = trainers[0]
-    assert calls and len(calls) == len(batches) == len(used) == trainer.total_updates
-    for (name, J, groups, P, V, kw, d), (batch, group_prefs, group_values, lam), d_used, pointer in zip(
-            calls, batches, used, pointers):
+    assert calls and len(calls) == len(batches) == len(used) == len(orders) == trainer.total_updates
+    # The orders are real shuffles, so a d paired with the wrong sample would show.
+    assert any(not torch.equal(order, torch.arange(len(order))) for order in orders)
+    for (name, J, groups, P, V, kw, d), (batch, group_prefs, group_values, lam), (d_used, actions_used, probs_used), \
+            pointer, order in zip(calls, batches, used, pointers, orders):
         assert name == ("ls" if method == "capql-style" else method)
         # J is the advantage matrix of the batch, one column per transition (eq. 37), as float32 without a copy.
         assert J.dtype == np.float32 and pointer == batch.J.data_ptr()
@@ -270,9 +280,14 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
         # The same inputs given to the core again give the same direction...
         again, _ = real_group_directions(name, J, groups, P, V, **kw)
         np.testing.assert_array_equal(np.asarray(again), d)
-        # ...and the actor was trained with exactly that d (normalized if asked; up to the minibatch order).
+        # ...and the actor was trained with exactly that d (normalized if asked), each entry beside its own
+        # sample: the minibatch takes the samples in the update's order, and d in the same order.
         want = ppo.normalize_direction(torch.as_tensor(d.astype(np.float32)), groups, norm).numpy()
-        np.testing.assert_array_equal(np.sort(d_used.numpy()), np.sort(want))
+        order = order.numpy()
+        assert sorted(order.tolist()) == list(range(len(want)))
+        np.testing.assert_array_equal(d_used.numpy(), want[order])
+        np.testing.assert_array_equal(actions_used.numpy(), batch.actions.numpy()[order])
+        np.testing.assert_array_equal(probs_used.numpy(), batch.probs_old.numpy()[order])
         assert kw == {"lam": lam, "eps": config.epo_eps, "c": config.cagrad_c, "eta": eta}
         if eta > 0:
             # Group by group, the eq. 38 PreCo direction of the core's single-batch entry point.
