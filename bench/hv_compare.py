@@ -12,7 +12,10 @@ per call and the ratio of the fastest other library's time to pcrl's (one and tw
 
 Usage:
     PYTHONPATH=build-hv:python python bench/hv_compare.py [--dims 6] [--n 50,100,200,500,1000]
-        [--fronts linear] [--budget 1.0] [--rounds 5] [--libs pcrl,moocore,pygmo,hvwfg]
+        [--fronts linear] [--budget 1.0] [--rounds 5] [--libs pcrl,moocore,pygmo,hvwfg] [--quick]
+
+``--quick`` checks agreement only (what CI runs): every front at d = 2..6 and n = 10, 60, one
+short timing round, the libraries that are installed; exit status 1 if any value disagrees.
 """
 
 from __future__ import annotations
@@ -140,14 +143,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget", type=float, default=1.0, help="seconds per library and case")
     parser.add_argument("--rounds", type=int, default=5, help="timing rounds per case")
     parser.add_argument("--libs", default="pcrl,moocore,pygmo,hvwfg")
+    parser.add_argument("--quick", action="store_true",
+                        help="agreement only: d = 2..6, n = 10, 60, every front, a token timing budget")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.dims, args.n, args.fronts = "2,3,4,5,6", "10,60", "linear,spherical,random"
+        args.budget, args.rounds = 0.01, 1
     libs = libraries(args.libs.split(","))
     names = list(libs)
     others = [k for k in names if not k.startswith("pcrl")]
     header = f"{'front':9} {'d':>2} {'n':>5} " + " ".join(f"{k + ' ms':>12}" for k in names)
     header += f" {'best other':>10} {'x (1 thr)':>9} {'x (2 thr)':>9}"
     print(header)
-    bad = 0
+    bad = compared = 0
     for kind in args.fronts.split(","):
         for d in map(int, args.dims.split(",")):
             for n in map(int, args.n.split(",")):
@@ -156,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
                 values, times = time_calls(libs, x, ref, args.budget, max(1, args.rounds))
                 base = values[names[0]]
                 for k in names:
+                    compared += 1
                     if abs(values[k] - base) > 1e-9 * abs(base):
                         print(f"DISAGREE {kind} d={d} n={n}: {k}={values[k]!r} vs {names[0]}={base!r}")
                         bad += 1
@@ -165,7 +174,9 @@ def main(argv: list[str] | None = None) -> int:
                     row += f" {best:>10} {times[best] / times['pcrl']:9.2f}"
                     row += f" {times[best] / times['pcrl-2thr']:9.2f}"
                 print(row, flush=True)
-    return 1 if bad else 0
+    print(f"# {compared - bad} of {compared} values agree with {names[0]} to 1e-9 relative ({', '.join(names)})")
+    # Agreement needs another library beside pcrl.
+    return 1 if bad or not others else 0
 
 
 if __name__ == "__main__":
