@@ -279,6 +279,10 @@ class PoolEngine:
 
     def submit(self, task: Task, sweep_dir: Path, attempt: int, plots: bool) -> None:
         """Sends one attempt of ``task`` to an idle worker of its thread count (started if need be)."""
+        # An idle worker that died (killed from outside) is replaced.
+        for w in [w for w in self._workers if w.task is None and not w.proc.is_alive()]:
+            w.stop(kill=True)
+            self._workers.remove(w)
         idle = [w for w in self._workers if w.task is None]
         worker = next((w for w in idle if w.threads == task.threads), None)
         if worker is None:
@@ -288,7 +292,16 @@ class PoolEngine:
                 self._workers.remove(idle[0])
             worker = _Worker(self._ctx, task.threads)
             self._workers.append(worker)
-        worker.conn.send((task.to_dict(), str(sweep_dir), attempt, plots))
+        job = (task.to_dict(), str(sweep_dir), attempt, plots)
+        try:
+            worker.conn.send(job)
+        except (BrokenPipeError, ConnectionResetError, OSError):
+            # It died just now: a fresh worker takes the job.
+            worker.stop(kill=True)
+            self._workers.remove(worker)
+            worker = _Worker(self._ctx, task.threads)
+            self._workers.append(worker)
+            worker.conn.send(job)
         worker.task = task.name
 
     def wait(self, timeout: float) -> list[tuple[str, dict[str, Any]]]:
@@ -500,6 +513,10 @@ def run_sweep(sweep_dir: str | os.PathLike, grid: Grid | None = None, *, workers
         plots: draw each run's figures (off by default: the report draws the sweep's).
         heartbeat: seconds between progress lines when nothing happens.
         write: where progress lines go (default: stdout).
+
+    The pool starts its workers with the spawn method, which imports the calling script's main
+    module in each worker: a script that calls ``run_sweep`` must do so under
+    ``if __name__ == "__main__":`` (the ``pcrl`` command does).
 
     Raises:
         SweepError: the directory holds another sweep or another sweep process drives it, or Ray

@@ -349,7 +349,7 @@ def _bar_chart(path: Path, env: str, k: int, variant: tuple, rows: list[Row], ce
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(max(6.0, 1.5 + 1.1 * len(rows)) * 1.6, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(max(6.0, 1.5 + 1.1 * len(rows)) * 1.6, 4.2))
     xs = np.arange(len(rows))
     labels = [row.method for row in rows]
     for ax, (name, key, title) in zip(axes, (("hv", "hypervolume", "HV"), ("cs", "cosine_similarity", "CS"))):
@@ -380,9 +380,12 @@ def _bar_chart(path: Path, env: str, k: int, variant: tuple, rows: list[Row], ce
         ax.set_title(f"{title} ({'mean ± std over seeds' if name == 'hv' else 'mean cos(p, v) over the test grid'})")
         if name == "cs":
             ax.set_ylim(max(0.0, min([0.5] + [v for r in rows for v in r.values["cs"] if v is not None]) - 0.05), 1.0)
+        # Room above the highest bar, marker or line; the legend goes under the panel, clear of the data.
+        low, high = ax.get_ylim()
+        ax.set_ylim(low, high + 0.04 * (high - low))
         handles, _ = ax.get_legend_handles_labels()
         if handles:
-            ax.legend(fontsize=7, loc="best", framealpha=0.8)
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=len(handles), frameon=False)
     suffix = f", {_variant_text(variant)}" if variant else ""
     fig.suptitle(f"{env}, {k} objectives{suffix}: {rows[0].agent} agents (blue: LS-based, orange: similarity-based)")
     fig.tight_layout()
@@ -439,10 +442,13 @@ def write_report(sweep_dir: str | os.PathLike) -> list[Path]:
              "HV against the env profile's reference point; \"% of best\": HV over the best reachable HV where the "
              "env knows it (Fruit-Tree: the non-dominated leaves); CS: mean cos(p, v) over the test grid; ONR "
              "(eq. 22): across the sweep's methods of the same seed; distinct: distinct values per seed. The "
-             "paper's numbers are its mean ± std over 5 seeds of each run's best agent.",
-             f"Paired tests: each method minus {BASELINE.upper()} on the same seeds; t: paired t-test "
-             f"(scipy.stats.ttest_rel, two-sided, n >= 2); W: Wilcoxon signed-rank (scipy.stats.wilcoxon, "
-             f"two-sided, from {WILCOXON_MIN} non-zero differences); p-values, — where n does not allow the test.",
+             "paper's numbers (pcrl.paper; shown only where the runs' settings are the paper's) are its mean ± std "
+             "over 5 seeds of each run's best agent.",
+             "",
+             f"Paired tests: each method minus {BASELINE.upper()} on the same seeds; the p-values of a paired t-test "
+             f"(scipy.stats.ttest_rel, two-sided, from 2 seeds) and of the Wilcoxon signed-rank test "
+             f"(scipy.stats.wilcoxon, two-sided, from {WILCOXON_MIN} non-zero differences); — where n does not "
+             "allow the test.",
              ""]
     blocks: list[tuple[Any, ...]] = []
     for row in rows:
