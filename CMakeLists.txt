@@ -11,6 +11,7 @@ option(PCRL_BUILD_BENCH "Build the C++ benchmarks" ON)
 option(PCRL_BUILD_PYTHON "Build the pybind11 module pcrl_core" ON)
 option(PCRL_WITH_MUJOCO "Build the MuJoCo environments (MO-Reacher, MO-Hopper, MO-Ant)" ON)
 option(PCRL_NATIVE "Compile for the host CPU (-march=native)" OFF)
+option(PCRL_BUILD_FUZZ "Build the libFuzzer targets of tests/fuzz (needs clang: -fsanitize=fuzzer)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -22,7 +23,11 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenMP REQUIRED COMPONENTS CXX)
+# pcrl's parallel regions run on its own thread pool (cpp/src/parallel.cpp); OpenMP only supplies
+# omp_get_max_threads() (OMP_NUM_THREADS) for the default thread count, so it is optional (clang
+# without libomp, as in the fuzz build, falls back to std::thread::hardware_concurrency()).
+find_package(OpenMP COMPONENTS CXX)
+find_package(Threads REQUIRED)
 
 # ---- the core library: every cpp/src/*.cpp, and the MuJoCo envs when enabled ----
 file(GLOB PCRL_CORE_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*.cpp"
@@ -31,7 +36,11 @@ file(GLOB PCRL_MUJOCO_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp
 
 add_library(pcrl STATIC ${PCRL_CORE_SOURCES})
 target_include_directories(pcrl PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include")
-target_link_libraries(pcrl PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+target_link_libraries(pcrl PUBLIC Eigen3::Eigen Threads::Threads)
+if(OpenMP_CXX_FOUND)
+  target_link_libraries(pcrl PUBLIC OpenMP::OpenMP_CXX)
+  target_compile_definitions(pcrl PRIVATE PCRL_WITH_OPENMP=1)
+endif()
 target_compile_options(pcrl PRIVATE -Wall -Wextra)
 if(PCRL_NATIVE)
   target_compile_options(pcrl PUBLIC -march=native)
@@ -91,6 +100,24 @@ if(PCRL_BUILD_TESTS AND NOT SKBUILD)
     add_executable(${name} "${src}" $<TARGET_OBJECTS:pcrl_catch_main>)
     target_link_libraries(${name} PRIVATE pcrl Catch2::Catch2)
     add_test(NAME ${name} COMMAND ${name})
+  endforeach()
+endif()
+
+# ---- libFuzzer targets: one executable per tests/fuzz/<name>_fuzz.cpp (tests/fuzz/run runs them) ----
+if(PCRL_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "PCRL_BUILD_FUZZ needs clang (-fsanitize=fuzzer), got ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  file(GLOB PCRL_FUZZ_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/fuzz/*_fuzz.cpp")
+  foreach(src ${PCRL_FUZZ_SOURCES})
+    get_filename_component(name "${src}" NAME_WE)
+    if(NOT PCRL_WITH_MUJOCO AND name MATCHES "^mjcf|^env_step")
+      continue()
+    endif()
+    add_executable(${name} "${src}")
+    target_link_libraries(${name} PRIVATE pcrl)
+    target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
   endforeach()
 endif()
 

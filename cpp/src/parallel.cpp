@@ -1,8 +1,10 @@
 // pcrl's thread pool: spin briefly, then block; tasks handed out from a shared counter.
 #include "pcrl/parallel.hpp"
 
-#include <omp.h>
 #include <pthread.h>
+#ifdef PCRL_WITH_OPENMP
+#include <omp.h>
+#endif
 
 #include <algorithm>
 #include <chrono>
@@ -15,12 +17,19 @@
 
 namespace pcrl {
 
-int max_threads() { return std::max(1, omp_get_max_threads()); }
+int max_threads() {
+#ifdef PCRL_WITH_OPENMP
+  return std::max(1, omp_get_max_threads());
+#else
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+#endif
+}
 
 namespace detail {
 namespace {
 
-// The most workers a region can use (the state word keeps the count in 16 bits).
+// The most helpers a region can use (the state word keeps the count in 16 bits); a larger
+// request runs serially.
 constexpr int kMaxWorkers = 4095;
 
 // One CPU hint while polling.
@@ -73,11 +82,11 @@ class Pool {
   void run(int threads, const std::function<void(int)>& body) {
     // A region inside a region, or while another thread's region runs: serially, here.
     std::unique_lock<std::mutex> region(region_mutex_, std::defer_lock);
-    if (tl_in_region || !region.try_lock()) {
+    if (tl_in_region || threads - 1 > kMaxWorkers || !region.try_lock()) {
       run_serially(threads, body);
       return;
     }
-    const int helpers = std::min(threads - 1, kMaxWorkers);
+    const int helpers = threads - 1;
     start_workers(helpers);
     // Publish the region: body, error slot, the count of helpers still running.
     body_ = &body;

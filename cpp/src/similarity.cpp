@@ -51,12 +51,40 @@ Eigen::Index residual(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::R
   return k;
 }
 
-// Cosine similarity of validated inputs, 0 when v = 0.
+// The power of two at or just above |x| (x > 0): dividing by it is exact.
+double pow2_scale(double x) {
+  int e = 0;
+  std::frexp(x, &e);
+  return std::ldexp(1.0, e);
+}
+
+// Cosine similarity of validated inputs, 0 when v = 0. Both vectors are divided by a power of
+// two near their largest magnitude first: the cosine is scale invariant and the division is
+// exact, so ordinary inputs give the same bits as the unscaled formula, while no square
+// overflows whatever the magnitudes (found by tests/fuzz: |v| ~ 1e160 gave a cosine of 0).
 double cosine(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
-  const double nv = v.norm();
-  if (nv == 0.0) return 0.0;
-  const double c = p.dot(v) / (p.norm() * nv);
+  const double mv = v.cwiseAbs().maxCoeff();
+  const double mp = p.cwiseAbs().maxCoeff();
+  if (mv == 0.0 || mp == 0.0) return 0.0;
+  const double sv = pow2_scale(mv), sp = pow2_scale(mp);
+  const Eigen::VectorXd ps = p / sp, vs = v / sv;
+  const double c = ps.dot(vs) / (ps.norm() * vs.norm());
   return std::min(1.0, std::max(-1.0, c));
+}
+
+// Throws the error of a similarity whose result left double's range for finite p and v.
+[[noreturn]] void throw_overflow(const char* what, const Eigen::Ref<const Eigen::VectorXd>& p,
+                                 const Eigen::Ref<const Eigen::VectorXd>& v) {
+  throw_invalid("v: expected value estimates for which ", what,
+                " fits in double (no |v_i / p_i| near 1e154 or above; for the cosine gradient, no |v| near 1e-308), "
+                "got p = ",
+                format_vector(p), ", v = ", format_vector(v));
+}
+
+// Throws throw_overflow's error unless every entry of out is finite.
+void check_finite_result(const char* what, const Eigen::Ref<const Eigen::VectorXd>& p,
+                         const Eigen::Ref<const Eigen::VectorXd>& v, const Eigen::Ref<const Eigen::VectorXd>& out) {
+  if (!out.allFinite()) throw_overflow(what, p, v);
 }
 
 }  // namespace
@@ -99,12 +127,26 @@ double psi(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Ei
   const double d = detail::ratio_max(p, v, &k);
   // -1/2 ||d p - v||^2 summed directly (the argmax term is zero).
   double s = 0.0;
+  double largest = 0.0;
   for (Eigen::Index i = 0; i < p.size(); ++i) {
     if (i == k) continue;
     const double r = d * p[i] - v[i];
     s += r * r;
+    largest = std::max(largest, std::fabs(r));
   }
-  return -0.5 * s;
+  if (std::isfinite(s)) return -0.5 * s;
+  // A square overflowed: the same sum scaled by the largest residual, when it fits at all.
+  if (std::isfinite(largest) && largest > 0.0) {
+    double t = 0.0;
+    for (Eigen::Index i = 0; i < p.size(); ++i) {
+      if (i == k) continue;
+      const double r = (d * p[i] - v[i]) / largest;
+      t += r * r;
+    }
+    const double scaled = -(0.5 * largest) * largest * t;
+    if (std::isfinite(scaled)) return scaled;
+  }
+  detail::throw_overflow("Psi", p, v);
 }
 
 void psi_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
@@ -112,6 +154,7 @@ void psi_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const
   detail::check_pair(p, v);
   detail::check_out(out, p.size());
   detail::residual(p, v, out);
+  detail::check_finite_result("psi_grad", p, v, out);
 }
 
 Eigen::VectorXd psi_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
@@ -128,6 +171,7 @@ void psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref
   const Eigen::Index k = detail::residual(p, v, out);
   const double rp = out.dot(p);
   out[k] -= rp / p[k];
+  detail::check_finite_result("psi_exact_grad", p, v, out);
 }
 
 Eigen::VectorXd psi_exact_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v) {
@@ -143,6 +187,7 @@ void psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref
   PCRL_CHECK(std::isfinite(eta) && eta > 0.0, "eta: expected a finite temperature > 0, got ", eta);
   // Eigen::Ref<VectorXd> is contiguous (inner stride 1), so the raw pointers are the vectors.
   detail::psi_prime_grad_unchecked(p.data(), v.data(), p.size(), eta, out.data());
+  detail::check_finite_result("psi_prime_grad", p, v, out);
 }
 
 Eigen::VectorXd psi_prime_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
@@ -161,15 +206,20 @@ void cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p, const Ei
                             Eigen::Ref<Eigen::VectorXd> out) {
   detail::check_pair(p, v);
   detail::check_out(out, p.size());
-  const double nv = v.norm();
-  if (nv == 0.0) {
+  const double mv = v.cwiseAbs().maxCoeff();
+  const double mp = p.cwiseAbs().maxCoeff();
+  if (mv == 0.0 || mp == 0.0) {
     out.setZero();
     return;
   }
-  // d/dv (p.v / (|p| |v|)) = p / (|p| |v|) - (p.v / (|p| |v|)) v / |v|^2.
-  const double np = p.norm();
-  const double cs = p.dot(v) / (np * nv);
-  for (Eigen::Index i = 0; i < p.size(); ++i) out[i] = p[i] / (np * nv) - cs * v[i] / (nv * nv);
+  const double sv = detail::pow2_scale(mv), sp = detail::pow2_scale(mp);
+  // d/dv (p.v / (|p| |v|)) = p / (|p| |v|) - (p.v / (|p| |v|)) v / |v|^2, computed on v / sv and
+  // p / sp (powers of two: exact; no square can overflow), then divided by sv (it scales as 1 / |v|).
+  const Eigen::VectorXd ps = p / sp, vs = v / sv;
+  const double np = ps.norm(), nv = vs.norm();
+  const double cs = ps.dot(vs) / (np * nv);
+  for (Eigen::Index i = 0; i < p.size(); ++i) out[i] = (ps[i] / (np * nv) - cs * vs[i] / (nv * nv)) / sv;
+  detail::check_finite_result("cosine_similarity_grad", p, v, out);
 }
 
 Eigen::VectorXd cosine_similarity_grad(const Eigen::Ref<const Eigen::VectorXd>& p,

@@ -1,15 +1,25 @@
 #include "pcrl/version.hpp"
 
+#ifdef PCRL_WITH_OPENMP
 #include <omp.h>
+#endif
 
 #include <sstream>
+
+#include "pcrl/parallel.hpp"
 
 namespace pcrl {
 
 std::string build_info() {
+  // Compiler, the thread pool's default count (and where it comes from), MuJoCo.
   std::ostringstream os;
-  os << "compiler " << __VERSION__ << "; OpenMP " << _OPENMP << " (max threads " << omp_get_max_threads()
-     << "); MuJoCo ";
+  os << "compiler " << __VERSION__ << "; threads: pcrl pool (max threads " << max_threads();
+#ifdef PCRL_WITH_OPENMP
+  os << ", from OpenMP " << _OPENMP;
+#else
+  os << ", from the hardware";
+#endif
+  os << "); MuJoCo ";
 #ifdef PCRL_WITH_MUJOCO
   os << "on";
 #else

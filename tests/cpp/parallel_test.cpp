@@ -41,6 +41,10 @@ TEST_CASE("parallel_run starts every worker id once and reuses its threads", "[p
     parallel_run(4, [&](int w) { ++seen[static_cast<std::size_t>(w)]; });
     for (int w = 0; w < 4; ++w) REQUIRE(seen[static_cast<std::size_t>(w)] == 1);
   }
+  // More workers than the pool serves: every id still runs once (serially).
+  std::vector<std::atomic<int>> many(5000);
+  parallel_run(5000, [&](int w) { ++many[static_cast<std::size_t>(w)]; });
+  for (auto& count : many) REQUIRE(count == 1);
   // Three helpers serve every four-thread region.
   CHECK(pcrl::detail::pool_workers() >= 3);
   CHECK(pcrl::detail::pool_workers() < 64);

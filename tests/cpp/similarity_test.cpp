@@ -209,3 +209,32 @@ TEST_CASE("similarity functions reject bad input", "[similarity]") {
   CHECK(throws_with([&] { pcrl::cosine_similarity(p, Eigen::Vector3d(std::nan(""), 0, 0)); }, "v: expected finite"));
   CHECK(throws_with([&] { pcrl::cosine_similarity_grad(Eigen::Vector3d(1, 1, 1), v); }, "p: expected"));
 }
+
+// Regression tests for what tests/fuzz found: results that left double's range for finite input.
+TEST_CASE("extreme magnitudes: exact results where they fit, a clear error where they do not", "[similarity]") {
+  const Eigen::Vector2d p(0.5, 0.5);
+  // Psi = -1/2 r^2 with r = 1.34e154: r^2 overflows, Psi (about -9e307) does not.
+  const double big = 1.3407807929942596e154;
+  const double s = pcrl::psi(p, Eigen::Vector2d(big, 0.0));
+  CHECK(std::isfinite(s));
+  CHECK(s == Approx(-0.5 * big * big * (1.0 - 1e-15)).epsilon(1e-12));
+  // Psi beyond -DBL_MAX, and gradients whose entries overflow: errors naming v.
+  CHECK(
+      throws_with([&] { pcrl::psi(p, Eigen::Vector2d(1e300, -1e300)); }, "v: expected value estimates for which Psi"));
+  const Eigen::Vector2d tiny_p(1.0 - 1e-300, 1e-300);
+  CHECK(throws_with([&] { pcrl::psi_grad(tiny_p, Eigen::Vector2d(1.0, 1e10)); }, "psi_grad fits in double"));
+  CHECK(throws_with([&] { pcrl::psi_exact_grad(tiny_p, Eigen::Vector2d(1.0, 1e10)); }, "fits in double"));
+  CHECK(throws_with([&] { pcrl::psi_prime_grad(tiny_p, Eigen::Vector2d(1.0, 1e10), 0.5); }, "fits in double"));
+  // The cosine of huge or tiny vectors is scale invariant (|v| ~ 1e160 used to give 0).
+  CHECK(pcrl::cosine_similarity(p, Eigen::Vector2d(1e160, 1e160)) == Approx(1.0));
+  CHECK(pcrl::cosine_similarity(p, Eigen::Vector2d(1e-170, 0.0)) == Approx(std::sqrt(0.5)));
+  const Eigen::VectorXd g = pcrl::cosine_similarity_grad(p, Eigen::Vector2d(3e200, 1e200));
+  CHECK(g.allFinite());
+  CHECK(g.cwiseAbs().maxCoeff() > 0.0);
+  // Ordinary inputs give the same bits as the unscaled formula (the scaling is by powers of two).
+  const Eigen::Vector3d q(0.2, 0.3, 0.5), v(1.7, -0.4, 2.9);
+  CHECK(pcrl::cosine_similarity(q, v) == q.dot(v) / (q.norm() * v.norm()));
+  // The gradient of the cosine at a denormal v overflows: an error, not inf.
+  CHECK(throws_with([&] { pcrl::cosine_similarity_grad(p, Eigen::Vector2d(2.2250738585e-311, 0.0)); },
+                    "cosine_similarity_grad fits in double"));
+}

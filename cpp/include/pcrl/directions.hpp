@@ -148,6 +148,8 @@ MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXd>& J,
                        const DirectionParams& params, Eigen::Ref<Eigen::VectorXd> d, Eigen::Ref<Eigen::VectorXd> c);
 
 /// Writes the float32 direction d and float64 coefficients c of `method` for a float32 Jacobian.
+/// d is J^T c rounded to float32: an entry beyond float32's range (|J^T c| > 3.4e38, e.g. with
+/// value estimates near 1e38) becomes +-inf, as a float32 cast would make it.
 MinNormStats direction(Method method, const Eigen::Ref<const RowMatrixXf>& J,
                        const Eigen::Ref<const Eigen::VectorXd>& p, const Eigen::Ref<const Eigen::VectorXd>& v,
                        const DirectionParams& params, Eigen::Ref<Eigen::VectorXf> d, Eigen::Ref<Eigen::VectorXd> c);

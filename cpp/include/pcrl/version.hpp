@@ -6,7 +6,8 @@
 
 namespace pcrl {
 
-/// Returns a one-line description of the build: compiler, OpenMP and MuJoCo support.
+/// Returns a one-line description of the build: compiler, the thread pool's default thread count
+/// (and whether OpenMP supplies it) and MuJoCo support.
 std::string build_info();
 
 }  // namespace pcrl
