@@ -295,7 +295,7 @@ def _fill_during_a_checkpoint(run_dir: Path, out_json: Path, mode: str) -> None:
         else:
             import resource
 
-            os.prlimit(proc.pid, resource.RLIMIT_FSIZE, (ROOM, ROOM))
+            resource.prlimit(proc.pid, resource.RLIMIT_FSIZE, (ROOM, ROOM))
             report["free_bytes"] = ROOM
         proc.send_signal(signal.SIGCONT)
         _, err = proc.communicate(timeout=300)
