@@ -58,8 +58,9 @@ def single_env_loop(env: gym.Env, depth: int, rng: np.random.Generator):
 
 def vector_loop(num_envs: int, depth: int, rng: np.random.Generator, threads, final_obs: str = "object"):
     """The batched API: one step() call steps every env (autoreset inside)."""
-    venv = pcrl.envs.make_vec("pcrl/fruit-tree-v0", num_envs=num_envs, seed=0, threads=threads, depth=depth,
-                              final_obs=final_obs)
+    venv = pcrl.envs.make_vec(
+        "pcrl/fruit-tree-v0", num_envs=num_envs, seed=0, threads=threads, depth=depth, final_obs=final_obs
+    )
     venv.reset(seed=0)
     actions = rng.integers(0, 2, size=(16, num_envs))
     state = {"i": 0}
@@ -93,8 +94,7 @@ def main(argv=None) -> int:
     # Build every case first, then time them round-robin so that load drift on a shared
     # machine hits all cases alike.
     cases = [
-        ("MO-Gymnasium fruit-tree-v0, Python loop", 1,
-         single_env_loop(mo_gym.make("fruit-tree-v0", depth=d), d, rng)),
+        ("MO-Gymnasium fruit-tree-v0, Python loop", 1, single_env_loop(mo_gym.make("fruit-tree-v0", depth=d), d, rng)),
         ("pcrl gym.make, Python loop", 1, single_env_loop(gym.make("pcrl/fruit-tree-v0", depth=d), d, rng)),
     ]
     for n, final_obs in ((1, "object"), (64, "object"), (1024, "object"), (1024, "array")):
@@ -107,17 +107,26 @@ def main(argv=None) -> int:
     rows = [(name, n, statistics.median(r)) for (name, n, _), r in zip(cases, runs)]
     mo = rows[0][2]
 
-    print(f"Fruit-Tree depth {d}, median of {args.repeats} round-robin runs of {args.seconds:.2f} s; "
-          f"{platform.machine()} {os.cpu_count()} CPUs")
+    print(
+        f"Fruit-Tree depth {d}, median of {args.repeats} round-robin runs of {args.seconds:.2f} s; "
+        f"{platform.machine()} {os.cpu_count()} CPUs"
+    )
     print(f"{'case':<58} {'steps/s':>14} {'x MO-Gym':>9}")
     for name, _, rate in rows:
         print(f"{name:<58} {rate:>14,.0f} {rate / mo:>9.1f}")
     if args.json:
-        write_json_atomically(args.json, {
-            "depth": d, "seconds": args.seconds, "repeats": args.repeats,
-            "cases": [{"case": name, "num_envs": n, "steps_per_second": rate, "ratio_to_mo_gymnasium": rate / mo}
-                      for name, n, rate in rows],
-        })
+        write_json_atomically(
+            args.json,
+            {
+                "depth": d,
+                "seconds": args.seconds,
+                "repeats": args.repeats,
+                "cases": [
+                    {"case": name, "num_envs": n, "steps_per_second": rate, "ratio_to_mo_gymnasium": rate / mo}
+                    for name, n, rate in rows
+                ],
+            },
+        )
     return 0
 
 

@@ -35,8 +35,7 @@ def oracle_leaves(values: np.ndarray, prefs: np.ndarray) -> dict[str, np.ndarray
     cos = unit_p @ unit_v.T
     nd = np.zeros(len(values), dtype=bool)
     nd[pcrl_core.non_dominated(values)] = True
-    psi = np.array([[pcrl_core.psi(p, v) if nd[j] else -np.inf for j, v in enumerate(values)]
-                    for p in prefs])
+    psi = np.array([[pcrl_core.psi(p, v) if nd[j] else -np.inf for j, v in enumerate(values)] for p in prefs])
     return {
         "LS": np.argmax(prefs @ values.T, axis=1),
         "CS": np.argmax(cos, axis=1),
@@ -60,10 +59,13 @@ def main(argv: list[str] | None = None) -> int:
         for name, idx in oracle_leaves(values, prefs).items():
             chosen = values[idx]
             hv = pcrl_core.hypervolume(np.unique(chosen, axis=0), np.zeros(k))
-            cs = np.mean(np.sum(prefs * chosen, axis=1)
-                         / np.linalg.norm(prefs, axis=1) / np.linalg.norm(chosen, axis=1))
-            print(f"{k:>2} {len(prefs):>5} {name:>6} {len(np.unique(idx)):>8} {hv:>10.1f} "
-                  f"{100 * hv / best:>7.1f}% {cs:>6.3f}")
+            cs = np.mean(
+                np.sum(prefs * chosen, axis=1) / np.linalg.norm(prefs, axis=1) / np.linalg.norm(chosen, axis=1)
+            )
+            print(
+                f"{k:>2} {len(prefs):>5} {name:>6} {len(np.unique(idx)):>8} {hv:>10.1f} "
+                f"{100 * hv / best:>7.1f}% {cs:>6.3f}"
+            )
     return 0
 
 

@@ -143,8 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget", type=float, default=1.0, help="seconds per library and case")
     parser.add_argument("--rounds", type=int, default=5, help="timing rounds per case")
     parser.add_argument("--libs", default="pcrl,moocore,pygmo,hvwfg")
-    parser.add_argument("--quick", action="store_true",
-                        help="agreement only: d = 2..6, n = 10, 60, every front, a token timing budget")
+    parser.add_argument(
+        "--quick", action="store_true", help="agreement only: d = 2..6, n = 10, 60, every front, a token timing budget"
+    )
     args = parser.parse_args(argv)
     if args.quick:
         args.dims, args.n, args.fronts = "2,3,4,5,6", "10,60", "linear,spherical,random"

@@ -58,8 +58,19 @@ def soak(name: str, iterations: int, body, max_growth: float, rows: list) -> boo
         body(i)
     after, threads_after = rss_mib(), thread_count()
     ok = after - before <= max_growth and threads_after == threads_before
-    rows.append((name, iterations, before, after, after - before, threads_before, threads_after,
-                 time.perf_counter() - t0, "ok" if ok else "GREW"))
+    rows.append(
+        (
+            name,
+            iterations,
+            before,
+            after,
+            after - before,
+            threads_before,
+            threads_after,
+            time.perf_counter() - t0,
+            "ok" if ok else "GREW",
+        )
+    )
     return ok
 
 
@@ -97,8 +108,11 @@ def env_workloads(env_id: str, resets: int, steps: int, rng: np.random.Generator
         vec.step(batch[i % 64])
 
     single_steps = steps // 10
-    return [(f"{env_id} reset", resets, reset_body), (f"{env_id} Env.step", single_steps, step_body),
-            (f"{env_id} VectorEnv.step x16", (steps - single_steps) // n, vec_body)]
+    return [
+        (f"{env_id} reset", resets, reset_body),
+        (f"{env_id} Env.step", single_steps, step_body),
+        (f"{env_id} VectorEnv.step x16", (steps - single_steps) // n, vec_body),
+    ]
 
 
 def main() -> int:
@@ -145,10 +159,13 @@ def main() -> int:
 
     ok &= soak("hypervolume + non_dominated", args.calls, hv_body, args.max_growth_mib, rows)
     # The table.
-    print(f"{'workload':34s} {'iterations':>10s} {'RSS MiB':>9s} {'end MiB':>9s} {'growth':>7s} "
-          f"{'threads':>9s} {'s':>6s}")
+    print(
+        f"{'workload':34s} {'iterations':>10s} {'RSS MiB':>9s} {'end MiB':>9s} {'growth':>7s} {'threads':>9s} {'s':>6s}"
+    )
     for name, it, before, after, growth, tb, ta, seconds, verdict in rows:
-        print(f"{name:34s} {it:10d} {before:9.1f} {after:9.1f} {growth:7.2f} {tb:4d}->{ta:<4d} {seconds:6.1f} {verdict}")
+        print(
+            f"{name:34s} {it:10d} {before:9.1f} {after:9.1f} {growth:7.2f} {tb:4d}->{ta:<4d} {seconds:6.1f} {verdict}"
+        )
     print("memory: flat" if ok else f"memory: RSS grew by more than {args.max_growth_mib} MiB somewhere")
     return 0 if ok else 1
 

@@ -77,7 +77,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     sizes = [256, 10_000] if args.quick else [256, 10_000, 1_000_000]
     reps, target = (5, 0.02) if args.quick else (9, 0.1)
-    print(f"{'dtype':7s} {'m':>2s} {'B':>8s}  {'pcrl_us':>10s}  {'numpy_us':>10s}  {'speedup':>7s}  {'max|dd|/max|d|':>14s}")
+    print(
+        f"{'dtype':7s} {'m':>2s} {'B':>8s}  {'pcrl_us':>10s}  {'numpy_us':>10s}  {'speedup':>7s}  "
+        f"{'max|dd|/max|d|':>14s}"
+    )
     worst = 0.0
     for m in (2, 4, 6):
         for B in sizes:
@@ -106,8 +109,10 @@ def main(argv=None):
                 t_pc = median_time(f_pc, reps, inner_for(f_pc, target))
                 t_np = median_time(f_np, reps, inner_for(f_np, target))
                 name = "float32" if dtype == np.float32 else "float64"
-                print(f"{name:7s} {m:2d} {B:8d}  {t_pc * 1e6:10.2f}  {t_np * 1e6:10.2f}  {t_np / t_pc:7.1f}  {err:14.2e}",
-                      flush=True)
+                print(
+                    f"{name:7s} {m:2d} {B:8d}  {t_pc * 1e6:10.2f}  {t_np * 1e6:10.2f}  {t_np / t_pc:7.1f}  {err:14.2e}",
+                    flush=True,
+                )
     print(f"# all directions agree within Frank-Wolfe's accuracy (worst max|dd|/max|d| {worst:.2e})")
     grouped(reps, target, args.quick)
 

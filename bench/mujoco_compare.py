@@ -165,15 +165,25 @@ def main(argv: list[str] | None = None) -> int:
     results["load_average_end"] = os.getloadavg()
 
     # Markdown summary.
-    print("\n| env | pcrl make_vec N=%d, 1 thread | 2 threads | pcrl gym.make loop | MO-Gymnasium loop |" % args.num_envs)
+    print(f"\n| env | pcrl make_vec N={args.num_envs}, 1 thread | 2 threads | pcrl gym.make loop | MO-Gymnasium loop |")
     print("|---|---|---|---|---|")
     for row in rows:
         mo = row["mo_gymnasium_loop"]
-        print(f"| {row['id']} | {row['vector_1_thread']:.0f} | {row['vector_2_threads']:.0f} | "
-              f"{row['gym_loop']:.0f} | {mo:.0f} |" if mo else f"| {row['id']} | ... | {row.get('mo_gymnasium_error')} |")
+        print(
+            f"| {row['id']} | {row['vector_1_thread']:.0f} | {row['vector_2_threads']:.0f} | "
+            f"{row['gym_loop']:.0f} | {mo:.0f} |"
+            if mo
+            else f"| {row['id']} | ... | {row.get('mo_gymnasium_error')} |"
+        )
     ep = results.get("envpool_hopper_v4_32envs_2threads")
-    print(f"\nhopper, 32 envs, 2 threads: pcrl {results['pcrl_hopper_32envs_2threads']:.0f} steps/s, "
-          + (f"EnvPool {results['envpool_version']} Hopper-v4 {ep:.0f} steps/s" if ep else results.get("envpool_error", "")))
+    print(
+        f"\nhopper, 32 envs, 2 threads: pcrl {results['pcrl_hopper_32envs_2threads']:.0f} steps/s, "
+        + (
+            f"EnvPool {results['envpool_version']} Hopper-v4 {ep:.0f} steps/s"
+            if ep
+            else results.get("envpool_error", "")
+        )
+    )
     print(f"load average: start {results['load_average_start']}, end {results['load_average_end']}")
     if args.out:
         tmp = args.out + ".tmp"

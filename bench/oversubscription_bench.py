@@ -14,7 +14,8 @@ For every load (that many ``while True: pass`` processes run during the measurem
 repeat, the variants run one after another in a fresh subprocess each (alternating, so they
 share the machine's conditions), and each workload reports its rate; the table shows medians.
 Workloads: the MO-Hopper vector env (N = 16, 1 and 2 threads, a Python action per step as in
-training), the MO-Reacher vector env (N = 16, 2 threads: short steps), the Fruit-Tree vector env (N = 65536, 2 threads), the 5-D hypervolume (n = 300,
+training), the MO-Reacher vector env (N = 16, 2 threads: short steps), the Fruit-Tree vector env (N = 65536, 2
+threads), the 5-D hypervolume (n = 300,
 2 threads) and the Gram matrix of a (6, 2^20) float32 J (all threads).
 
 Agreement: every workload also returns a checksum of its results (bits of the observations,
@@ -39,10 +40,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 # Drops scikit-build-core's editable finder, so the variant's PYTHONPATH module is the one loaded.
-SITECUSTOMIZE = (
-    "import sys\n"
-    "sys.meta_path[:] = [f for f in sys.meta_path if 'ScikitBuild' not in type(f).__name__]\n"
-)
+SITECUSTOMIZE = "import sys\nsys.meta_path[:] = [f for f in sys.meta_path if 'ScikitBuild' not in type(f).__name__]\n"
 
 
 def digest(*arrays) -> str:
@@ -121,8 +119,9 @@ def run_variant(path: Path, env_extra: dict, scale: float, site_dir: str) -> dic
     env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "PCRL_SPIN_US", "GOMP_SPINCOUNT")}
     env.update(env_extra)
     env["PYTHONPATH"] = os.pathsep.join([site_dir, str(path), str(REPO / "python")])
-    proc = subprocess.run([sys.executable, __file__, "--worker", str(scale)], env=env, capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, __file__, "--worker", str(scale)], env=env, capture_output=True, text=True, timeout=600
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"worker for {path} failed:\n{proc.stdout}\n{proc.stderr}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -161,7 +160,8 @@ def main() -> int:
                     for name, path, env_extra in variants:
                         for workload, (rate, check) in run_variant(path, env_extra, args.scale, site_dir).items():
                             results.setdefault(workload, {}).setdefault(name, {}).setdefault(load, []).append(
-                                (rate, check))
+                                (rate, check)
+                            )
             finally:
                 for p in busy:
                     p.kill()
@@ -187,8 +187,13 @@ def main() -> int:
             row = [statistics.median(r for r, _ in by_variant[n][load]) for n in names]
             print(f"{workload:34s} {load:4d} " + " ".join(f"{x:14.1f}" for x in row))
     if args.out:
-        args.out.write_text(json.dumps({"loads": args.loads, "repeats": args.repeats, "scale": args.scale,
-                                        "results": results}, indent=1, default=str))
+        args.out.write_text(
+            json.dumps(
+                {"loads": args.loads, "repeats": args.repeats, "scale": args.scale, "results": results},
+                indent=1,
+                default=str,
+            )
+        )
     if failures:
         print("AGREEMENT FAILED:\n  " + "\n  ".join(failures), file=sys.stderr)
         return 1

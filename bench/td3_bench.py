@@ -57,10 +57,12 @@ def update_flops(obs_dim: int, action_dim: int, m: int, hp: Any, uses_values: bo
     B, H, L = hp.batch_size, hp.hidden_units, hp.hidden_layers
     actor_w = [obs_dim + m] + [H] * L + [action_dim]
     critic_w = [obs_dim + action_dim + m] + [H] * L + [m]
-    critic = (linear_flops(B, actor_w)               # target actor
-              + 2 * linear_flops(B, critic_w)        # target twin critics
-              + 2 * linear_flops(B, critic_w)        # twin critics
-              + 2 * backward_flops(B, critic_w))     # their backward pass
+    critic = (
+        linear_flops(B, actor_w)  # target actor
+        + 2 * linear_flops(B, critic_w)  # target twin critics
+        + 2 * linear_flops(B, critic_w)  # twin critics
+        + 2 * backward_flops(B, critic_w)
+    )  # their backward pass
     # J: Q_1 forward, then m reverse passes through the hidden layers and the action columns.
     jac = linear_flops(B, critic_w) + sum(2 * m * B * H * H for _ in range(L - 1)) + 2 * m * B * H * action_dim
     actor = linear_flops(B, actor_w) + jac + backward_flops(B, actor_w)
@@ -86,14 +88,20 @@ _MATMUL = (torch.randn(256, 256), torch.randn(256, 256), torch.empty(256, 256))
 
 def filled_trainer(env: str, method: str, seed: int = 0, **settings: Any) -> td3.Trainer:
     """A Trainer whose replay buffer and start states hold random transitions of the env's shapes."""
-    config = build_config(env, None, {"method": method, "seed": seed, "progress": False, "total_steps": 20000,
-                                      **settings})
+    config = build_config(
+        env, None, {"method": method, "seed": seed, "progress": False, "total_steps": 20000, **settings}
+    )
     trainer = td3.Trainer(config)
     gen = torch.Generator().manual_seed(seed)
     n, m = 10000, config.reward_dim
-    trainer.buffer.add(torch.randn(n, trainer.obs_dim, generator=gen), torch.rand(n, trainer.action_dim, generator=gen),
-                       torch.randn(n, m, generator=gen), torch.randn(n, trainer.obs_dim, generator=gen),
-                       (torch.rand(n, generator=gen) < 0.01).float(), td3.uniform_preferences(n, m, gen))
+    trainer.buffer.add(
+        torch.randn(n, trainer.obs_dim, generator=gen),
+        torch.rand(n, trainer.action_dim, generator=gen),
+        torch.randn(n, m, generator=gen),
+        torch.randn(n, trainer.obs_dim, generator=gen),
+        (torch.rand(n, generator=gen) < 0.01).float(),
+        td3.uniform_preferences(n, m, gen),
+    )
     trainer.starts.add(torch.randn(100, trainer.obs_dim, generator=gen))
     return trainer
 
@@ -134,8 +142,9 @@ class PlainUpdate:
         a = self.actor(obs, prefs)
         a_in = a.detach().requires_grad_(True)
         q1 = self.q[0](torch.cat((obs, a_in, prefs), -1))
-        jac = torch.stack([torch.autograd.grad(q1[:, i].sum(), a_in, retain_graph=True)[0]
-                           for i in range(cfg.reward_dim)])
+        jac = torch.stack(
+            [torch.autograd.grad(q1[:, i].sum(), a_in, retain_graph=True)[0] for i in range(cfg.reward_dim)]
+        )
         J = jac.reshape(cfg.reward_dim, -1).contiguous().numpy()
         V = np.zeros((group_prefs.shape[0], cfg.reward_dim))
         if get_method(cfg.method).uses_values:
@@ -145,8 +154,18 @@ class PlainUpdate:
             with torch.no_grad():
                 v = self.q[0](torch.cat((s0, self.actor(s0, p0), p0), -1))
             V = v.reshape(group_prefs.shape[0], hp.value_states, -1).mean(1).double().numpy()
-        d = direction(cfg.method, J, row_groups.repeat_interleave(t.action_dim).numpy(), group_prefs.double().numpy(),
-                      V, lam=cfg.lam_start, eps=cfg.epo_eps, c=cfg.cagrad_c, eta=cfg.psi_eta, cos_weight=cfg.cos_weight)
+        d = direction(
+            cfg.method,
+            J,
+            row_groups.repeat_interleave(t.action_dim).numpy(),
+            group_prefs.double().numpy(),
+            V,
+            lam=cfg.lam_start,
+            eps=cfg.epo_eps,
+            c=cfg.cagrad_c,
+            eta=cfg.psi_eta,
+            cos_weight=cfg.cos_weight,
+        )
         d = torch.as_tensor(d, dtype=torch.float32).reshape(a.shape)
         self.actor_opt.zero_grad()
         (-(a * d).sum() / a.shape[0]).backward()
@@ -157,8 +176,7 @@ class PlainUpdate:
                     pt.mul_(1 - hp.tau).add_(po, alpha=hp.tau)
 
 
-def interleaved_medians(steps: dict[str, Any], updates: int, repeats: int, gen: torch.Generator
-                        ) -> dict[str, float]:
+def interleaved_medians(steps: dict[str, Any], updates: int, repeats: int, gen: torch.Generator) -> dict[str, float]:
     """Median seconds per call of each step (and of the reference matmul), timed in interleaved blocks.
 
     Each repeat times one block of the matmul, then ``updates`` calls of each step in turn, so
@@ -231,8 +249,9 @@ def grouping_fidelity(run_dir: str, method: str, draws: int, seed: int = 0) -> N
             results[name].append(float(d_group @ d_ref / denom) if denom > 0 else 0.0)
     for name, samples, starts in (("relabel K=8", 32, 8), ("episode groups", 1, 1)):
         cos = np.asarray(results[name])
-        print(f"{name:24s} {samples:7d}  {starts:6d}  {cos.mean():8.3f}  {np.median(cos):10.3f}  "
-              f"{(cos < 0).mean():7.2f}")
+        print(
+            f"{name:24s} {samples:7d}  {starts:6d}  {cos.mean():8.3f}  {np.median(cos):10.3f}  {(cos < 0).mean():7.2f}"
+        )
     trainer.close()
 
 
@@ -258,21 +277,25 @@ def main(argv: list[str] | None = None) -> int:
     print("env              method  batch  GFLOP/update  matmul GFLOP/s  floor ms  pcrl ms  ratio  plain ms  ratio")
     for env in args.env:
         for method in args.method:
-            trainer = filled_trainer(env, method, preference_groups=args.preference_groups,
-                                     value_states=args.value_states)
+            trainer = filled_trainer(
+                env, method, preference_groups=args.preference_groups, value_states=args.value_states
+            )
             hp = trainer.hp
-            flops = update_flops(trainer.obs_dim, trainer.action_dim, trainer.config.reward_dim, hp,
-                                 get_method(method).uses_values)["per_step"]
+            flops = update_flops(
+                trainer.obs_dim, trainer.action_dim, trainer.config.reward_dim, hp, get_method(method).uses_values
+            )["per_step"]
             steps: dict[str, Any] = {"pcrl": trainer.update}
             if not args.no_plain:
                 steps["plain"] = PlainUpdate(trainer)
             seconds = interleaved_medians(steps, args.updates, args.repeats, torch.Generator().manual_seed(1))
-            rate = 2 * 256 ** 3 / seconds["matmul"]
+            rate = 2 * 256**3 / seconds["matmul"]
             floor = flops / rate
             plain = seconds.get("plain", float("nan"))
-            print(f"{env:16s} {method:7s} {hp.batch_size:5d}  {flops / 1e9:12.3f}  {rate / 1e9:14.1f}  "
-                  f"{floor * 1e3:8.2f}  {seconds['pcrl'] * 1e3:7.2f}  {seconds['pcrl'] / floor:5.2f}  "
-                  f"{plain * 1e3:8.2f}  {plain / floor:5.2f}")
+            print(
+                f"{env:16s} {method:7s} {hp.batch_size:5d}  {flops / 1e9:12.3f}  {rate / 1e9:14.1f}  "
+                f"{floor * 1e3:8.2f}  {seconds['pcrl'] * 1e3:7.2f}  {seconds['pcrl'] / floor:5.2f}  "
+                f"{plain * 1e3:8.2f}  {plain / floor:5.2f}"
+            )
             trainer.close()
     return 0
 

@@ -53,9 +53,15 @@ OUT_PER_HEAD = 8
 def make_case(m: int, batch: int, seed: int = 0):
     """The model, a batch (x, y) and the preference of one benchmark setting."""
     torch.manual_seed(seed)
-    model = torch.nn.Sequential(torch.nn.Linear(512, 2048), torch.nn.ReLU(), torch.nn.Linear(2048, 2048),
-                                torch.nn.ReLU(), torch.nn.Linear(2048, 512), torch.nn.ReLU(),
-                                torch.nn.Linear(512, m * OUT_PER_HEAD))
+    model = torch.nn.Sequential(
+        torch.nn.Linear(512, 2048),
+        torch.nn.ReLU(),
+        torch.nn.Linear(2048, 2048),
+        torch.nn.ReLU(),
+        torch.nn.Linear(2048, 512),
+        torch.nn.ReLU(),
+        torch.nn.Linear(512, m * OUT_PER_HEAD),
+    )
     x = torch.randn(batch, 512)
     y = torch.randn(batch, m, OUT_PER_HEAD)
     p = np.full(m, 1.0 / m)
@@ -87,7 +93,7 @@ def param_level(model, x, y, p, method: str) -> None:
     d = torch.from_numpy(d)
     offset = 0
     for q in params:
-        g = -d[offset:offset + q.numel()].reshape(q.shape)
+        g = -d[offset : offset + q.numel()].reshape(q.shape)
         q.grad = g if q.grad is None else q.grad + g
         offset += q.numel()
 
@@ -114,8 +120,14 @@ def run_case(name: str, model, x, y, p) -> None:
 
 def cases() -> list[str]:
     """The case names (TorchJD's only when it imports)."""
-    names = ["plain", "pcrl.torch preco batched", "pcrl.torch mgda batched", "pcrl.torch mgda loop",
-             "param-level mgda (core)", "param-level preco (core)"]
+    names = [
+        "plain",
+        "pcrl.torch preco batched",
+        "pcrl.torch mgda batched",
+        "pcrl.torch mgda loop",
+        "param-level mgda (core)",
+        "param-level preco (core)",
+    ]
     return names + (["torchjd mgda"] if torchjd is not None else [])
 
 
@@ -152,13 +164,17 @@ def agreement(m: int, batch: int) -> dict[str, float]:
         model.zero_grad(set_to_none=True)
         run_case(core_name(name), model, x, y, p)
         grads[name] = flat_grad(model).double()
+
     def cos(a, b):
         return float(a @ b / (a.norm() * b.norm()))
-    out = {"pcrl.torch mgda batched vs loop": cos(grads["pcrl.torch mgda batched"], grads["pcrl.torch mgda loop"]),
-           "pcrl.torch mgda vs param-level mgda": cos(grads["pcrl.torch mgda batched"],
-                                                      grads["param-level mgda (core)"]),
-           "pcrl.torch preco vs param-level preco": cos(grads["pcrl.torch preco batched"],
-                                                        grads["param-level preco (core)"])}
+
+    out = {
+        "pcrl.torch mgda batched vs loop": cos(grads["pcrl.torch mgda batched"], grads["pcrl.torch mgda loop"]),
+        "pcrl.torch mgda vs param-level mgda": cos(grads["pcrl.torch mgda batched"], grads["param-level mgda (core)"]),
+        "pcrl.torch preco vs param-level preco": cos(
+            grads["pcrl.torch preco batched"], grads["param-level preco (core)"]
+        ),
+    }
     if torchjd is not None:
         out["torchjd mgda vs param-level mgda (core)"] = cos(grads["torchjd mgda"], grads["param-level mgda (core)"])
     return out
@@ -197,9 +213,25 @@ def memory_cases(m: int, batch: int, steps: int) -> dict[str, float]:
     """memory_of every case, each in its own subprocess."""
     out = {}
     for name in cases():
-        proc = subprocess.run([sys.executable, __file__, "--memory-case", name, "--m", str(m), "--batch", str(batch),
-                               "--steps", str(steps), "--threads", str(torch.get_num_threads())],
-                              capture_output=True, text=True, check=True)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                __file__,
+                "--memory-case",
+                name,
+                "--m",
+                str(m),
+                "--batch",
+                str(batch),
+                "--steps",
+                str(steps),
+                "--threads",
+                str(torch.get_num_threads()),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         out[name] = json.loads(proc.stdout.strip().splitlines()[-1])["extra_mib"]
     return out
 
@@ -222,11 +254,13 @@ def jacobian_graphs(m: int, gen: torch.Generator):
         return objectives_of(o, y)
 
     def mixing(o):  # every objective reads every output
-        return torch.stack([torch.tanh(o @ W[i]).mean() - 0.01 * i * (o ** 2).mean() for i in range(m)])
+        return torch.stack([torch.tanh(o @ W[i]).mean() - 0.01 * i * (o**2).mean() for i in range(m)])
 
-    return [("policy-gradient (64x8x8 logits)", policy_gradient, logits),
-            (f"per-head regression (256x{m * OUT_PER_HEAD})", regression, heads),
-            ("mixing (256x16)", mixing, mixed)]
+    return [
+        ("policy-gradient (64x8x8 logits)", policy_gradient, logits),
+        (f"per-head regression (256x{m * OUT_PER_HEAD})", regression, heads),
+        ("mixing (256x16)", mixing, mixed),
+    ]
 
 
 def time_jacobian(ms: list[int], repeats: int) -> list[tuple[str, int, dict[str, float]]]:
@@ -254,8 +288,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--m", type=int, nargs="+", default=[2, 4], help="numbers of objectives")
     parser.add_argument("--batch", type=int, default=256)
-    parser.add_argument("--jacobian-m", type=int, nargs="+", default=[2, 3, 4, 6],
-                        help="numbers of objectives of the Jacobian-only table")
+    parser.add_argument(
+        "--jacobian-m",
+        type=int,
+        nargs="+",
+        default=[2, 3, 4, 6],
+        help="numbers of objectives of the Jacobian-only table",
+    )
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--steps", type=int, default=3, help="steps per memory measurement")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1: steadier on a shared machine)")
@@ -269,16 +308,20 @@ def main() -> int:
     if args.quick:
         args.repeats, args.m, args.jacobian_m = 3, [2], [2]
     n_params = sum(q.numel() for q in make_case(2, args.batch)[0].parameters())
-    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, "
-          f"torchjd {getattr(torchjd, '__version__', 'installed') if torchjd else 'not installed'}, "
-          f"load average {os.getloadavg()[0]:.1f}, batch {args.batch}, ~{n_params / 1e6:.2f}M parameters")
+    print(
+        f"torch {torch.__version__}, threads {torch.get_num_threads()}, "
+        f"torchjd {getattr(torchjd, '__version__', 'installed') if torchjd else 'not installed'}, "
+        f"load average {os.getloadavg()[0]:.1f}, batch {args.batch}, ~{n_params / 1e6:.2f}M parameters"
+    )
     for m in args.m:
         times = time_cases(m, args.batch, args.repeats, warmup=2)
         memory = memory_cases(m, args.batch, args.steps)
         B = args.batch * m * OUT_PER_HEAD
         n_m = sum(q.numel() for q in make_case(m, args.batch)[0].parameters())
-        print(f"\nm = {m}: output-level J {m} x {B} ({m * B * 4 / 2**10:.0f} KiB float32), "
-              f"parameter-level J {m} x {n_m} ({m * n_m * 4 / 2**20:.0f} MiB float32)\n")
+        print(
+            f"\nm = {m}: output-level J {m} x {B} ({m * B * 4 / 2**10:.0f} KiB float32), "
+            f"parameter-level J {m} x {n_m} ({m * n_m * 4 / 2**20:.0f} MiB float32)\n"
+        )
         print("| case | median ms / step | x plain | peak extra MiB |")
         print("|---|---:|---:|---:|")
         for name in cases():
@@ -291,8 +334,10 @@ def main() -> int:
     print("\n| objectives | m | vectorized us | loop us | jacrev us | loop / vectorized |")
     print("|---|---:|---:|---:|---:|---:|")
     for name, m, t in time_jacobian(args.jacobian_m, 4 * args.repeats):
-        print(f"| {name} | {m} | {t['vectorized'] * 1e6:.0f} | {t['loop'] * 1e6:.0f} | {t['jacrev'] * 1e6:.0f} | "
-              f"{t['loop'] / t['vectorized']:.2f} |")
+        print(
+            f"| {name} | {m} | {t['vectorized'] * 1e6:.0f} | {t['loop'] * 1e6:.0f} | {t['jacrev'] * 1e6:.0f} | "
+            f"{t['loop'] / t['vectorized']:.2f} |"
+        )
     print(f"\nload average at the end {os.getloadavg()[0]:.1f}")
     return 0
 

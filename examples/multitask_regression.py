@@ -61,7 +61,8 @@ class TwoHeadNet(torch.nn.Module):
         self.trunk = torch.nn.Sequential(torch.nn.Linear(dim, hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, 1))
         self.heads = torch.nn.ModuleList(
             torch.nn.Sequential(torch.nn.Linear(1, hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, 1))
-            for _ in range(2))
+            for _ in range(2)
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(N, 2) predictions of the two targets."""
@@ -121,11 +122,15 @@ def run(s: Settings, prefs: np.ndarray, methods: tuple[str, ...] = ("preco", "ls
     out: dict[str, dict] = {}
     for method in methods:
         values = np.array([evaluate(train(p, method, data, s), data) for p in prefs])
-        out[method] = {"values": values,
-                       "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)])}
+        out[method] = {
+            "values": values,
+            "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)]),
+        }
     middle = evaluate(train(np.array([0.5, 0.5]), "preco", data, s), data)
-    out["fixed-p"] = {"values": np.tile(middle, (len(prefs), 1)),
-                      "cs": np.array([pcrl_core.cosine_similarity(p, middle) for p in prefs])}
+    out["fixed-p"] = {
+        "values": np.tile(middle, (len(prefs), 1)),
+        "cs": np.array([pcrl_core.cosine_similarity(p, middle) for p in prefs]),
+    }
     return out
 
 
@@ -153,9 +158,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mean CS {method}: {r['cs'].mean():.4f}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"settings": asdict(s), "prefs": prefs.tolist(),
-                       "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()}},
-                      f, indent=1)
+            json.dump(
+                {
+                    "settings": asdict(s),
+                    "prefs": prefs.tolist(),
+                    "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()},
+                },
+                f,
+                indent=1,
+            )
     return 0
 
 

@@ -177,8 +177,9 @@ def finetune(base: PreferenceLM, s: Settings, method: str = "preco", fixed_p: bo
         # Later epochs: the same direction, kept within the trust region of the sampled logits.
         for _ in range(1, s.epochs):
             opt.zero_grad(set_to_none=True)
-            pcrl.torch.apply_direction(model(tokens, p.float()), update.direction, trust_region=s.trust_region,
-                                       reference=logits.detach())
+            pcrl.torch.apply_direction(
+                model(tokens, p.float()), update.direction, trust_region=s.trust_region, reference=logits.detach()
+            )
             opt.step()
     return model
 
@@ -204,8 +205,10 @@ def run(s: Settings, prefs: np.ndarray, methods: tuple[str, ...] = ("preco", "ls
     out = {}
     for name, (model, fixed_input) in models.items():
         values = evaluate(model, prefs, s, fixed_input)
-        out[name] = {"values": values,
-                       "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)])}
+        out[name] = {
+            "values": values,
+            "cs": np.array([pcrl_core.cosine_similarity(p, v) for p, v in zip(prefs, values)]),
+        }
     return out
 
 
@@ -233,9 +236,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mean CS {name}: {r['cs'].mean():.4f}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"settings": asdict(s), "prefs": prefs.tolist(),
-                       "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()}},
-                      f, indent=1)
+            json.dump(
+                {
+                    "settings": asdict(s),
+                    "prefs": prefs.tolist(),
+                    "results": {k: {kk: vv.tolist() for kk, vv in r.items()} for k, r in results.items()},
+                },
+                f,
+                indent=1,
+            )
     return 0
 
 

@@ -83,7 +83,6 @@ def min_norm(
 # params lists the scalar keywords of direction() a method reads, in the order lam, eps, c, eta:
 # preco ("lam", "eta"), ls (), sdmgrad ("lam",), epo ("eps", "eta"), cagrad ("c", "eta"), mgda ().
 
-
 class _MethodInfo(_TypedDict):
     """method_info's dict (a stub-only type): name, whether p and v are read, the scalar keywords read."""
 
@@ -118,8 +117,7 @@ def direction(
     """
 
 def preco_direction(
-    J: npt.ArrayLike, p: npt.ArrayLike, lam: float, v: npt.ArrayLike, *, eta: float = 0.0,
-    return_coeffs: bool = False
+    J: npt.ArrayLike, p: npt.ArrayLike, lam: float, v: npt.ArrayLike, *, eta: float = 0.0, return_coeffs: bool = False
 ) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
     """PreCo (eq. 6-7): d = J^T (w* + lam u), u = psi_grad(p, v), or psi_prime_grad(p, v, eta)
     (eq. 38) when eta > 0. d has J's dtype; c float64."""
@@ -140,15 +138,13 @@ def sdmgrad_direction(
     """SDMGrad (eq. 14-15): d = J^T (w* + lam p), w* = argmin ||J^T w + lam J^T p||."""
 
 def epo_direction(
-    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, eps: float, *, eta: float = 0.0,
-    return_coeffs: bool = False
+    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, eps: float, *, eta: float = 0.0, return_coeffs: bool = False
 ) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
     """EPO-style (eq. 16-17): J^T psi_grad(p, v) while 1 - CS(p, v) > eps, else MGDA
     (psi_prime_grad(p, v, eta) when eta > 0)."""
 
 def cagrad_direction(
-    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, c: float, *, eta: float = 0.0,
-    return_coeffs: bool = False
+    J: npt.ArrayLike, p: npt.ArrayLike, v: npt.ArrayLike, c: float, *, eta: float = 0.0, return_coeffs: bool = False
 ) -> npt.NDArray[np.floating] | tuple[npt.NDArray[np.floating], Array]:
     """CAGrad-style (eq. 19): max_d min_i g_i.d with ||d - g_s|| <= c ||g_s||, via its dual
     (g_s from psi_prime_grad(p, v, eta) when eta > 0)."""
@@ -170,7 +166,6 @@ def group_directions(
     eq. 38 similarity gradient psi_prime_grad for preco/epo/cagrad. A J of shape (B, m) raises
     ValueError "...; pass J.T"."""
 
-
 # ---- hypervolume and Pareto utilities (bind_hypervolume.cpp) ----
 # Objectives are maximized: a point counts only where it strictly dominates ref.
 # points: (n, d) float64, C-contiguous for zero copy (other layouts/dtypes are converted).
@@ -181,9 +176,7 @@ def hypervolume(points: npt.ArrayLike, ref: npt.ArrayLike, *, threads: int | Non
     Bitwise the same for every thread count (threads=None: OpenMP's default).
     """
 
-def hv_contributions(
-    points: npt.ArrayLike, ref: npt.ArrayLike, *, threads: int | None = None
-) -> Array:
+def hv_contributions(points: npt.ArrayLike, ref: npt.ArrayLike, *, threads: int | None = None) -> Array:
     """(n,) exclusive contribution HV(P) - HV(P without row i) of each row (0 for duplicates)."""
 
 def non_dominated(points: npt.ArrayLike) -> npt.NDArray[np.int64]:
@@ -195,12 +188,11 @@ def onr(fronts: list[npt.ArrayLike]) -> Array:
     Identical points do not dominate each other; an empty front gives NaN.
     """
 
-
 # ---- environments and the vector env (bind_envs.cpp) ----
-
 
 class ActionKind(_enum.Enum):
     """Whether an env takes a discrete index or a continuous vector."""
+
     Discrete = 0
     Continuous = 1
 
@@ -285,8 +277,7 @@ class VectorEnv:
 
     The buffer properties are read-only views that the next step overwrites.
     """
-    def __init__(self, id: str, num_envs: int, seed: int, *, threads: int | None = None,
-                 **options: _Any) -> None: ...
+    def __init__(self, id: str, num_envs: int, seed: int, *, threads: int | None = None, **options: _Any) -> None: ...
     @property
     def spec(self) -> EnvSpec: ...
     @property
@@ -371,11 +362,12 @@ class MoAntEnv(MujocoEnv):
 
 def set_mujoco_model_dir(directory: str) -> None:
     """Sets the directory of pcrl's own MJCF files."""
+
 def mujoco_model_file(name: str) -> str:
     """Returns the full path pcrl uses for one of its MJCF files."""
+
 def last_mujoco_warning() -> str:
     """The last MuJoCo warning seen in the calling thread ('' if none)."""
-
 
 # ---- the App. G toy problem (bind_toy.cpp) ----
 

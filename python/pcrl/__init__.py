@@ -12,7 +12,7 @@ from pcrl_core import *  # noqa: F401,F403  (the core's public API, listed in pc
 __version__ = _core.__version__
 
 __all__ = sorted(name for name in dir(_core) if not name.startswith("_"))
-from pcrl import envs  # noqa: E402  (registers the pcrl/... Gymnasium ids)
+from pcrl import envs  # noqa: E402,F401  (registers the pcrl/... Gymnasium ids)
 
 
 def load(run_dir, which="final", *, calibrated=False):

@@ -57,8 +57,9 @@ class Agent:
         if p_arr.shape[0] == 1 and obs_arr.shape[0] > 1:
             p_arr = np.repeat(p_arr, obs_arr.shape[0], axis=0)
         if p_arr.shape[0] != obs_arr.shape[0]:
-            raise ValueError(f"p: expected one preference or one per observation ({obs_arr.shape[0]}), "
-                             f"got {p_arr.shape[0]}")
+            raise ValueError(
+                f"p: expected one preference or one per observation ({obs_arr.shape[0]}), got {p_arr.shape[0]}"
+            )
         return torch.as_tensor(obs_arr, dtype=torch.float32), torch.as_tensor(p_arr, dtype=torch.float32), single
 
     def action_probs(self, obs: Any, p: Any) -> np.ndarray:
@@ -108,8 +109,13 @@ class ContinuousAgent:
     exploration noise N(0, (noise * scale)^2), clipped to the box, or a sample of the Gaussian.
     """
 
-    def __init__(self, config: Any, actor: DeterministicActor | GaussianActor, critic: TwinCritic | None = None,
-                 exploration_noise: float = 0.1):
+    def __init__(
+        self,
+        config: Any,
+        actor: DeterministicActor | GaussianActor,
+        critic: TwinCritic | None = None,
+        exploration_noise: float = 0.1,
+    ):
         self.config = config
         self.actor = actor
         self.critic = critic
@@ -125,14 +131,16 @@ class ContinuousAgent:
         single = obs_arr.ndim == 1
         obs_arr = np.atleast_2d(obs_arr)
         if obs_arr.ndim != 2 or not np.all(np.isfinite(obs_arr)):
-            raise ValueError(f"obs: expected finite observations of shape (obs_dim,) or (n, obs_dim), "
-                             f"got shape {np.shape(obs)}")
+            raise ValueError(
+                f"obs: expected finite observations of shape (obs_dim,) or (n, obs_dim), got shape {np.shape(obs)}"
+            )
         p_arr = check_preferences(p, self.reward_dim)
         if p_arr.shape[0] == 1 and obs_arr.shape[0] > 1:
             p_arr = np.repeat(p_arr, obs_arr.shape[0], axis=0)
         if p_arr.shape[0] != obs_arr.shape[0]:
-            raise ValueError(f"p: expected one preference or one per observation ({obs_arr.shape[0]}), "
-                             f"got {p_arr.shape[0]}")
+            raise ValueError(
+                f"p: expected one preference or one per observation ({obs_arr.shape[0]}), got {p_arr.shape[0]}"
+            )
         return torch.as_tensor(obs_arr, dtype=torch.float32), torch.as_tensor(p_arr, dtype=torch.float32), single
 
     def act(self, obs: Any, p: Any, *, deterministic: bool = True, rng: np.random.Generator | None = None) -> Any:

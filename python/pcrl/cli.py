@@ -25,13 +25,14 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from pcrl.config import build_config, setting_fields
 from pcrl.envs.profiles import PROFILES
-from pcrl.registry import METHOD_NAMES
 from pcrl.presets import PRESETS, describe_presets
+from pcrl.registry import METHOD_NAMES
 
 
 class CommandError(Exception):
@@ -41,20 +42,27 @@ class CommandError(Exception):
 def _parser() -> argparse.ArgumentParser:
     """The top-level parser with one sub-parser per command."""
     parser = argparse.ArgumentParser(prog="pcrl", description="Preference-controllable multi-objective RL.")
-    sub = parser.add_subparsers(dest="command", required=True,
-                                metavar="{train,eval,calibrate,plot,report,presets,toy,bench,sweep,reproduce}")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="{train,eval,calibrate,plot,report,presets,toy,bench,sweep,reproduce}"
+    )
 
     envs = ", ".join(f"{name} ({profile.description})" for name, profile in PROFILES.items())
     train = sub.add_parser(
-        "train", help="train one preference-conditioned agent",
+        "train",
+        help="train one preference-conditioned agent",
         description=f"Train one agent conditioned on a preference p. Environments: {envs}.",
         epilog="presets (--preset NAME; without it an env gets its paper preset):\n" + describe_presets(),
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    train.add_argument("env_name", nargs="?", choices=list(PROFILES), metavar="ENV",
-                       help=f"environment: {', '.join(PROFILES)}")
-    train.add_argument("--preset", choices=sorted(PRESETS),
-                       help="hyper-parameter preset (default: the env's paper table; 'quick': a small budget); "
-                            "`pcrl presets` lists what each sets")
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    train.add_argument(
+        "env_name", nargs="?", choices=list(PROFILES), metavar="ENV", help=f"environment: {', '.join(PROFILES)}"
+    )
+    train.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        help="hyper-parameter preset (default: the env's paper table; 'quick': a small budget); "
+        "`pcrl presets` lists what each sets",
+    )
     train.add_argument("--run-dir", help="run directory (default: RUNS_ROOT/<env>-<m>d-<method>-s<seed>)")
     train.add_argument("--runs-root", default="runs", help="parent of the default run directory (default: runs)")
     train.add_argument("--resume", metavar="RUN", help="continue the run in RUN from its last checkpoint")
@@ -65,51 +73,84 @@ def _parser() -> argparse.ArgumentParser:
 
     add_config_arguments(train, skip=("env",))
 
-    ev = sub.add_parser("eval", help="evaluate runs on the test-preference grid",
-                        description="HV, CS, distinct values (and ONR across runs) on the test grid.")
+    ev = sub.add_parser(
+        "eval",
+        help="evaluate runs on the test-preference grid",
+        description="HV, CS, distinct values (and ONR across runs) on the test grid.",
+    )
     ev.add_argument("runs", nargs="+", metavar="RUN", help="run directories")
     ev.add_argument("--episodes", type=_positive_int, help="episodes per test preference (default: the run's)")
     ev.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mode")
     ev.add_argument("--resolution", type=float, help="grid step of the test preferences (default 0.1)")
-    ev.add_argument("--agent", choices=("final", "best"), default="final",
-                    help="the agent at the end of training (default) or the best one kept by --select-every; "
-                         "the best agent's files are named best-eval*.json/csv")
-    ev.add_argument("--calibrated", action="store_true",
-                    help="act on the calibrated preferences of `pcrl calibrate RUN` (App. H); writes "
-                         "eval-calibrated*.json/csv and figures/calibration_front.png, and prints CS and HV before "
-                         "and after")
+    ev.add_argument(
+        "--agent",
+        choices=("final", "best"),
+        default="final",
+        help="the agent at the end of training (default) or the best one kept by --select-every; "
+        "the best agent's files are named best-eval*.json/csv",
+    )
+    ev.add_argument(
+        "--calibrated",
+        action="store_true",
+        help="act on the calibrated preferences of `pcrl calibrate RUN` (App. H); writes "
+        "eval-calibrated*.json/csv and figures/calibration_front.png, and prints CS and HV before "
+        "and after",
+    )
 
-    cal = sub.add_parser("calibrate", help="learn which preferences the agent reaches and steer it there (App. H)",
-                         description="Roll the agent out on the simplex corners and N uniform preferences, fit a "
-                                     "Gaussian process p -> v (scikit-learn; pip install 'pcrl[calibrate]') and store "
-                                     "it with the run (calibration.json). pcrl.load(RUN, calibrated=True) and "
-                                     "`pcrl eval --calibrated RUN` then give the agent, for a desired p, the input p' "
-                                     "that maximizes the expected similarity of eq. 42.")
+    cal = sub.add_parser(
+        "calibrate",
+        help="learn which preferences the agent reaches and steer it there (App. H)",
+        description="Roll the agent out on the simplex corners and N uniform preferences, fit a "
+        "Gaussian process p -> v (scikit-learn; pip install 'pcrl[calibrate]') and store "
+        "it with the run (calibration.json). pcrl.load(RUN, calibrated=True) and "
+        "`pcrl eval --calibrated RUN` then give the agent, for a desired p, the input p' "
+        "that maximizes the expected similarity of eq. 42.",
+    )
     cal.add_argument("run", metavar="RUN", help="run directory")
     cal.add_argument("--samples", type=_positive_int, help="uniform preferences besides the m corners (default 50 m)")
     cal.add_argument("--episodes", type=_positive_int, help="episodes per preference (default: the run's evaluation's)")
-    cal.add_argument("--seed", type=_nonnegative_int, help="seed of the preferences, envs, GP restarts and Monte Carlo "
-                                                           "draws (default: the run's seed)")
-    cal.add_argument("--agent", choices=("final", "best"), default="final",
-                     help="calibrate the final agent (default) or the best one (best-calibration.json)")
+    cal.add_argument(
+        "--seed",
+        type=_nonnegative_int,
+        help="seed of the preferences, envs, GP restarts and Monte Carlo draws (default: the run's seed)",
+    )
+    cal.add_argument(
+        "--agent",
+        choices=("final", "best"),
+        default="final",
+        help="calibrate the final agent (default) or the best one (best-calibration.json)",
+    )
     cal.add_argument("--stochastic", action="store_true", help="calibrate the sampling policy instead of its mode")
-    cal.add_argument("--similarity", choices=("cosine", "psi"), default="cosine",
-                     help="what eq. 42 maximizes in expectation: cos(p, v), the CS metric's (default), or Psi (eq. 8)")
-    cal.add_argument("--candidates", choices=("auto", "grid", "samples"), default="auto",
-                     help="inputs p' searched: a fine grid refined by pattern search, the sampled preferences only, "
-                          "or auto (samples when the sampled values are few discrete outcomes, else grid)")
+    cal.add_argument(
+        "--similarity",
+        choices=("cosine", "psi"),
+        default="cosine",
+        help="what eq. 42 maximizes in expectation: cos(p, v), the CS metric's (default), or Psi (eq. 8)",
+    )
+    cal.add_argument(
+        "--candidates",
+        choices=("auto", "grid", "samples"),
+        default="auto",
+        help="inputs p' searched: a fine grid refined by pattern search, the sampled preferences only, "
+        "or auto (samples when the sampled values are few discrete outcomes, else grid)",
+    )
     cal.add_argument("--no-plots", action="store_true", help="skip the GP-fit figure")
 
-    plot = sub.add_parser("plot", help="draw the figures of a run",
-                          description="Pareto-front views (Fig. 4) and, where the env has them, position heatmaps "
-                                      "(Fig. 6).")
+    plot = sub.add_parser(
+        "plot",
+        help="draw the figures of a run",
+        description="Pareto-front views (Fig. 4) and, where the env has them, position heatmaps (Fig. 6).",
+    )
     plot.add_argument("run", metavar="RUN", help="run directory")
     plot.add_argument("--out", help="output folder (default: RUN/figures)")
 
-    report = sub.add_parser("report", help="write one self-contained HTML page about a run (or a sweep)",
-                            description="One HTML page that opens offline: the summary, an interactive front, a "
-                                        "preference slider, the figures, the metrics and the config. Given a sweep "
-                                        "directory (one with sweep.json), writes the sweep's report instead.")
+    report = sub.add_parser(
+        "report",
+        help="write one self-contained HTML page about a run (or a sweep)",
+        description="One HTML page that opens offline: the summary, an interactive front, a "
+        "preference slider, the figures, the metrics and the config. Given a sweep "
+        "directory (one with sweep.json), writes the sweep's report instead.",
+    )
     report.add_argument("path", metavar="RUN", help="run directory (or sweep directory)")
     report.add_argument("--out", help="the page's path (default: RUN/report.html; runs only)")
 
@@ -170,12 +211,20 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise CommandError(f"train: give an ENV ({', '.join(PROFILES)}) or --resume RUN")
         config = build_config(args.env_name, args.preset, overrides)
         run_dir = Path(args.run_dir) if args.run_dir else Path(args.runs_root) / config.default_run_name()
-    result = train(config, run_dir, resume=bool(args.resume), overwrite=args.overwrite, evaluate=not args.no_eval,
-                   plots=not args.no_plots and not args.no_eval)
+    result = train(
+        config,
+        run_dir,
+        resume=bool(args.resume),
+        overwrite=args.overwrite,
+        evaluate=not args.no_eval,
+        plots=not args.no_plots and not args.no_eval,
+    )
     if result.resumed and not result.extra.get("continued", True):
         print(f"{run_dir} had already finished; its stored result:")
-    print(f"trained {run_dir} in {result.train_seconds:.1f} s ({result.total_steps} env steps, "
-          f"{result.total_updates} updates)")
+    print(
+        f"trained {run_dir} in {result.train_seconds:.1f} s ({result.total_steps} env steps, "
+        f"{result.total_updates} updates)"
+    )
     if result.metrics is not None:
         from pcrl.summary import best_agent_line, summary_text
 
@@ -184,8 +233,10 @@ def cmd_train(args: argparse.Namespace) -> int:
             print(best_agent_line(result.best))
     figures = [Path(path) for path in result.extra.get("figures", [])]
     if figures:
-        print(f"figures in {figures[0].parent}: {', '.join(path.name for path in figures)} "
-              f"(pcrl report {run_dir} writes one HTML page with all of it)")
+        print(
+            f"figures in {figures[0].parent}: {', '.join(path.name for path in figures)} "
+            f"(pcrl report {run_dir} writes one HTML page with all of it)"
+        )
     return 0
 
 
@@ -210,16 +261,25 @@ def cmd_eval(args: argparse.Namespace) -> int:
         for run in args.runs:
             if not (Path(run) / calibration_file(args.agent)).exists():
                 agent = " --agent best" if args.agent == "best" else ""
-                raise CommandError(f"eval --calibrated: {run} has no {calibration_file(args.agent)} "
-                                   f"(run pcrl calibrate{agent} {run} first)")
+                raise CommandError(
+                    f"eval --calibrated: {run} has no {calibration_file(args.agent)} "
+                    f"(run pcrl calibrate{agent} {run} first)"
+                )
     evaluated = []
     for run in args.runs:
         # One progress line per run (the evaluation takes seconds to minutes).
         start = time.perf_counter()
         print(f"evaluating {run} ...", end="", file=sys.stderr, flush=True)
         try:
-            evaluated.append(evaluate(Path(run), episodes=args.episodes, stochastic=args.stochastic or None,
-                                      resolution=args.resolution, which=args.agent))
+            evaluated.append(
+                evaluate(
+                    Path(run),
+                    episodes=args.episodes,
+                    stochastic=args.stochastic or None,
+                    resolution=args.resolution,
+                    which=args.agent,
+                )
+            )
         except ImportError as error:
             raise CommandError(str(error)) from None
         print(f" {time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
@@ -248,9 +308,17 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     model_path(args.run, args.agent)
     print(f"calibrating {args.run} ...", file=sys.stderr, flush=True)
     try:
-        result = calibrate_run(Path(args.run), samples=args.samples, episodes=args.episodes, seed=args.seed,
-                               which=args.agent, stochastic=args.stochastic or None, similarity=args.similarity,
-                               candidates=args.candidates, plots=not args.no_plots)
+        result = calibrate_run(
+            Path(args.run),
+            samples=args.samples,
+            episodes=args.episodes,
+            seed=args.seed,
+            which=args.agent,
+            stochastic=args.stochastic or None,
+            similarity=args.similarity,
+            candidates=args.candidates,
+            plots=not args.no_plots,
+        )
     except ImportError as error:
         raise CommandError(str(error)) from None
     print("\n".join(summary_lines(result, config)))
@@ -321,17 +389,35 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     from pcrl.run import train
 
-    config = build_config("fruit-tree", None, {"method": args.method, "reward_dim": args.reward_dim,
-                                                "num_preference_samples": 10 * args.rounds, "progress": False,
-                                                "checkpoint_every": 10 ** 9})
+    config = build_config(
+        "fruit-tree",
+        None,
+        {
+            "method": args.method,
+            "reward_dim": args.reward_dim,
+            "num_preference_samples": 10 * args.rounds,
+            "progress": False,
+            "checkpoint_every": 10**9,
+        },
+    )
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         result = train(config, tmp, evaluate=False, plots=False)
         elapsed = time.perf_counter() - start
-    print(json.dumps({"method": args.method, "reward_dim": args.reward_dim, "rounds": args.rounds,
-                      "env_steps": result.total_steps, "updates": result.total_updates,
-                      "seconds": round(elapsed, 3), "steps_per_s": round(result.total_steps / elapsed, 1),
-                      "updates_per_s": round(result.total_updates / elapsed, 2)}))
+    print(
+        json.dumps(
+            {
+                "method": args.method,
+                "reward_dim": args.reward_dim,
+                "rounds": args.rounds,
+                "env_steps": result.total_steps,
+                "updates": result.total_updates,
+                "seconds": round(elapsed, 3),
+                "steps_per_s": round(result.total_steps / elapsed, 1),
+                "updates_per_s": round(result.total_updates / elapsed, 2),
+            }
+        )
+    )
     return 0
 
 
@@ -340,54 +426,73 @@ def _add_sweep_parsers(sub: Any) -> None:
     from pcrl.sweep import add_sweep_arguments
     from pcrl.sweep_studies import STUDIES, describe_studies
 
-    engine_help = ("--workers N: tasks at a time (default: the CPUs here, or the Ray cluster's); --ray local starts "
-                   "a local Ray with N CPUs, --ray ADDRESS or auto joins a Ray cluster (pip install 'pcrl[ray]'; "
-                   "the sweep directory must be on storage every node shares). Each worker is single-threaded.")
+    engine_help = (
+        "--workers N: tasks at a time (default: the CPUs here, or the Ray cluster's); --ray local starts "
+        "a local Ray with N CPUs, --ray ADDRESS or auto joins a Ray cluster (pip install 'pcrl[ray]'; "
+        "the sweep directory must be on storage every node shares). Each worker is single-threaded."
+    )
     sweep = sub.add_parser(
-        "sweep", help="train a grid of runs on a process pool or Ray (finished runs are skipped)",
+        "sweep",
+        help="train a grid of runs on a process pool or Ray (finished runs are skipped)",
         description="Expand a grid (envs x every setting given as a comma list) to runs, each `pcrl train` in "
-                    "DIR/runs/<name> (log: DIR/logs/<name>.log), and write the report (DIR/report). Starting the "
-                    "same sweep again skips finished runs and resumes killed ones from their checkpoints; a "
-                    "failed run is retried, then recorded as failed (exit code 1).",
+        "DIR/runs/<name> (log: DIR/logs/<name>.log), and write the report (DIR/report). Starting the "
+        "same sweep again skips finished runs and resumes killed ones from their checkpoints; a "
+        "failed run is retried, then recorded as failed (exit code 1).",
         epilog="example: pcrl sweep fruit-tree --methods preco,ls --seeds 0-1 --preset quick "
-               "--num-preference-samples 20 --out sweeps/quick\n" + engine_help,
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        "--num-preference-samples 20 --out sweeps/quick\n" + engine_help,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sweep.add_argument("env_name", nargs="?", metavar="ENV", help=f"env(s), a comma list: {', '.join(PROFILES)}")
-    sweep.add_argument("--file", help="a sweep TOML file (env, preset, methods, seeds, reward_dims, [settings]; "
-                                      "see pcrl.sweep.read_toml); flags given here override it")
+    sweep.add_argument(
+        "--file",
+        help="a sweep TOML file (env, preset, methods, seeds, reward_dims, [settings]; "
+        "see pcrl.sweep.read_toml); flags given here override it",
+    )
     sweep.add_argument("--resume", metavar="DIR", help="continue the sweep stored in DIR as it is")
     sweep.add_argument("--out", metavar="DIR", help="the sweep directory")
-    sweep.add_argument("--preset", choices=sorted(PRESETS), help="preset of every run (default: each env's paper "
-                                                                 "preset)")
+    sweep.add_argument(
+        "--preset", choices=sorted(PRESETS), help="preset of every run (default: each env's paper preset)"
+    )
     _add_engine_arguments(sweep)
     sweep.add_argument("--plots", action="store_true", help="draw each run's figures (the report draws the sweep's)")
     sweep.add_argument("--no-report", action="store_true", help="skip the report at the end")
     add_sweep_arguments(sweep)
 
     reproduce = sub.add_parser(
-        "reproduce", help="run one of the paper's studies as a sweep, then its report",
+        "reproduce",
+        help="run one of the paper's studies as a sweep, then its report",
         description="Run a study of the paper with its settings (5 seeds, the env's paper preset) and write the "
-                    "report. --budget F scales each run's training budget (PPO: the preference samples, rounded "
-                    "to whole rounds of num_envs preferences; at least one round).",
+        "report. --budget F scales each run's training budget (PPO: the preference samples, rounded "
+        "to whole rounds of num_envs preferences; at least one round).",
         epilog="studies:\n" + describe_studies() + "\n" + engine_help,
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     reproduce.add_argument("name", choices=list(STUDIES), metavar="NAME", help=f"the study: {', '.join(STUDIES)}")
-    reproduce.add_argument("--budget", type=float, default=1.0,
-                           help="fraction of the paper's training budget (default 1; 0.1 for a small machine)")
-    reproduce.add_argument("--out", metavar="DIR",
-                           help="the sweep directory (default: sweeps/NAME, or sweeps/NAME-bF with --budget F)")
+    reproduce.add_argument(
+        "--budget",
+        type=float,
+        default=1.0,
+        help="fraction of the paper's training budget (default 1; 0.1 for a small machine)",
+    )
+    reproduce.add_argument(
+        "--out", metavar="DIR", help="the sweep directory (default: sweeps/NAME, or sweeps/NAME-bF with --budget F)"
+    )
     _add_engine_arguments(reproduce)
 
 
 def _add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     """--workers, --retries and --ray of the sweep commands."""
-    parser.add_argument("--workers", type=_positive_int, help="tasks at a time (default: the CPUs here or the "
-                                                              "Ray cluster's)")
-    parser.add_argument("--retries", type=_nonnegative_int, help="attempts after the first for a failed task "
-                                                                 "(default 2)")
-    parser.add_argument("--ray", metavar="local|ADDRESS|auto",
-                        help="run on Ray: local starts one here (num_cpus = --workers), ADDRESS or auto joins a "
-                             "cluster")
+    parser.add_argument(
+        "--workers", type=_positive_int, help="tasks at a time (default: the CPUs here or the Ray cluster's)"
+    )
+    parser.add_argument(
+        "--retries", type=_nonnegative_int, help="attempts after the first for a failed task (default 2)"
+    )
+    parser.add_argument(
+        "--ray",
+        metavar="local|ADDRESS|auto",
+        help="run on Ray: local starts one here (num_cpus = --workers), ADDRESS or auto joins a cluster",
+    )
 
 
 def _nonnegative_int(text: str) -> int:
@@ -401,15 +506,22 @@ def _nonnegative_int(text: str) -> int:
     return value
 
 
-def _run_sweep_and_report(out: str, grid: Any, args: argparse.Namespace, options: dict[str, Any],
-                          report: bool = True, plots: bool = False) -> int:
+def _run_sweep_and_report(
+    out: str, grid: Any, args: argparse.Namespace, options: dict[str, Any], report: bool = True, plots: bool = False
+) -> int:
     """Runs a sweep, writes its report and returns the exit code (1 when a task failed, 130 when stopped)."""
     from pcrl.sweep import run_sweep, write_report
 
     retries = args.retries if args.retries is not None else int(options.get("retries", 2))
     try:
-        result = run_sweep(out, grid, workers=args.workers or options.get("workers"), retries=retries,
-                           ray=args.ray or options.get("ray"), plots=plots)
+        result = run_sweep(
+            out,
+            grid,
+            workers=args.workers or options.get("workers"),
+            retries=retries,
+            ray=args.ray or options.get("ray"),
+            plots=plots,
+        )
     except KeyboardInterrupt:
         return 130
     if report:
@@ -417,8 +529,9 @@ def _run_sweep_and_report(out: str, grid: Any, args: argparse.Namespace, options
             print(f"wrote {path}")
     for name in result.failed:
         state = result.status[name]
-        print(f"failed: {name} after {state['attempts']} attempt(s): {state['error']} "
-              f"(log: {Path(out) / state['log']})")
+        print(
+            f"failed: {name} after {state['attempts']} attempt(s): {state['error']} (log: {Path(out) / state['log']})"
+        )
     return 0 if result.ok else 1
 
 
@@ -430,15 +543,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     if args.resume:
         if args.env_name or args.file or args.preset or settings:
-            raise CommandError("sweep --resume DIR: the sweep's sweep.json is used; give no ENV, --file, --preset "
-                               "or settings")
+            raise CommandError(
+                "sweep --resume DIR: the sweep's sweep.json is used; give no ENV, --file, --preset or settings"
+            )
         return _run_sweep_and_report(args.resume, None, args, options, not args.no_report, args.plots)
     envs = args.env_name.split(",") if args.env_name else (file_grid.envs if file_grid else None)
     if not envs:
         raise CommandError(f"sweep: give an ENV ({', '.join(PROFILES)}), --file FILE or --resume DIR")
     merged = {**(file_grid.settings if file_grid else {}), **settings}
-    grid = Grid(envs=[env.strip() for env in envs], preset=args.preset or (file_grid.preset if file_grid else None),
-                settings=merged)
+    grid = Grid(
+        envs=[env.strip() for env in envs],
+        preset=args.preset or (file_grid.preset if file_grid else None),
+        settings=merged,
+    )
     out = args.out or options.get("out")
     if not out:
         raise CommandError("sweep: give --out DIR, the sweep directory")
@@ -462,9 +579,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return int(toy.main(argv[1:]) or 0)
     args = _parser().parse_args(argv)
-    handlers = {"train": cmd_train, "eval": cmd_eval, "calibrate": cmd_calibrate, "plot": cmd_plot,
-                "report": cmd_report, "presets": cmd_presets,
-                "bench": cmd_bench, "sweep": cmd_sweep, "reproduce": cmd_reproduce}
+    handlers = {
+        "train": cmd_train,
+        "eval": cmd_eval,
+        "calibrate": cmd_calibrate,
+        "plot": cmd_plot,
+        "report": cmd_report,
+        "presets": cmd_presets,
+        "bench": cmd_bench,
+        "sweep": cmd_sweep,
+        "reproduce": cmd_reproduce,
+    }
     from pcrl import io as pio
     from pcrl.run import RunError, RunExistsError
 

@@ -28,8 +28,8 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from pcrl.envs.profiles import PROFILES, get_profile
-from pcrl.registry import METHOD_NAMES, get_method
 from pcrl.presets import preset_settings
+from pcrl.registry import METHOD_NAMES, get_method
 
 #: The config.json format written by this version.
 CONFIG_VERSION = 2
@@ -105,8 +105,11 @@ class PPOConfig:
         need(self.update_epochs >= 1, "update_epochs", ">= 1")
         need(self.clip_eps > 0, "clip_eps", "> 0")
         need(self.entropy_coef >= 0, "entropy_coef", ">= 0")
-        need(self.direction_normalization in DIRECTION_NORMALIZATIONS, "direction_normalization",
-             ", ".join(DIRECTION_NORMALIZATIONS))
+        need(
+            self.direction_normalization in DIRECTION_NORMALIZATIONS,
+            "direction_normalization",
+            ", ".join(DIRECTION_NORMALIZATIONS),
+        )
         need(self.critic_warmup_rounds >= 0, "critic_warmup_rounds", ">= 0")
         need(self.value_coef > 0, "value_coef", "> 0")
         need(self.max_grad_norm >= 0, "max_grad_norm", ">= 0")
@@ -162,8 +165,11 @@ class TD3Config:
         need(self.hidden_units >= 1, "hidden_units", ">= 1")
         need(self.total_steps >= 1, "total_steps", ">= 1")
         need(self.num_envs >= 1, "num_envs", ">= 1")
-        need(self.steps_per_round >= self.num_envs and self.steps_per_round % self.num_envs == 0, "steps_per_round",
-             f"a positive multiple of num_envs ({self.num_envs})")
+        need(
+            self.steps_per_round >= self.num_envs and self.steps_per_round % self.num_envs == 0,
+            "steps_per_round",
+            f"a positive multiple of num_envs ({self.num_envs})",
+        )
         need(self.batch_size >= 1, "batch_size", ">= 1")
         need(self.buffer_size >= self.batch_size, "buffer_size", f">= batch_size ({self.batch_size})")
         need(self.start_steps >= 0, "start_steps", ">= 0")
@@ -172,8 +178,11 @@ class TD3Config:
         need(self.noise_clip >= 0, "noise_clip", ">= 0")
         need(self.policy_delay >= 1, "policy_delay", ">= 1")
         need(0.0 < self.tau <= 1.0, "tau", "a value in (0, 1]")
-        need(0 <= self.preference_groups <= self.batch_size, "preference_groups",
-             f"0 (each transition's own p) or 1..batch_size ({self.batch_size})")
+        need(
+            0 <= self.preference_groups <= self.batch_size,
+            "preference_groups",
+            f"0 (each transition's own p) or 1..batch_size ({self.batch_size})",
+        )
         need(self.value_states >= 1, "value_states", ">= 1")
         need(self.direction_scale in ("none", "group"), "direction_scale", "none or group")
 
@@ -196,11 +205,21 @@ class AlgoSpec:
 
 #: Every training algorithm, by ``--algo`` name: the one table of them.
 ALGOS: dict[str, AlgoSpec] = {
-    "ppo": AlgoSpec("ppo", PPOConfig, "pcrl.algos.ppo", "discrete",
-                    "PCRL-PPO: a preference-conditioned categorical policy with a policy-level MOO update"),
-    "td3": AlgoSpec("td3", TD3Config, "pcrl.algos.td3", "continuous",
-                    "PCRL-TD3: a preference-conditioned deterministic policy, twin m-output critics, the MOO "
-                    "direction on grad_a Q (capql-style: a SAC-based baseline)"),
+    "ppo": AlgoSpec(
+        "ppo",
+        PPOConfig,
+        "pcrl.algos.ppo",
+        "discrete",
+        "PCRL-PPO: a preference-conditioned categorical policy with a policy-level MOO update",
+    ),
+    "td3": AlgoSpec(
+        "td3",
+        TD3Config,
+        "pcrl.algos.td3",
+        "continuous",
+        "PCRL-TD3: a preference-conditioned deterministic policy, twin m-output critics, the MOO "
+        "direction on grad_a Q (capql-style: a SAC-based baseline)",
+    ),
 }
 
 #: The hyper-parameter config of each training algorithm.
@@ -212,9 +231,11 @@ class RunConfig:
     """Every setting of one pcrl run that does not belong to the training algorithm."""
 
     env: str = "fruit-tree"
-    """Environment short name (an env profile: fruit-tree, mo-reacher, mo-hopper, mo-hopper-2obj, mo-ant, mo-ant-2obj)."""
+    """Environment short name (an env profile: fruit-tree, mo-reacher, mo-hopper, mo-hopper-2obj, mo-ant,
+    mo-ant-2obj)."""
     algo: str = "auto"
-    """Training algorithm: auto (the one that fits the env's action space), ppo (discrete actions) or td3 (continuous)."""
+    """Training algorithm: auto (the one that fits the env's action space), ppo (discrete actions) or td3
+    (continuous)."""
     method: str = "preco"
     """Update method: preco, ls, sdmgrad, epo, cagrad, mgda, capql-style or pdmorl-style."""
     seed: int = 0
@@ -230,7 +251,8 @@ class RunConfig:
     lam_end: float = 5.0
     """Lambda at the last update; lambda increases linearly in between (App. D)."""
     psi_eta: float = 0.0
-    """Similarity gradient of preco, epo, cagrad: 0 is eq. 44; eta > 0 is App. F.2's eq. 38 (on the simplex) with that eta."""
+    """Similarity gradient of preco, epo, cagrad: 0 is eq. 44; eta > 0 is App. F.2's eq. 38 (on the simplex)
+    with that eta."""
     epo_eps: float = 3e-4
     """EPO's similarity threshold epsilon (App. B.2, eq. 16-17)."""
     cagrad_c: float = 0.1
@@ -240,7 +262,8 @@ class RunConfig:
     cos_weight: float = 1.0
     """pdmorl-style: weight of the cosine-similarity gradient added to the LS coefficients (scaled by |v|)."""
     obs_features: str = "auto"
-    """Network input: auto (the env's: Fruit-Tree fruit-tree-path, else identity), fruit-tree-path, fruit-tree or identity."""
+    """Network input: auto (the env's: Fruit-Tree fruit-tree-path, else identity), fruit-tree-path, fruit-tree
+    or identity."""
     eval_episodes: int = 1
     """Evaluation episodes per test preference (1 suffices for a greedy policy on deterministic Fruit-Tree)."""
     eval_resolution: float = 0.1
@@ -252,7 +275,8 @@ class RunConfig:
     eval_envs: int = 256
     """Parallel envs used by the evaluation."""
     select_every: int = 0
-    """Evaluate on the test grid every this many rounds and keep the best agent as best.pt (0: off; the paper picks each run's best)."""
+    """Evaluate on the test grid every this many rounds and keep the best agent as best.pt (0: off; the paper
+    picks each run's best)."""
     select_metric: str = "hv"
     """Metric that picks the best agent: hv (hypervolume) or cs (mean cosine similarity)."""
     checkpoint_every: int = 10
@@ -270,7 +294,7 @@ class RunConfig:
 
     # ---- resolution and checks ---------------------------------------------------------------
 
-    def resolve(self) -> "RunConfig":
+    def resolve(self) -> RunConfig:
         """Fills in what "auto" and 0 leave to the env (algo, reward_dim, algo_config) and validates."""
         if self.env not in PROFILES:
             raise ValueError(f"env: expected one of {', '.join(PROFILES)}, got {self.env!r}")
@@ -279,8 +303,10 @@ class RunConfig:
             self.algo = profile.default_algo
         if self.algo not in ALGO_CONFIGS:
             if self.algo == profile.default_algo:
-                raise ValueError(f"algo: {self.env} has {profile.action_family} actions, which need {self.algo}; "
-                                 f"this pcrl trains only {', '.join(ALGO_CONFIGS)} so far")
+                raise ValueError(
+                    f"algo: {self.env} has {profile.action_family} actions, which need {self.algo}; "
+                    f"this pcrl trains only {', '.join(ALGO_CONFIGS)} so far"
+                )
             raise ValueError(f"algo: expected auto or one of {', '.join(ALGO_CONFIGS)}, got {self.algo!r}")
         if self.reward_dim == 0:
             self.reward_dim = profile.default_reward_dim
@@ -296,8 +322,10 @@ class RunConfig:
         profile = get_profile(self.env)
         need(self.algo in ALGO_CONFIGS, "algo", ", ".join(ALGO_CONFIGS) + " (after resolve())")
         if ALGOS[self.algo].action_family != profile.action_family:
-            raise ValueError(f"algo: {self.env} has {profile.action_family} actions, which {self.algo} cannot "
-                             f"train (it needs {ALGOS[self.algo].action_family} actions)")
+            raise ValueError(
+                f"algo: {self.env} has {profile.action_family} actions, which {self.algo} cannot "
+                f"train (it needs {ALGOS[self.algo].action_family} actions)"
+            )
         get_method(self.method)
         need(isinstance(self.seed, int) and self.seed >= 0, "seed", "a non-negative integer")
         profile.validate(self)
@@ -321,8 +349,10 @@ class RunConfig:
         need(self.env_threads >= 1, "env_threads", ">= 1")
         expected = ALGO_CONFIGS[self.algo]
         if not isinstance(self.algo_config, expected):
-            raise ValueError(f"algo_config: expected a {expected.__name__} for algo {self.algo}, "
-                             f"got {type(self.algo_config).__name__}")
+            raise ValueError(
+                f"algo_config: expected a {expected.__name__} for algo {self.algo}, "
+                f"got {type(self.algo_config).__name__}"
+            )
         self.algo_config.validate()
 
     # ---- derived facts -----------------------------------------------------------------------
@@ -356,7 +386,7 @@ class RunConfig:
         return data
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "RunConfig":
+    def from_dict(cls, data: dict[str, Any]) -> RunConfig:
         """Builds and validates a config from ``to_dict()``'s output (or a version-1 flat dict)."""
         if not isinstance(data, dict):
             raise ValueError(f"config: expected a JSON object, got {type(data).__name__}")
@@ -421,8 +451,10 @@ def make_config(**settings: Any) -> RunConfig:
     if unknown:
         others = [name for name, cls in ALGO_CONFIGS.items() if set(unknown) & {f.name for f in fields(cls)}]
         hint = f" (settings of {', '.join(others)})" if others else ""
-        raise ValueError(f"settings: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not a setting of "
-                         f"the run or of algo {algo}{hint}")
+        raise ValueError(
+            f"settings: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not a setting of "
+            f"the run or of algo {algo}{hint}"
+        )
     config.algo_config = algo_cls(**rest)
     return config.resolve()
 
@@ -435,7 +467,11 @@ def field_docs(cls: type = RunConfig) -> dict[str, str]:
     # A field's docstring is the string expression right after its annotated assignment.
     for node, after in zip(body, body[1:]):
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            if isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str):
+            if (
+                isinstance(after, ast.Expr)
+                and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)
+            ):
                 docs[node.target.id] = " ".join(after.value.value.split())
     return docs
 

@@ -24,8 +24,9 @@ Metrics (logged as ``eval/...``):
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -35,6 +36,7 @@ from pcrl.seeding import EVAL_KEY, derive_seed
 
 #: A policy for evaluation: (obs (n, obs_dim) float64, p (n, m) float64) -> actions (n,) int.
 PolicyFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
 
 @dataclass
 class EvalResult:
@@ -48,8 +50,15 @@ class EvalResult:
     """eval/... metrics."""
 
 
-def rollout_values(policy: PolicyFn, make_envs: Callable[[int], Any], prefs: np.ndarray, episodes: int,
-                   gamma: float, num_envs: int, max_steps: int = 1_000_000) -> np.ndarray:
+def rollout_values(
+    policy: PolicyFn,
+    make_envs: Callable[[int], Any],
+    prefs: np.ndarray,
+    episodes: int,
+    gamma: float,
+    num_envs: int,
+    max_steps: int = 1_000_000,
+) -> np.ndarray:
     """Mean (discounted with ``gamma``) return vector of ``episodes`` episodes per preference.
 
     The work items (preference, episode) are spread over a vector env of up to ``num_envs``
@@ -105,8 +114,9 @@ def best_hypervolume(config: Any) -> float | None:
     return config.profile.best_hypervolume(config)
 
 
-def compute_metrics(prefs: np.ndarray, values: np.ndarray, ref: np.ndarray, best_hv: float | None = None
-                    ) -> dict[str, Any]:
+def compute_metrics(
+    prefs: np.ndarray, values: np.ndarray, ref: np.ndarray, best_hv: float | None = None
+) -> dict[str, Any]:
     """HV, CS, the number of distinct values and the HV fraction of a value set."""
     values = np.ascontiguousarray(values, dtype=np.float64)
     hv = float(pcrl_core.hypervolume(values, np.ascontiguousarray(ref, dtype=np.float64)))
@@ -124,22 +134,30 @@ def compute_metrics(prefs: np.ndarray, values: np.ndarray, ref: np.ndarray, best
     return metrics
 
 
-def evaluate(policy: PolicyFn, config: Any, *, episodes: int | None = None,
-             resolution: float | None = None) -> EvalResult:
+def evaluate(
+    policy: PolicyFn, config: Any, *, episodes: int | None = None, resolution: float | None = None
+) -> EvalResult:
     """Runs ``policy`` on the test grid of a run's env and computes the metrics."""
     prefs = np.asarray(pcrl_core.preference_grid(config.reward_dim, resolution or config.eval_resolution))
     episodes = episodes or config.eval_episodes
     seed = derive_seed(config.seed, EVAL_KEY, 5)
     profile = config.profile
-    values = rollout_values(policy, lambda n: profile.make_vec(config, n, seed), prefs, episodes,
-                            config.eval_gamma, config.eval_envs)
+    values = rollout_values(
+        policy, lambda n: profile.make_vec(config, n, seed), prefs, episodes, config.eval_gamma, config.eval_envs
+    )
     metrics = compute_metrics(prefs, values, reference_point(config), best_hypervolume(config))
     metrics["eval/episodes_per_preference"] = episodes
     return EvalResult(prefs=prefs, values=values, metrics=metrics)
 
 
-def evaluate_agent(agent: Any, config: Any, *, stochastic: bool | None = None, episodes: int | None = None,
-                   resolution: float | None = None) -> EvalResult:
+def evaluate_agent(
+    agent: Any,
+    config: Any,
+    *,
+    stochastic: bool | None = None,
+    episodes: int | None = None,
+    resolution: float | None = None,
+) -> EvalResult:
     """Evaluates a ``pcrl.Agent`` under a run's protocol, or under the one given.
 
     ``stochastic`` None means the run's own (``config.eval_stochastic``, with the run's
@@ -151,8 +169,9 @@ def evaluate_agent(agent: Any, config: Any, *, stochastic: bool | None = None, e
     default = config.profile.stochastic_eval_episodes
     if sample and not config.eval_stochastic and episodes is None and default is not None:
         episodes = default
-    result = evaluate(agent.policy_fn(deterministic=not sample, seed=config.seed), config,
-                      episodes=episodes, resolution=resolution)
+    result = evaluate(
+        agent.policy_fn(deterministic=not sample, seed=config.seed), config, episodes=episodes, resolution=resolution
+    )
     result.metrics["eval/stochastic"] = sample
     return result
 
@@ -172,14 +191,23 @@ def eval_stem(config: Any, stochastic: bool, episodes: int | None, resolution: f
     """
     episodes = episodes or config.eval_episodes
     resolution = resolution or config.eval_resolution
-    if (stochastic == config.eval_stochastic and episodes == config.eval_episodes
-            and resolution == config.eval_resolution):
+    if (
+        stochastic == config.eval_stochastic
+        and episodes == config.eval_episodes
+        and resolution == config.eval_resolution
+    ):
         return "eval"
     return f"eval-{'stochastic' if stochastic else 'mode'}-e{episodes}-r{resolution:g}"
 
 
-def evaluate_run(run_dir: Any, *, episodes: int | None = None, stochastic: bool | None = None,
-                 resolution: float | None = None, which: str = "final") -> tuple[EvalResult, str]:
+def evaluate_run(
+    run_dir: Any,
+    *,
+    episodes: int | None = None,
+    stochastic: bool | None = None,
+    resolution: float | None = None,
+    which: str = "final",
+) -> tuple[EvalResult, str]:
     """Evaluates the agent of a run directory; returns the result and its file stem (``eval_stem``).
 
     ``which="best"`` evaluates the best agent of a run trained with ``select_every``; its stem is
@@ -190,8 +218,9 @@ def evaluate_run(run_dir: Any, *, episodes: int | None = None, stochastic: bool 
     agent = load(run_dir, which=which)
     config = agent.config
     result = evaluate_agent(agent, config, stochastic=stochastic, episodes=episodes, resolution=resolution)
-    stem = eval_stem(config, result.metrics["eval/stochastic"], int(result.metrics["eval/episodes_per_preference"]),
-                     resolution)
+    stem = eval_stem(
+        config, result.metrics["eval/stochastic"], int(result.metrics["eval/episodes_per_preference"]), resolution
+    )
     if which == "best":
         stem = "best-" + stem
     return result, stem
@@ -217,8 +246,7 @@ def write_eval(run_dir: Any, result: EvalResult, stem: str = "eval") -> None:
     header = [f"p{i}" for i in range(m)] + [f"v{i}" for i in range(m)] + ["cosine_similarity"]
     rows = []
     for p, v in zip(result.prefs, result.values):
-        rows.append([f"{x:.6g}" for x in p] + [f"{x:.9g}" for x in v]
-                    + [f"{pcrl_core.cosine_similarity(p, v):.9g}"])
+        rows.append([f"{x:.6g}" for x in p] + [f"{x:.9g}" for x in v] + [f"{pcrl_core.cosine_similarity(p, v):.9g}"])
     pio.atomic_write_csv(run_dir / csv_name, header, rows)
 
 

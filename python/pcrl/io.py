@@ -24,8 +24,9 @@ import os
 import re
 import secrets
 import zipfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 #: File names inside a run directory.
 CONFIG_FILE = "config.json"
@@ -74,16 +75,21 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, previous: str | 
 
 
 #: errno values that mean "the disk cannot take this write", with the words of the error message.
-_NO_ROOM = {errno.ENOSPC: "no space left on device", errno.EDQUOT: "disk quota exceeded",
-            errno.EFBIG: "file too large (a file-size limit is reached)"}
+_NO_ROOM = {
+    errno.ENOSPC: "no space left on device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EFBIG: "file too large (a file-size limit is reached)",
+}
 
 
 def _write_error(path: Path, error: OSError) -> OSError:
     """The error to raise for a failed write of ``path``: a RunWriteError for a full disk, else ``error``."""
     if error.errno not in _NO_ROOM:
         return error
-    out = RunWriteError(f"{path}: {_NO_ROOM[error.errno]} while writing it "
-                        f"({errno.errorcode[error.errno]}); the file on disk is unchanged")
+    out = RunWriteError(
+        f"{path}: {_NO_ROOM[error.errno]} while writing it "
+        f"({errno.errorcode[error.errno]}); the file on disk is unchanged"
+    )
     # errno only: OSError's str() would replace the message once filename is set.
     out.errno = error.errno
     return out
@@ -127,7 +133,10 @@ def atomic_write_csv(path: str | os.PathLike, header: Sequence[str], rows: Itera
 
 
 def atomic_torch_save(path: str | os.PathLike, obj: Any, *, previous: str | os.PathLike | None = None) -> None:
-    """``torch.save`` into a temporary file, then ``os.replace`` onto ``path``; ``previous`` as in atomic_write_bytes."""
+    """``torch.save`` into a temporary file, then ``os.replace`` onto ``path``.
+
+    ``previous`` as in atomic_write_bytes.
+    """
     import torch
 
     buffer = io.BytesIO()
@@ -299,8 +308,9 @@ def load_torch(path: str | os.PathLike) -> Any:
         raise
     except pickle.UnpicklingError as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise UnsafeRunFileError(f"{path}: refused to load, it holds objects other than tensors and plain data "
-                                 f"({first})") from None
+        raise UnsafeRunFileError(
+            f"{path}: refused to load, it holds objects other than tensors and plain data ({first})"
+        ) from None
     except (RuntimeError, EOFError, OSError, ValueError, KeyError, AttributeError) as error:
         raise RunFileError(f"{path}: truncated or corrupt, cannot be read ({type(error).__name__}: {error})") from None
 
@@ -312,8 +322,16 @@ def _check_archive(path: Path) -> None:
             bad = archive.testzip()
     except FileNotFoundError:
         raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError, KeyError,
-            NotImplementedError, RuntimeError) as error:
+    except (
+        zipfile.BadZipFile,
+        zipfile.LargeZipFile,
+        OSError,
+        EOFError,
+        ValueError,
+        KeyError,
+        NotImplementedError,
+        RuntimeError,
+    ) as error:
         raise RunFileError(f"{path}: truncated or corrupt, cannot be read ({type(error).__name__}: {error})") from None
     if bad is not None:
         raise RunFileError(f"{path}: corrupt, its part {bad!r} does not match its checksum")
@@ -343,8 +361,10 @@ class RunLock:
         except BlockingIOError:
             owner = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
             os.close(fd)
-            raise RunLockedError(f"run_dir: {str(self.path.parent)!r} is in use by another pcrl process "
-                                 f"(pid {owner}); wait for it to finish or stop it") from None
+            raise RunLockedError(
+                f"run_dir: {str(self.path.parent)!r} is in use by another pcrl process "
+                f"(pid {owner}); wait for it to finish or stop it"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
         self._fd = fd
@@ -355,7 +375,7 @@ class RunLock:
             os.close(self._fd)
             self._fd = None
 
-    def __enter__(self) -> "RunLock":
+    def __enter__(self) -> RunLock:
         self.acquire()
         return self
 

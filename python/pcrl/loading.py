@@ -40,8 +40,10 @@ def model_path(run_dir: str | os.PathLike, which: str = "final") -> Path:
     if which == "best":
         path = run_dir / pio.BEST_MODEL_FILE
         if not path.exists():
-            raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has no {pio.BEST_MODEL_FILE} "
-                                    f"(train with --select-every N to keep the best agent)")
+            raise FileNotFoundError(
+                f"run_dir: {str(run_dir)!r} has no {pio.BEST_MODEL_FILE} "
+                f"(train with --select-every N to keep the best agent)"
+            )
         return path
     path = run_dir / pio.MODEL_FILE
     if path.exists():

@@ -29,8 +29,9 @@ import pcrl_core
 ORACLE_KINDS = ("ls", "cs", "aligned", "psi")
 
 
-def oracle_leaves(values: np.ndarray, prefs: np.ndarray, kinds: tuple[str, ...] = ORACLE_KINDS
-                  ) -> dict[str, np.ndarray]:
+def oracle_leaves(
+    values: np.ndarray, prefs: np.ndarray, kinds: tuple[str, ...] = ORACLE_KINDS
+) -> dict[str, np.ndarray]:
     """Index of the leaf (row of ``values``) each kind of perfect policy picks for every row of ``prefs``."""
     unknown = [kind for kind in kinds if kind not in ORACLE_KINDS]
     if unknown:
@@ -71,8 +72,13 @@ def score_choice(values: np.ndarray, prefs: np.ndarray, chosen: np.ndarray, ref:
 
 
 @functools.lru_cache(maxsize=64)
-def fruit_tree_ceilings(reward_dim: int, depth: int = 6, gamma: float = 1.0, resolution: float = 0.1,
-                        kinds: tuple[str, ...] = ("ls", "aligned")) -> dict[str, dict[str, Any]]:
+def fruit_tree_ceilings(
+    reward_dim: int,
+    depth: int = 6,
+    gamma: float = 1.0,
+    resolution: float = 0.1,
+    kinds: tuple[str, ...] = ("ls", "aligned"),
+) -> dict[str, dict[str, Any]]:
     """The ceilings of Fruit-Tree's test grid: the leaf maximum and each kind's perfect greedy policy.
 
     Returns ``{"leaves": {"hypervolume", "distinct_values"}, kind: {"hypervolume",

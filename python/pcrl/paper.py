@@ -105,11 +105,15 @@ for (_k, _method), _row in {**_TABLE1, **_TABLE2}.items():
 
 #: Env -> one line on how the paper's numbers for it compare with pcrl's.
 PAPER_NOTES: dict[str, str] = {
-    "fruit-tree": ("The paper does not state the depth (pcrl: 6) and measures HV from the origin; its 5- and "
-                   "6-objective HVs exceed what any set of leaves reaches, which fits a sampling (stochastic) "
-                   "evaluation's mean returns, not the mode of the policy."),
-    "mo-reacher": ("The paper does not state its HV reference point and prints the HV unit as both 1e6 and 1e8: "
-                   "compare only HV ratios (e.g. against its random agent) and CS."),
+    "fruit-tree": (
+        "The paper does not state the depth (pcrl: 6) and measures HV from the origin; its 5- and "
+        "6-objective HVs exceed what any set of leaves reaches, which fits a sampling (stochastic) "
+        "evaluation's mean returns, not the mode of the policy."
+    ),
+    "mo-reacher": (
+        "The paper does not state its HV reference point and prints the HV unit as both 1e6 and 1e8: "
+        "compare only HV ratios (e.g. against its random agent) and CS."
+    ),
     "mo-ant-2obj": "The paper does not state its HV reference point: compare only HV ratios and CS.",
 }
 
@@ -144,8 +148,9 @@ def paper_result_for(config: Any) -> dict[str, Any] | None:
 
 def paper_settings() -> list[tuple[str, int, str]]:
     """Every (env, reward_dim, method) the paper reports a result for."""
-    return [(env, k, method) for env, dims in _RESULTS.items() for k, methods in sorted(dims.items())
-            for method in methods]
+    return [
+        (env, k, method) for env, dims in _RESULTS.items() for k, methods in sorted(dims.items()) for method in methods
+    ]
 
 
 def paper_note(env: str) -> str | None:

@@ -44,8 +44,15 @@ FRONT_COLOUR = "0.35"
 VALUES_COLOUR = "tab:blue"
 
 #: Preferences over the first three objectives whose rays the 3-D view draws (nearest grid points).
-RAY_TARGETS_3D = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.5, 0.5, 0.0), (0.5, 0.0, 0.5),
-                  (0.0, 0.5, 0.5), (0.3, 0.3, 0.4))
+RAY_TARGETS_3D = (
+    (1.0, 0.0, 0.0),
+    (0.0, 1.0, 0.0),
+    (0.0, 0.0, 1.0),
+    (0.5, 0.5, 0.0),
+    (0.5, 0.0, 0.5),
+    (0.0, 0.5, 0.5),
+    (0.3, 0.3, 0.4),
+)
 
 
 def _pyplot() -> Any:
@@ -124,8 +131,15 @@ def _ray_preferences_3d(prefs: np.ndarray) -> list[int]:
     return chosen
 
 
-def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir: Path, title: str,
-                front: np.ndarray | None = None, front_label: str = "Pareto front") -> list[Path]:
+def plot_values(
+    prefs: np.ndarray,
+    values: np.ndarray,
+    names: list[str],
+    out_dir: Path,
+    title: str,
+    front: np.ndarray | None = None,
+    front_label: str = "Pareto front",
+) -> list[Path]:
     """The 3-D view (first three objectives) and the pairwise 2-D views of a value set.
 
     ``front`` (n, m) is drawn as hollow markers (default: the non-dominated subset of ``values``).
@@ -146,10 +160,29 @@ def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir
         ax = fig.add_axes((0.0, 0.0, 0.64, 0.9), projection="3d")
         # Draw in the order given (front, values, rays, stars), not sorted by depth.
         ax.computed_zorder = False
-        ax.scatter(front[:, 0], front[:, 1], front[:, 2], s=34, facecolors="none", edgecolors=FRONT_COLOUR,
-                   linewidths=0.9, depthshade=False, label=front_label, zorder=1)
-        ax.scatter(values[:, 0], values[:, 1], values[:, 2], s=10, color=VALUES_COLOUR, alpha=0.5,
-                   depthshade=False, label=f"reached values v(p), all {k} test preferences", zorder=2)
+        ax.scatter(
+            front[:, 0],
+            front[:, 1],
+            front[:, 2],
+            s=34,
+            facecolors="none",
+            edgecolors=FRONT_COLOUR,
+            linewidths=0.9,
+            depthshade=False,
+            label=front_label,
+            zorder=1,
+        )
+        ax.scatter(
+            values[:, 0],
+            values[:, 1],
+            values[:, 2],
+            s=10,
+            color=VALUES_COLOUR,
+            alpha=0.5,
+            depthshade=False,
+            label=f"reached values v(p), all {k} test preferences",
+            zorder=2,
+        )
         reach = float(np.max(np.linalg.norm(np.concatenate([front[:, :3], values[:, :3]]), axis=1))) or 1.0
         colours = plt.get_cmap("tab10")
         for n, index in enumerate(_ray_preferences_3d(prefs)):
@@ -157,16 +190,33 @@ def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir
             end = _ray_end(p[:3], reach)
             colour = colours(n + 1)
             ax.plot([0, end[0]], [0, end[1]], [0, end[2]], color=colour, lw=1.2, ls="--", zorder=3)
-            ax.scatter([v[0]], [v[1]], [v[2]], s=130, marker="*", color=colour, edgecolors="black", linewidths=0.6,
-                       depthshade=False, label=_short_pref(p, 3), zorder=4)
+            ax.scatter(
+                [v[0]],
+                [v[1]],
+                [v[2]],
+                s=130,
+                marker="*",
+                color=colour,
+                edgecolors="black",
+                linewidths=0.6,
+                depthshade=False,
+                label=_short_pref(p, 3),
+                zorder=4,
+            )
         ax.set_xlabel(names[0])
         ax.set_ylabel(names[1])
         ax.set_zlabel(names[2])
         shown = "" if m == 3 else f" (the first 3 of {m} objectives)"
         fig.text(0.32, 0.9, f"reached values against the front{shown}", ha="center", fontsize=9)
-        fig.legend(*ax.get_legend_handles_labels(), loc="center left", bbox_to_anchor=(0.64, 0.5), fontsize=8,
-                   frameon=False, title="stars: the value reached for a test preference p,\n"
-                                        "dashed: the ray along that p (same colour)", title_fontsize=8)
+        fig.legend(
+            *ax.get_legend_handles_labels(),
+            loc="center left",
+            bbox_to_anchor=(0.64, 0.5),
+            fontsize=8,
+            frameon=False,
+            title="stars: the value reached for a test preference p,\ndashed: the ray along that p (same colour)",
+            title_fontsize=8,
+        )
         fig.suptitle(title)
         path = out_dir / "values_3d.png"
         _save(fig, path, tight=False)
@@ -176,8 +226,13 @@ def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir
     cols = min(3, len(pairs))
     rows = int(np.ceil(len(pairs) / cols))
     # At least 9 inches wide, so that the colour key and the legend fit under a single panel (m = 2).
-    fig, axes = plt.subplots(rows, cols, figsize=(max(4.3 * cols, 9.0), 3.9 * rows + 0.9 + (cols == 1) * 1.5),
-                             squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        rows,
+        cols,
+        figsize=(max(4.3 * cols, 9.0), 3.9 * rows + 0.9 + (cols == 1) * 1.5),
+        squeeze=False,
+        layout="constrained",
+    )
     cmap = plt.get_cmap("plasma")
     for ax, (i, j) in zip(axes.flat, pairs):
         ax.scatter(front[:, i], front[:, j], s=30, facecolors="none", edgecolors=FRONT_COLOUR, linewidths=0.9)
@@ -192,17 +247,28 @@ def plot_values(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
         ax.grid(alpha=0.25)
-    for ax in list(axes.flat)[len(pairs):]:
+    for ax in list(axes.flat)[len(pairs) :]:
         ax.axis("off")
     # One legend and one colour key for every panel.
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], ls="none", marker="o", mfc="none", mec=FRONT_COLOUR, label=front_label),
-               Line2D([], [], ls="none", marker="o", color=VALUES_COLOUR, alpha=0.5, ms=4,
-                      label=f"reached values v(p), all {k} test preferences"),
-               Line2D([], [], color=cmap(0.5), label="ray along a test preference that weights only this pair"),
-               Line2D([], [], ls="none", marker="o", color=cmap(0.5), mec="black",
-                      label="the value reached for that preference")]
+    handles = [
+        Line2D([], [], ls="none", marker="o", mfc="none", mec=FRONT_COLOUR, label=front_label),
+        Line2D(
+            [],
+            [],
+            ls="none",
+            marker="o",
+            color=VALUES_COLOUR,
+            alpha=0.5,
+            ms=4,
+            label=f"reached values v(p), all {k} test preferences",
+        ),
+        Line2D([], [], color=cmap(0.5), label="ray along a test preference that weights only this pair"),
+        Line2D(
+            [], [], ls="none", marker="o", color=cmap(0.5), mec="black", label="the value reached for that preference"
+        ),
+    ]
     mappable = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0.0, 1.0))
     bar = fig.colorbar(mappable, ax=axes, location="bottom", shrink=0.5, aspect=40, pad=0.01)
     bar.set_label("colour: weight of the vertical axis' objective, $p_y / (p_x + p_y)$, of a ray and its value")
@@ -220,8 +286,15 @@ def _simplex_xy(prefs: np.ndarray) -> np.ndarray:
     return prefs @ corners
 
 
-def plot_controllability(prefs: np.ndarray, values: np.ndarray, names: list[str], out_dir: Path, title: str,
-                         reference: np.ndarray | None = None, reference_label: str = "") -> Path:
+def plot_controllability(
+    prefs: np.ndarray,
+    values: np.ndarray,
+    names: list[str],
+    out_dir: Path,
+    title: str,
+    reference: np.ndarray | None = None,
+    reference_label: str = "",
+) -> Path:
     """Per test preference the cosine between p and the value reached: simplex heat map (m = 3) or histogram.
 
     ``reference`` (K,) are another policy's cosines on the same preferences, drawn as an outline
@@ -243,30 +316,41 @@ def plot_controllability(prefs: np.ndarray, values: np.ndarray, names: list[str]
         mesh = ax.tripcolor(tri, cos, shading="gouraud", cmap="viridis", vmin=low, vmax=1.0)
         ax.scatter(xy[:, 0], xy[:, 1], s=6, color="white", edgecolors="black", linewidths=0.3)
         ax.plot([0, 1, 0.5, 0], [0, 0, np.sqrt(3) / 2, 0], color="black", lw=0.8)
-        for (x, y), name, (dx, dy, ha) in zip(_simplex_xy(np.eye(3)), names,
-                                              ((-0.02, -0.05, "left"), (0.02, -0.05, "right"), (0, 0.03, "center"))):
+        for (x, y), name, (dx, dy, ha) in zip(
+            _simplex_xy(np.eye(3)), names, ((-0.02, -0.05, "left"), (0.02, -0.05, "right"), (0, 0.03, "center"))
+        ):
             ax.text(x + dx, y + dy, f"all weight on {name}", ha=ha, va="center", fontsize=9)
         ax.set_aspect("equal")
         ax.axis("off")
         bar = fig.colorbar(mesh, ax=ax, shrink=0.8)
         bar.set_label("cos(p, v(p)) (1: the value lies on the ray along p)")
-        ax.set_title(f"controllability over the preference simplex\n(dots: the {len(prefs)} test preferences; "
-                     f"mean {cos.mean():.3f})", fontsize=9)
+        ax.set_title(
+            f"controllability over the preference simplex\n(dots: the {len(prefs)} test preferences; "
+            f"mean {cos.mean():.3f})",
+            fontsize=9,
+        )
     else:
         # Histogram of the cosines (and the reference policy's as an outline).
         fig, ax = plt.subplots(figsize=(7.0, 4.2), layout="constrained")
         bins = np.linspace(low, 1.0, 41)
         ax.hist(cos, bins=bins, color=VALUES_COLOUR, alpha=0.75, label=f"this agent (mean {cos.mean():.3f})")
         if reference is not None:
-            ax.hist(reference, bins=bins, histtype="step", color="black", lw=1.2,
-                    label=f"{reference_label} (mean {np.mean(reference):.3f})")
+            ax.hist(
+                reference,
+                bins=bins,
+                histtype="step",
+                color="black",
+                lw=1.2,
+                label=f"{reference_label} (mean {np.mean(reference):.3f})",
+            )
         ax.axvline(cos.mean(), color=VALUES_COLOUR, ls="--", lw=1)
         ax.set_xlabel("cos(p, v(p)) per test preference (1: the value lies on the ray along p)")
         ax.set_ylabel(f"test preferences (of {len(prefs)})")
         ax.legend(loc="upper left", fontsize=8)
         ax.grid(alpha=0.25)
-        ax.set_title(f"controllability: how closely each of the {len(prefs)} test preferences steers the value",
-                     fontsize=9)
+        ax.set_title(
+            f"controllability: how closely each of the {len(prefs)} test preferences steers the value", fontsize=9
+        )
     fig.suptitle(title)
     path = out_dir / "controllability.png"
     _save(fig, path, tight=False)
@@ -274,14 +358,22 @@ def plot_controllability(prefs: np.ndarray, values: np.ndarray, names: list[str]
 
 
 #: Training curves: (record key, panel title, y label); a key that no record has gets no panel.
-TRAIN_CURVES = (("train/entropy", "policy entropy", "mean entropy of the visited states"),
-                ("lam", "lambda (weight of the similarity term)", "lambda"),
-                ("returns", "training returns per objective", "mean return of the round's episodes"),
-                ("train/critic_loss", "critic loss", "loss (log scale)"))
+TRAIN_CURVES = (
+    ("train/entropy", "policy entropy", "mean entropy of the visited states"),
+    ("lam", "lambda (weight of the similarity term)", "lambda"),
+    ("returns", "training returns per objective", "mean return of the round's episodes"),
+    ("train/critic_loss", "critic loss", "loss (log scale)"),
+)
 
 
-def plot_training(records: list[dict[str, Any]], names: list[str], out_dir: Path, title: str,
-                  final: dict[str, Any] | None = None, best_hv: float | None = None) -> Path:
+def plot_training(
+    records: list[dict[str, Any]],
+    names: list[str],
+    out_dir: Path,
+    title: str,
+    final: dict[str, Any] | None = None,
+    best_hv: float | None = None,
+) -> Path:
     """HV / CS of the selection evaluations (or the final one), entropy, lambda, returns, critic loss vs env steps.
 
     ``records`` are metrics.jsonl's records; ``final`` the final evaluation's metrics.
@@ -290,8 +382,9 @@ def plot_training(records: list[dict[str, Any]], names: list[str], out_dir: Path
     out_dir.mkdir(parents=True, exist_ok=True)
     rounds = [r for r in records if "round" in r and "steps" in r]
     selections = [r for r in records if "select/steps" in r]
-    return_key = next((key for key in ("train/mean_discounted_return", "train/mean_return")
-                       if any(key in r for r in rounds)), None)
+    return_key = next(
+        (key for key in ("train/mean_discounted_return", "train/mean_return") if any(key in r for r in rounds)), None
+    )
     curves = [c for c in TRAIN_CURVES if (c[0] == "returns" and return_key) or any(c[0] in r for r in rounds)]
     panels = 2 + len(curves)
     cols = 3
@@ -300,8 +393,10 @@ def plot_training(records: list[dict[str, Any]], names: list[str], out_dir: Path
     flat = list(axes.flat)
     last_step = float(rounds[-1]["steps"]) if rounds else 0.0
     # HV and CS on the test grid: the selection evaluations, the final one, the best reachable HV.
-    for ax, key, label in ((flat[0], "hypervolume", "hypervolume (test grid)"),
-                           (flat[1], "cosine_similarity", "cosine similarity (test grid)")):
+    for ax, key, label in (
+        (flat[0], "hypervolume", "hypervolume (test grid)"),
+        (flat[1], "cosine_similarity", "cosine similarity (test grid)"),
+    ):
         top = 1.0 if key == "cosine_similarity" else 0.0
         if selections:
             steps = [r["select/steps"] for r in selections]
@@ -309,15 +404,24 @@ def plot_training(records: list[dict[str, Any]], names: list[str], out_dir: Path
             ax.plot(steps, y, marker="o", ms=3, label="selection evaluations")
             top = max(top, max(y))
         if final is not None and f"eval/{key}" in final:
-            ax.plot([last_step], [final[f"eval/{key}"]], marker="*", ms=13, ls="none", color="C3",
-                    label="final evaluation")
+            ax.plot(
+                [last_step], [final[f"eval/{key}"]], marker="*", ms=13, ls="none", color="C3", label="final evaluation"
+            )
             top = max(top, final[f"eval/{key}"])
         if key == "hypervolume" and best_hv:
             ax.axhline(best_hv, color="black", ls=":", lw=1, label="best reachable")
             top = max(top, best_hv)
         if not selections:
-            ax.text(0.04, 0.45, "measured at the end only\n(pcrl train --select-every N for a curve)",
-                    transform=ax.transAxes, ha="left", va="center", fontsize=8, color="0.4")
+            ax.text(
+                0.04,
+                0.45,
+                "measured at the end only\n(pcrl train --select-every N for a curve)",
+                transform=ax.transAxes,
+                ha="left",
+                va="center",
+                fontsize=8,
+                color="0.4",
+            )
         # From zero, so that a gap to the best reads as its true size (HV and CS are non-negative here).
         if top > 0 and ax.get_ylim()[0] >= 0:
             ax.set_ylim(0.0, 1.12 * top)
@@ -333,7 +437,7 @@ def plot_training(records: list[dict[str, Any]], names: list[str], out_dir: Path
             kernel = np.ones(window) / window
             for i in range(series.shape[1]):
                 smooth = np.convolve(series[:, i], kernel, mode="valid")
-                ax.plot(steps[window - 1:], smooth, lw=1.2, label=names[i] if i < len(names) else f"objective {i + 1}")
+                ax.plot(steps[window - 1 :], smooth, lw=1.2, label=names[i] if i < len(names) else f"objective {i + 1}")
             ax.legend(loc="best", fontsize=7, ncols=2)
             label += f" (mean of {window} rounds)" if window > 1 else ""
         else:
@@ -398,13 +502,22 @@ def plot_selection(records: list[dict[str, Any]], best_round: int | None, out_di
     steps = np.array([r["select/steps"] for r in records], dtype=np.float64)
     chosen = [i for i, r in enumerate(records) if r["select/round"] == best_round]
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for ax, key, label in ((axes[0], "select/hypervolume", "hypervolume"),
-                           (axes[1], "select/cosine_similarity", "cosine similarity")):
+    for ax, key, label in (
+        (axes[0], "select/hypervolume", "hypervolume"),
+        (axes[1], "select/cosine_similarity", "cosine similarity"),
+    ):
         y = np.array([r[key] for r in records], dtype=np.float64)
         ax.plot(steps, y, marker="o", markersize=3)
         if chosen:
-            ax.plot(steps[chosen], y[chosen], marker="*", markersize=12, linestyle="none", color="C3",
-                    label=f"kept (round {best_round})")
+            ax.plot(
+                steps[chosen],
+                y[chosen],
+                marker="*",
+                markersize=12,
+                linestyle="none",
+                color="C3",
+                label=f"kept (round {best_round})",
+            )
             ax.legend(loc="lower right")
         ax.set_xlabel("env steps")
         ax.set_ylabel(label)
@@ -432,8 +545,9 @@ def _save(fig: Any, path: Path, tight: bool = True) -> None:
     pio.atomic_write_bytes(path, figure_bytes(fig))
 
 
-def plot_run(run_dir: str | Path, out_dir: str | Path | None = None, *,
-             progress: Callable[[str], None] | None = None) -> list[Path]:
+def plot_run(
+    run_dir: str | Path, out_dir: str | Path | None = None, *, progress: Callable[[str], None] | None = None
+) -> list[Path]:
     """Draws every figure of a run (evaluating it first when eval.json is missing).
 
     ``progress`` is called with each figure's file name before it is drawn.
@@ -464,8 +578,11 @@ def plot_run(run_dir: str | Path, out_dir: str | Path | None = None, *,
     written.append(plot_controllability(prefs, values, names, out, title, reference, reference_label))
     records = pio.read_metrics(run_dir)
     step("training.png")
-    written.append(plot_training(records, names, out, f"{name}: training", final=payload,
-                                 best_hv=payload.get("eval/best_hypervolume")))
+    written.append(
+        plot_training(
+            records, names, out, f"{name}: training", final=payload, best_hv=payload.get("eval/best_hypervolume")
+        )
+    )
     selections = [r for r in records if "select/round" in r]
     if selections:
         best_path = run_dir / pio.BEST_JSON
@@ -489,5 +606,16 @@ def _aligned_cosines(config: Any, prefs: np.ndarray, payload: dict[str, Any]) ->
     return cosines(prefs, chosen), "perfectly aligned policy, a ceiling"
 
 
-__all__ = ["objective_names", "reacher_tip_xy", "pareto_front", "cosines", "plot_values", "plot_controllability",
-           "plot_training", "plot_selection", "plot_tip_heatmaps", "figure_bytes", "plot_run"]
+__all__ = [
+    "objective_names",
+    "reacher_tip_xy",
+    "pareto_front",
+    "cosines",
+    "plot_values",
+    "plot_controllability",
+    "plot_training",
+    "plot_selection",
+    "plot_tip_heatmaps",
+    "figure_bytes",
+    "plot_run",
+]

@@ -73,25 +73,37 @@ _LOCOMOTION_QUICK: dict[str, Any] = {"total_steps": 5000, "start_steps": 1000, "
 #: Every preset, by name.
 PRESETS: dict[str, Preset] = {
     "fruit-tree": Preset(
-        "fruit-tree", "the paper's Table 13 with pcrl's two changes (entropy 0.3, per-preference normalized d)",
-        {"fruit-tree": {}}),
+        "fruit-tree",
+        "the paper's Table 13 with pcrl's two changes (entropy 0.3, per-preference normalized d)",
+        {"fruit-tree": {}},
+    ),
     "fruit-tree-table13": Preset(
-        "fruit-tree-table13", "Table 13 exactly (entropy 0.001, d as the core gives it): collapses to one leaf here",
-        {"fruit-tree": {"entropy_coef": 0.001, "direction_normalization": "none"}}),
+        "fruit-tree-table13",
+        "Table 13 exactly (entropy 0.001, d as the core gives it): collapses to one leaf here",
+        {"fruit-tree": {"entropy_coef": 0.001, "direction_normalization": "none"}},
+    ),
     "mo-reacher": Preset("mo-reacher", "the paper's Table 12", {"mo-reacher": dict(_REACHER_TABLE12)}),
-    "mo-hopper": Preset("mo-hopper", "the paper's Table 10 (PCRL-TD3)",
-                        {"mo-hopper": dict(_HOPPER_TABLE10), "mo-hopper-2obj": dict(_HOPPER_TABLE10)}),
-    "mo-ant": Preset("mo-ant", "the paper's Table 8 (PCRL-TD3)",
-                     {"mo-ant": dict(_ANT_TABLE8), "mo-ant-2obj": dict(_ANT_TABLE8)}),
+    "mo-hopper": Preset(
+        "mo-hopper",
+        "the paper's Table 10 (PCRL-TD3)",
+        {"mo-hopper": dict(_HOPPER_TABLE10), "mo-hopper-2obj": dict(_HOPPER_TABLE10)},
+    ),
+    "mo-ant": Preset(
+        "mo-ant", "the paper's Table 8 (PCRL-TD3)", {"mo-ant": dict(_ANT_TABLE8), "mo-ant-2obj": dict(_ANT_TABLE8)}
+    ),
     "quick": Preset(
-        "quick", "a small budget for a first run (Fruit-Tree: a third of Table 13's, about a minute on two cores; "
-                 "MuJoCo locomotion: 5000 TD3 steps, a minute or two)",
-        {"fruit-tree": {"num_preference_samples": 1000, "episodes_per_preference": 20, "checkpoint_every": 5},
-         "mo-reacher": {**_REACHER_TABLE12, "num_preference_samples": 40, "episodes_per_preference": 2},
-         "mo-hopper": {**_HOPPER_TABLE10, **_LOCOMOTION_QUICK},
-         "mo-hopper-2obj": {**_HOPPER_TABLE10, **_LOCOMOTION_QUICK},
-         "mo-ant": {**_ANT_TABLE8, **_LOCOMOTION_QUICK},
-         "mo-ant-2obj": {**_ANT_TABLE8, **_LOCOMOTION_QUICK}}),
+        "quick",
+        "a small budget for a first run (Fruit-Tree: a third of Table 13's, about a minute on two cores; "
+        "MuJoCo locomotion: 5000 TD3 steps, a minute or two)",
+        {
+            "fruit-tree": {"num_preference_samples": 1000, "episodes_per_preference": 20, "checkpoint_every": 5},
+            "mo-reacher": {**_REACHER_TABLE12, "num_preference_samples": 40, "episodes_per_preference": 2},
+            "mo-hopper": {**_HOPPER_TABLE10, **_LOCOMOTION_QUICK},
+            "mo-hopper-2obj": {**_HOPPER_TABLE10, **_LOCOMOTION_QUICK},
+            "mo-ant": {**_ANT_TABLE8, **_LOCOMOTION_QUICK},
+            "mo-ant-2obj": {**_ANT_TABLE8, **_LOCOMOTION_QUICK},
+        },
+    ),
 }
 
 

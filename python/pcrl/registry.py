@@ -1,4 +1,5 @@
-"""The method registry (``pcrl.registry``): every update method of the PCRL scheme, by name, and one entry to compute it.
+"""The method registry (``pcrl.registry``): every update method of the PCRL scheme, by name, and one entry
+to compute it.
 
 The MOO core's directions (``pcrl_core.methods()``: PreCo, LS, SDMGrad, EPO, CAGrad, MGDA) are read
 from the core; the two re-implemented baselines (``capql-style``, ``pdmorl-style``, see
@@ -55,18 +56,32 @@ def _core_method(name: str) -> Method:
     fields: list[str] = []
     for param in info["params"]:
         fields.extend(_CORE_PARAM_FIELDS[param])
-    return Method(name=name, description=_CORE_DESCRIPTIONS[name], core=name, uses_values=bool(info["uses_values"]),
-                  params=tuple(fields))
+    return Method(
+        name=name,
+        description=_CORE_DESCRIPTIONS[name],
+        core=name,
+        uses_values=bool(info["uses_values"]),
+        params=tuple(fields),
+    )
 
 
 #: Every method, core first (in the core's order), then the Python baselines.
 METHODS: dict[str, Method] = {name: _core_method(name) for name in pcrl_core.methods()}
 METHODS["capql-style"] = Method(
-    name="capql-style", core="ls", uses_values=False, params=("entropy_alpha",), augments_reward=True,
-    description="a CAPQL-style maximum-entropy LS: alpha times the policy entropy joins every objective's reward")
+    name="capql-style",
+    core="ls",
+    uses_values=False,
+    params=("entropy_alpha",),
+    augments_reward=True,
+    description="a CAPQL-style maximum-entropy LS: alpha times the policy entropy joins every objective's reward",
+)
 METHODS["pdmorl-style"] = Method(
-    name="pdmorl-style", core=None, uses_values=True, params=("cos_weight",),
-    description="a PD-MORL-style update: LS plus the cosine-similarity gradient, no conflict avoidance")
+    name="pdmorl-style",
+    core=None,
+    uses_values=True,
+    params=("cos_weight",),
+    description="a PD-MORL-style update: LS plus the cosine-similarity gradient, no conflict avoidance",
+)
 
 #: The method names, in registry order.
 METHOD_NAMES: tuple[str, ...] = tuple(METHODS)
@@ -79,8 +94,19 @@ def get_method(name: str) -> Method:
     return METHODS[name]
 
 
-def direction(method: str, J: np.ndarray, groups: np.ndarray, P: np.ndarray, V: np.ndarray, *, lam: float,
-              eps: float, c: float, eta: float, cos_weight: float) -> np.ndarray:
+def direction(
+    method: str,
+    J: np.ndarray,
+    groups: np.ndarray,
+    P: np.ndarray,
+    V: np.ndarray,
+    *,
+    lam: float,
+    eps: float,
+    c: float,
+    eta: float,
+    cos_weight: float,
+) -> np.ndarray:
     """The update direction d (B,) of a batch mixing several preferences, for any registered method.
 
     ``J`` is the (m, B) policy-level gradient (float32 or float64, C-contiguous: no copy is made),
@@ -107,12 +133,20 @@ def pdmorl_style_coefficients(P: np.ndarray, V: np.ndarray, weight: float) -> np
     return coeffs
 
 
-def pdmorl_style_direction(J: np.ndarray, groups: np.ndarray, P: np.ndarray, V: np.ndarray,
-                           weight: float) -> np.ndarray:
+def pdmorl_style_direction(
+    J: np.ndarray, groups: np.ndarray, P: np.ndarray, V: np.ndarray, weight: float
+) -> np.ndarray:
     """pdmorl-style direction d (B,): column b of J times the coefficients of its group."""
     coeffs = pdmorl_style_coefficients(P, V, weight)
     return np.einsum("mb,bm->b", J, coeffs[groups])
 
 
-__all__ = ["Method", "METHODS", "METHOD_NAMES", "get_method", "direction", "pdmorl_style_coefficients",
-           "pdmorl_style_direction"]
+__all__ = [
+    "Method",
+    "METHODS",
+    "METHOD_NAMES",
+    "get_method",
+    "direction",
+    "pdmorl_style_coefficients",
+    "pdmorl_style_direction",
+]

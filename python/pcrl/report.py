@@ -32,12 +32,20 @@ REPORT_FILE = "report.html"
 
 #: Figures the page shows, in order, with a caption each (a missing one is left out).
 FIGURES = (
-    ("values_3d.png", "Reached values against the Pareto front, first three objectives, with a few preferences' "
-                      "rays and where the agent landed for each."),
-    ("values_pairs.png", "Every pair of objectives: the front, all reached values, and the rays of the test "
-                         "preferences that weight only that pair, coloured by weight, with their values."),
-    ("controllability.png", "Controllability: for each test preference, the cosine between p and the value "
-                            "reached for it."),
+    (
+        "values_3d.png",
+        "Reached values against the Pareto front, first three objectives, with a few preferences' "
+        "rays and where the agent landed for each.",
+    ),
+    (
+        "values_pairs.png",
+        "Every pair of objectives: the front, all reached values, and the rays of the test "
+        "preferences that weight only that pair, coloured by weight, with their values.",
+    ),
+    (
+        "controllability.png",
+        "Controllability: for each test preference, the cosine between p and the value reached for it.",
+    ),
     ("training.png", "Training curves against env steps."),
     ("selection.png", "Best-agent selection: test-grid HV and CS of every selection evaluation."),
     ("tip_heatmaps.png", "Fingertip coverage for the profile's preferences (Fig. 6b)."),
@@ -46,11 +54,11 @@ FIGURES = (
 #: What each eval.json metric means, for the metrics table.
 METRIC_MEANINGS = {
     "eval/hypervolume": "HV: volume of objective space the reached values dominate, from the reference point "
-                        "(higher is better)",
+    "(higher is better)",
     "eval/best_hypervolume": "the best HV any greedy policy can reach (Fruit-Tree: all non-dominated leaves)",
     "eval/hv_fraction": "HV / best reachable HV",
     "eval/cosine_similarity": "CS: mean over the test preferences of cos(p, v(p)); 1 = every value on its "
-                              "preference's ray",
+    "preference's ray",
     "eval/distinct_values": "number of different value vectors reached (an agent that ignores p reaches 1)",
     "eval/num_preferences": "test preferences on the grid",
     "eval/episodes_per_preference": "episodes per test preference (their mean return is v(p))",
@@ -123,8 +131,10 @@ def _metrics_rows(metrics: dict[str, Any]) -> str:
     for key in sorted(metrics):
         value = metrics[key]
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        rows.append(f"<tr><td><code>{html.escape(key)}</code></td><td class=num>{html.escape(text)}</td>"
-                    f"<td>{html.escape(METRIC_MEANINGS.get(key, ''))}</td></tr>")
+        rows.append(
+            f"<tr><td><code>{html.escape(key)}</code></td><td class=num>{html.escape(text)}</td>"
+            f"<td>{html.escape(METRIC_MEANINGS.get(key, ''))}</td></tr>"
+        )
     return "\n".join(rows)
 
 
@@ -141,9 +151,11 @@ def _paper_html(config: Any) -> str:
             std = f" ± {found[key + '_std']:.4g}" if key + "_std" in found else ""
             cells.append(f"{label} {found[key]:.4g}{std}")
     note = paper_note(config.env) or ""
-    return (f"<p>Paper, {html.escape(found['source'])} ({html.escape(config.method)}, {config.reward_dim} "
-            f"objectives; mean ± std over 5 seeds' best agents): <b>{html.escape(', '.join(cells))}</b>. "
-            f"{html.escape(note)}</p>")
+    return (
+        f"<p>Paper, {html.escape(found['source'])} ({html.escape(config.method)}, {config.reward_dim} "
+        f"objectives; mean ± std over 5 seeds' best agents): <b>{html.escape(', '.join(cells))}</b>. "
+        f"{html.escape(note)}</p>"
+    )
 
 
 def render_report(run_dir: str | Path, figures_dir: str | Path | None = None) -> str:
@@ -166,17 +178,23 @@ def render_report(run_dir: str | Path, figures_dir: str | Path | None = None) ->
         path = figures / name
         if path.exists():
             encoded = base64.b64encode(path.read_bytes()).decode("ascii")
-            blocks.append(f'<figure><img alt="{html.escape(name)}" src="data:image/png;base64,{encoded}">'
-                          f"<figcaption>{html.escape(name)}: {html.escape(caption)}</figcaption></figure>")
-    config_rows = "\n".join(f"<tr><td><code>{html.escape(k)}</code></td><td>{html.escape(json.dumps(v))}</td></tr>"
-                            for k, v in _flat_config(config.to_dict()))
+            blocks.append(
+                f'<figure><img alt="{html.escape(name)}" src="data:image/png;base64,{encoded}">'
+                f"<figcaption>{html.escape(name)}: {html.escape(caption)}</figcaption></figure>"
+            )
+    config_rows = "\n".join(
+        f"<tr><td><code>{html.escape(k)}</code></td><td>{html.escape(json.dumps(v))}</td></tr>"
+        for k, v in _flat_config(config.to_dict())
+    )
     best_table = ""
     if best_path.exists():
         best = pio.read_json(best_path)
-        best_table = (f"<h3>The best agent (round {best['round']}, {best['steps']} env steps, kept by "
-                      f"{html.escape(str(best['metric']))}; best.pt)</h3>"
-                      f"<table><tr><th>metric</th><th>value</th><th>meaning</th></tr>"
-                      f"{_metrics_rows(best['metrics'])}</table>")
+        best_table = (
+            f"<h3>The best agent (round {best['round']}, {best['steps']} env steps, kept by "
+            f"{html.escape(str(best['metric']))}; best.pt)</h3>"
+            f"<table><tr><th>metric</th><th>value</th><th>meaning</th></tr>"
+            f"{_metrics_rows(best['metrics'])}</table>"
+        )
     # JSON inside <script>: "</" would end the element early.
     data_json = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     step = config.eval_resolution
@@ -197,8 +215,9 @@ def render_report(run_dir: str | Path, figures_dir: str | Path | None = None) ->
     )
 
 
-def write_report(run_dir: str | Path, out: str | Path | None = None, *,
-                 progress: Callable[[str], None] | None = None) -> Path:
+def write_report(
+    run_dir: str | Path, out: str | Path | None = None, *, progress: Callable[[str], None] | None = None
+) -> Path:
     """Writes the run's report page (default RUN/report.html) and returns its path.
 
     Evaluates the run first when it has no eval.json, and draws the figures when they are missing
@@ -214,8 +233,9 @@ def write_report(run_dir: str | Path, out: str | Path | None = None, *,
     config = read_config(run_dir)
     figures = run_dir / pio.FIGURES_DIR
     m = config.reward_dim
-    if not (run_dir / pio.EVAL_JSON).exists() or not _figures_current(run_dir, figures,
-                                                                       _expected_figures(config, run_dir, m)):
+    if not (run_dir / pio.EVAL_JSON).exists() or not _figures_current(
+        run_dir, figures, _expected_figures(config, run_dir, m)
+    ):
         plot_run(run_dir, progress=progress)
     if progress:
         progress(REPORT_FILE)

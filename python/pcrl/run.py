@@ -38,9 +38,10 @@ import shutil
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -139,9 +140,15 @@ class TrainResult:
 
     def to_dict(self) -> dict[str, Any]:
         """result.json's content."""
-        return {"run_dir": str(self.run_dir), "metrics": self.metrics, "best": self.best,
-                "total_steps": self.total_steps, "total_updates": self.total_updates,
-                "train_seconds": self.train_seconds, **self.extra}
+        return {
+            "run_dir": str(self.run_dir),
+            "metrics": self.metrics,
+            "best": self.best,
+            "total_steps": self.total_steps,
+            "total_updates": self.total_updates,
+            "train_seconds": self.train_seconds,
+            **self.extra,
+        }
 
 
 def read_result(run_dir: str | os.PathLike) -> TrainResult | None:
@@ -155,10 +162,17 @@ def read_result(run_dir: str | os.PathLike) -> TrainResult | None:
     extra = {k: v for k, v in data.items() if k not in known}
     # Read back from result.json: nothing was trained by this call.
     extra["continued"] = False
-    return TrainResult(run_dir=run_dir, config=read_config(run_dir), metrics=data.get("metrics"),
-                       best=data.get("best"), total_steps=int(data["total_steps"]),
-                       total_updates=int(data["total_updates"]), train_seconds=float(data["train_seconds"]),
-                       resumed=True, extra=extra)
+    return TrainResult(
+        run_dir=run_dir,
+        config=read_config(run_dir),
+        metrics=data.get("metrics"),
+        best=data.get("best"),
+        total_steps=int(data["total_steps"]),
+        total_updates=int(data["total_updates"]),
+        train_seconds=float(data["train_seconds"]),
+        resumed=True,
+        extra=extra,
+    )
 
 
 def _rng_state() -> dict[str, Any]:
@@ -167,10 +181,17 @@ def _rng_state() -> dict[str, Any]:
 
     name, keys, pos, has_gauss, cached = np.random.get_state()
     version, internal, gauss = random.getstate()
-    return {"torch": torch.get_rng_state(),
-            "numpy": {"name": str(name), "keys": [int(k) for k in keys], "pos": int(pos),
-                      "has_gauss": int(has_gauss), "cached_gaussian": float(cached)},
-            "python": {"version": int(version), "state": [int(x) for x in internal], "gauss": gauss}}
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": {
+            "name": str(name),
+            "keys": [int(k) for k in keys],
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "cached_gaussian": float(cached),
+        },
+        "python": {"version": int(version), "state": [int(x) for x in internal], "gauss": gauss},
+    }
 
 
 def _set_rng_state(state: dict[str, Any]) -> None:
@@ -178,14 +199,22 @@ def _set_rng_state(state: dict[str, Any]) -> None:
 
     torch.set_rng_state(state["torch"])
     npst = state["numpy"]
-    np.random.set_state((npst["name"], np.asarray(npst["keys"], dtype=np.uint32), npst["pos"], npst["has_gauss"],
-                         npst["cached_gaussian"]))
+    np.random.set_state(
+        (
+            npst["name"],
+            np.asarray(npst["keys"], dtype=np.uint32),
+            npst["pos"],
+            npst["has_gauss"],
+            npst["cached_gaussian"],
+        )
+    )
     py = state["python"]
     random.setstate((py["version"], tuple(py["state"]), py["gauss"]))
 
 
-def _differences(a: dict[str, Any], b: dict[str, Any], prefix: str = "",
-                 where: tuple[str, str] = ("in the run", "given")) -> list[str]:
+def _differences(
+    a: dict[str, Any], b: dict[str, Any], prefix: str = "", where: tuple[str, str] = ("in the run", "given")
+) -> list[str]:
     # Names of the settings whose values differ between two to_dict() outputs.
     out = []
     for key in sorted(set(a) | set(b)):
@@ -218,19 +247,32 @@ class Run:
 
     def checkpoint_state(self) -> dict[str, Any]:
         """The checkpoint: the config, the run's counters, the RNG states and the trainer's state."""
-        return {"version": CHECKPOINT_VERSION, "config": self.config.to_dict(),
-                "run": {"next_round": self.next_round, "metrics_offset": self.metrics_offset,
-                        "metrics_sha256": self.metrics_digest, "best": self.best, "train_seconds": self.train_seconds},
-                "rng": _rng_state(), "trainer": self.trainer.state_dict()}
+        return {
+            "version": CHECKPOINT_VERSION,
+            "config": self.config.to_dict(),
+            "run": {
+                "next_round": self.next_round,
+                "metrics_offset": self.metrics_offset,
+                "metrics_sha256": self.metrics_digest,
+                "best": self.best,
+                "train_seconds": self.train_seconds,
+            },
+            "rng": _rng_state(),
+            "trainer": self.trainer.state_dict(),
+        }
 
     def save_checkpoint(self) -> None:
         """Writes checkpoint.pt atomically; the checkpoint it replaces becomes checkpoint.prev.pt."""
         try:
-            pio.atomic_torch_save(self.run_dir / pio.CHECKPOINT_FILE, self.checkpoint_state(),
-                                  previous=self.run_dir / pio.CHECKPOINT_PREV_FILE)
+            pio.atomic_torch_save(
+                self.run_dir / pio.CHECKPOINT_FILE,
+                self.checkpoint_state(),
+                previous=self.run_dir / pio.CHECKPOINT_PREV_FILE,
+            )
         except pio.RunWriteError as error:
-            error.args = (f"{error.args[0]}; resume the run with `pcrl train --resume {self.run_dir}` "
-                          f"once there is room",)
+            error.args = (
+                f"{error.args[0]}; resume the run with `pcrl train --resume {self.run_dir}` once there is room",
+            )
             raise
 
     def load_checkpoint(self) -> bool:
@@ -258,13 +300,17 @@ class Run:
                 continue
             if problems:
                 round_ = state["run"]["next_round"]
-                warnings.warn(f"{'; '.join(problems)}; resuming from {path} instead (round {round_})",
-                              CheckpointFallbackWarning, stacklevel=2)
+                warnings.warn(
+                    f"{'; '.join(problems)}; resuming from {path} instead (round {round_})",
+                    CheckpointFallbackWarning,
+                    stacklevel=2,
+                )
             self._restore(state)
             return True
         if problems:
-            raise pio.RunFileError("no good checkpoint to resume from: " + "; ".join(problems)
-                                   + " (--overwrite starts the run again)")
+            raise pio.RunFileError(
+                "no good checkpoint to resume from: " + "; ".join(problems) + " (--overwrite starts the run again)"
+            )
         return False
 
     def _read_checkpoint(self, path: Path) -> dict[str, Any]:
@@ -276,19 +322,24 @@ class Run:
         # The config the resume was given (config.json for `pcrl train --resume`) must be the one it was written with.
         diff = _differences(state["config"], self.config.to_dict(), where=(f"in {path.name}", "in config.json"))
         if diff:
-            raise ConfigMismatchError(f"{self.run_dir / pio.CONFIG_FILE}: differs from the settings {path.name} was "
-                                      f"written with (edited or corrupt): " + "; ".join(diff))
+            raise ConfigMismatchError(
+                f"{self.run_dir / pio.CONFIG_FILE}: differs from the settings {path.name} was "
+                f"written with (edited or corrupt): " + "; ".join(diff)
+            )
         # The metrics records it continues must still be there, byte for byte.
         run, metrics = state["run"], self.run_dir / pio.METRICS_FILE
         offset, want = run["metrics_offset"], run.get("metrics_sha256")
         if offset is not None:
             got = pio.metrics_digest(self.run_dir, offset)
             if got is None:
-                raise pio.RunFileError(f"{metrics}: truncated or missing, {path.name} continues its first {offset} "
-                                       f"bytes")
+                raise pio.RunFileError(
+                    f"{metrics}: truncated or missing, {path.name} continues its first {offset} bytes"
+                )
             if want is not None and got != want:
-                raise pio.RunFileError(f"{metrics}: its first {offset} bytes differ from the records {path.name} "
-                                       f"continues (edited or corrupt)")
+                raise pio.RunFileError(
+                    f"{metrics}: its first {offset} bytes differ from the records {path.name} "
+                    f"continues (edited or corrupt)"
+                )
         return state
 
     def _restore(self, state: dict[str, Any]) -> None:
@@ -319,13 +370,23 @@ class Run:
         result = evaluate_agent(trainer.agent(), cfg)
         score = float(result.metrics[SELECT_METRICS[cfg.select_metric]])
         improved = self.best is None or score > self.best["score"]
-        record: dict[str, Any] = {"select/round": self.next_round - 1, "select/steps": trainer.total_steps,
-                                  "select/score": score, "select/improved": improved}
+        record: dict[str, Any] = {
+            "select/round": self.next_round - 1,
+            "select/steps": trainer.total_steps,
+            "select/score": score,
+            "select/improved": improved,
+        }
         record.update({"select/" + k.split("/", 1)[1]: v for k, v in result.metrics.items()})
         log.write(record, step=trainer.total_steps)
         if improved:
-            self.best = {"round": self.next_round - 1, "steps": trainer.total_steps, "updates": trainer.total_updates,
-                         "metric": cfg.select_metric, "score": score, "metrics": dict(result.metrics)}
+            self.best = {
+                "round": self.next_round - 1,
+                "steps": trainer.total_steps,
+                "updates": trainer.total_updates,
+                "metric": cfg.select_metric,
+                "score": score,
+                "metrics": dict(result.metrics),
+            }
             pio.atomic_torch_save(self.run_dir / pio.BEST_MODEL_FILE, self.model_state())
             pio.atomic_write_json(self.run_dir / pio.BEST_JSON, self.best)
             # The kept agent's values on the grid, as `pcrl eval --agent best` would write them.
@@ -346,8 +407,13 @@ class Run:
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=trainer.num_rounds, initial=self.next_round, desc=f"train {cfg.default_run_name()}",
-                       unit="round", dynamic_ncols=True)
+            bar = tqdm(
+                total=trainer.num_rounds,
+                initial=self.next_round,
+                desc=f"train {cfg.default_run_name()}",
+                unit="round",
+                dynamic_ncols=True,
+            )
         try:
             start = time.perf_counter()
             seconds_before = self.train_seconds
@@ -358,8 +424,9 @@ class Run:
                 log.write(record, step=trainer.total_steps)
                 self.next_round = r + 1
                 self.train_seconds = seconds_before + time.perf_counter() - start
-                if cfg.select_every and (self.next_round % cfg.select_every == 0
-                                         or self.next_round == trainer.num_rounds):
+                if cfg.select_every and (
+                    self.next_round % cfg.select_every == 0 or self.next_round == trainer.num_rounds
+                ):
                     self.select(log)
                 self.metrics_offset, self.metrics_digest = log.offset, log.digest
                 if self.next_round % cfg.checkpoint_every == 0 or self.next_round == trainer.num_rounds:
@@ -387,8 +454,10 @@ class Run:
             from pcrl.evaluate import evaluate_agent, write_eval
 
             cfg = self.config
-            stages.start(f"evaluating the final agent on {_grid_size(cfg)} test preferences "
-                         f"x {cfg.eval_episodes} episode{'s' if cfg.eval_episodes > 1 else ''}")
+            stages.start(
+                f"evaluating the final agent on {_grid_size(cfg)} test preferences "
+                f"x {cfg.eval_episodes} episode{'s' if cfg.eval_episodes > 1 else ''}"
+            )
             result = evaluate_agent(self.trainer.agent(), cfg)
             write_eval(self.run_dir, result)
             metrics = dict(result.metrics)
@@ -399,12 +468,20 @@ class Run:
         if plots and evaluate:
             from pcrl.plots import plot_run
 
-            figures = [str(path) for path in plot_run(self.run_dir,
-                                                      progress=lambda name: stages.start(f"drawing {name}"))]
+            figures = [
+                str(path) for path in plot_run(self.run_dir, progress=lambda name: stages.start(f"drawing {name}"))
+            ]
         stages.finish()
-        out = TrainResult(run_dir=self.run_dir, config=self.config, metrics=metrics, best=self.best,
-                          total_steps=self.trainer.total_steps, total_updates=self.trainer.total_updates,
-                          train_seconds=self.train_seconds, extra={"figures": figures})
+        out = TrainResult(
+            run_dir=self.run_dir,
+            config=self.config,
+            metrics=metrics,
+            best=self.best,
+            total_steps=self.trainer.total_steps,
+            total_updates=self.trainer.total_updates,
+            train_seconds=self.train_seconds,
+            extra={"figures": figures},
+        )
         pio.atomic_write_json(self.run_dir / RESULT_FILE, out.to_dict())
         return out
 
@@ -460,10 +537,18 @@ def _has_run(run_dir: Path) -> bool:
     return run_dir.is_dir() and any(entry.name != pio.RunLock.FILE for entry in run_dir.iterdir())
 
 
-def train(config: RunConfig | dict[str, Any], run_dir: str | os.PathLike | None = None, *, resume: bool = False,
-          overwrite: bool = False, evaluate: bool = True, plots: bool = True, progress: bool | None = None,
-          runs_root: str | os.PathLike = "runs", trainer: Callable[[RunConfig], Trainer] | None = None
-          ) -> TrainResult:
+def train(
+    config: RunConfig | dict[str, Any],
+    run_dir: str | os.PathLike | None = None,
+    *,
+    resume: bool = False,
+    overwrite: bool = False,
+    evaluate: bool = True,
+    plots: bool = True,
+    progress: bool | None = None,
+    runs_root: str | os.PathLike = "runs",
+    trainer: Callable[[RunConfig], Trainer] | None = None,
+) -> TrainResult:
     """Trains one run into ``run_dir`` and returns its result; the in-process API of ``pcrl train``.
 
     Args:
@@ -513,8 +598,9 @@ def train(config: RunConfig | dict[str, Any], run_dir: str | os.PathLike | None 
                 stored = read_config(run_dir)
                 diff = _differences(stored.to_dict(), config.to_dict())
                 if diff:
-                    raise ConfigMismatchError(f"config: the run in {str(run_dir)!r} was started with other settings: "
-                                              + "; ".join(diff))
+                    raise ConfigMismatchError(
+                        f"config: the run in {str(run_dir)!r} was started with other settings: " + "; ".join(diff)
+                    )
                 finished = read_result(run_dir)
                 if finished is not None:
                     return finished
@@ -543,5 +629,18 @@ def resume(run_dir: str | os.PathLike, **kwargs: Any) -> TrainResult:
     return train(read_config(run_dir), run_dir, resume=True, **kwargs)
 
 
-__all__ = ["CHECKPOINT_VERSION", "RESULT_FILE", "RunError", "RunExistsError", "ConfigMismatchError", "RunLockedError",
-           "CheckpointFallbackWarning", "Trainer", "TrainResult", "Run", "read_result", "train", "resume"]
+__all__ = [
+    "CHECKPOINT_VERSION",
+    "RESULT_FILE",
+    "RunError",
+    "RunExistsError",
+    "ConfigMismatchError",
+    "RunLockedError",
+    "CheckpointFallbackWarning",
+    "Trainer",
+    "TrainResult",
+    "Run",
+    "read_result",
+    "train",
+    "resume",
+]

@@ -35,8 +35,9 @@ def ceilings(config: Any, resolution: float | None = None) -> dict[str, dict[str
         return None
     from pcrl.oracles import fruit_tree_ceilings
 
-    return fruit_tree_ceilings(config.reward_dim, config.depth, float(config.eval_gamma),
-                               float(resolution or config.eval_resolution))
+    return fruit_tree_ceilings(
+        config.reward_dim, config.depth, float(config.eval_gamma), float(resolution or config.eval_resolution)
+    )
 
 
 def _num(x: float) -> str:
@@ -87,16 +88,19 @@ def paper_lines(config: Any) -> list[str]:
             if key + "_std" in found:
                 text += f" ± {_num(found[key + '_std'])}"
             parts.append(text)
-    lines = [f"  paper ({found['source']}, {config.method}, {config.reward_dim} objectives; mean ± std of 5 seeds' "
-             f"best agents): " + ", ".join(parts)]
+    lines = [
+        f"  paper ({found['source']}, {config.method}, {config.reward_dim} objectives; mean ± std of 5 seeds' "
+        f"best agents): " + ", ".join(parts)
+    ]
     note = paper_note(config.env)
     if note:
         lines += _explain(note)
     return lines
 
 
-def summary_lines(config: Any, metrics: dict[str, Any], *, label: str | None = None,
-                  resolution: float | None = None) -> list[str]:
+def summary_lines(
+    config: Any, metrics: dict[str, Any], *, label: str | None = None, resolution: float | None = None
+) -> list[str]:
     """The summary of one evaluation (``eval/...`` metrics of ``config``'s run) as lines of text.
 
     ``resolution`` is the test grid's step when it differs from the run's own (``pcrl eval
@@ -110,9 +114,10 @@ def summary_lines(config: Any, metrics: dict[str, Any], *, label: str | None = N
     best = metrics.get("eval/best_hypervolume")
     step = resolution or config.eval_resolution
     env_name = config.profile.description.split(" (")[0]
-    lines = [f"{label or config.default_run_name()}: {env_name}, {config.reward_dim} objectives, "
-             f"method {config.method}",
-             f"  measured with {protocol_words(config, metrics, resolution)}"]
+    lines = [
+        f"{label or config.default_run_name()}: {env_name}, {config.reward_dim} objectives, method {config.method}",
+        f"  measured with {protocol_words(config, metrics, resolution)}",
+    ]
     # Fruit-Tree's leaves give the front's size and, for a greedy evaluation, the perfect policies' scores.
     front = _front_size(config) if hasattr(config.profile, "leaves") else None
     tops = ceilings(config, step) if front is not None and not stochastic else None
@@ -123,37 +128,49 @@ def summary_lines(config: Any, metrics: dict[str, Any], *, label: str | None = N
     else:
         text += " [eval/hypervolume]; no best reachable HV is known for this env"
     lines.append(text)
-    meaning = (f"the volume of objective space that the {k} reached values dominate, measured from "
-               f"{reference_words(config)}; higher is better")
+    meaning = (
+        f"the volume of objective space that the {k} reached values dominate, measured from "
+        f"{reference_words(config)}; higher is better"
+    )
     if best and front is not None:
         meaning += f"; the best reachable is the HV of all {front} Pareto-optimal leaves"
     if tops is not None:
-        meaning += (f"; on this grid a perfectly aligned policy reaches {100 * tops['aligned']['hv_fraction']:.1f} % "
-                    f"of it and a perfect LS policy {100 * tops['ls']['hv_fraction']:.1f} %")
+        meaning += (
+            f"; on this grid a perfectly aligned policy reaches {100 * tops['aligned']['hv_fraction']:.1f} % "
+            f"of it and a perfect LS policy {100 * tops['ls']['hv_fraction']:.1f} %"
+        )
     if best and stochastic:
         meaning += "; a sampling evaluation's mean returns mix leaves, so its HV can exceed the best (above 100 %)"
     lines += _explain(meaning)
     # CS, against the perfect policies.
     text = f"  CS  {cs:.3f} [eval/cosine_similarity]"
     if tops is not None:
-        text += (f"; a perfectly aligned policy gets {tops['aligned']['cosine_similarity']:.3f}, "
-                 f"a perfect LS policy {tops['ls']['cosine_similarity']:.3f}")
+        text += (
+            f"; a perfectly aligned policy gets {tops['aligned']['cosine_similarity']:.3f}, "
+            f"a perfect LS policy {tops['ls']['cosine_similarity']:.3f}"
+        )
     lines.append(text)
-    lines += _explain("the mean over the test preferences p of cos(p, v(p)), the cosine between p and the value the "
-                      "agent reaches for it; 1 means every value lies on its preference's ray (p steers the agent "
-                      "exactly); higher is better")
+    lines += _explain(
+        "the mean over the test preferences p of cos(p, v(p)), the cosine between p and the value the "
+        "agent reaches for it; 1 means every value lies on its preference's ray (p steers the agent "
+        "exactly); higher is better"
+    )
     # Distinct values, against the size of the front.
     text = f"  distinct values  {distinct} of {k} test preferences [eval/distinct_values]"
     if front is not None:
         text += f"; the Pareto front has {front} leaves"
     lines.append(text)
-    lines += _explain("how many different outcomes the preferences select; an agent that ignores p reaches 1 "
-                      "(the failure of linear scalarization the paper describes)")
+    lines += _explain(
+        "how many different outcomes the preferences select; an agent that ignores p reaches 1 "
+        "(the failure of linear scalarization the paper describes)"
+    )
     # ONR, when several runs were evaluated together.
     if "eval/onr" in metrics:
         lines.append(f"  ONR  {float(metrics['eval/onr']):.3f} [eval/onr]")
-        lines += _explain("the share of this run's values that stay non-dominated among the values of all runs "
-                          "evaluated together (eq. 22); higher is better")
+        lines += _explain(
+            "the share of this run's values that stay non-dominated among the values of all runs "
+            "evaluated together (eq. 22); higher is better"
+        )
     return lines + paper_lines(config)
 
 
@@ -163,8 +180,9 @@ def _front_size(config: Any) -> int:
     return int(len(pcrl_core.non_dominated(leaves)))
 
 
-def summary_text(config: Any, metrics: dict[str, Any], *, label: str | None = None,
-                 resolution: float | None = None) -> str:
+def summary_text(
+    config: Any, metrics: dict[str, Any], *, label: str | None = None, resolution: float | None = None
+) -> str:
     """``summary_lines`` joined into one text."""
     return "\n".join(summary_lines(config, metrics, label=label, resolution=resolution))
 
@@ -172,13 +190,22 @@ def summary_text(config: Any, metrics: dict[str, Any], *, label: str | None = No
 def best_agent_line(best: dict[str, Any]) -> str:
     """One line on the best agent a run kept (best.json's record)."""
     m = best["metrics"]
-    text = (f"  best agent (round {best['round']}, {best['steps']} env steps, kept by {best['metric']}): "
-            f"HV {_num(float(m['eval/hypervolume']))}")
+    text = (
+        f"  best agent (round {best['round']}, {best['steps']} env steps, kept by {best['metric']}): "
+        f"HV {_num(float(m['eval/hypervolume']))}"
+    )
     if "eval/hv_fraction" in m:
         text += f" ({100 * float(m['eval/hv_fraction']):.1f} %)"
     text += f", CS {float(m['eval/cosine_similarity']):.3f}, {m['eval/distinct_values']} distinct"
     return text + " [best-eval.json]"
 
 
-__all__ = ["ceilings", "reference_words", "protocol_words", "paper_lines",
-           "summary_lines", "summary_text", "best_agent_line"]
+__all__ = [
+    "ceilings",
+    "reference_words",
+    "protocol_words",
+    "paper_lines",
+    "summary_lines",
+    "summary_text",
+    "best_agent_line",
+]

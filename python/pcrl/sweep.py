@@ -110,16 +110,20 @@ def open_sweep(sweep_dir: str | os.PathLike, grid: Grid | None) -> tuple[Grid, l
     if (sweep_dir / SWEEP_FILE).exists():
         stored_grid, tasks = read_sweep(sweep_dir)
         if grid is not None and _json_normal(grid.to_dict()) != _json_normal(stored_grid.to_dict()):
-            raise SweepError(f"sweep_dir: {str(sweep_dir)!r} holds another sweep "
-                             f"({json.dumps(stored_grid.to_dict(), sort_keys=True)}); "
-                             "give another --out, or --resume it as it is")
+            raise SweepError(
+                f"sweep_dir: {str(sweep_dir)!r} holds another sweep "
+                f"({json.dumps(stored_grid.to_dict(), sort_keys=True)}); "
+                "give another --out, or --resume it as it is"
+            )
         return stored_grid, tasks
     if grid is None:
         raise FileNotFoundError(f"sweep_dir: {str(sweep_dir)!r} is not a pcrl sweep directory (no {SWEEP_FILE})")
     tasks = expand(grid)
     sweep_dir.mkdir(parents=True, exist_ok=True)
-    pio.atomic_write_json(sweep_dir / SWEEP_FILE, {"version": SWEEP_VERSION, "grid": grid.to_dict(),
-                                                   "tasks": [t.to_dict() for t in tasks]})
+    pio.atomic_write_json(
+        sweep_dir / SWEEP_FILE,
+        {"version": SWEEP_VERSION, "grid": grid.to_dict(), "tasks": [t.to_dict() for t in tasks]},
+    )
     return grid, tasks
 
 
@@ -170,15 +174,23 @@ def run_task(task: dict[str, Any], sweep_dir: str, attempt: int, plots: bool = F
 
             result = train(RunConfig.from_dict(task["config"]), run_dir, resume=True, plots=plots, progress=False)
             seconds = time.perf_counter() - start
-            print(f"finished in {seconds:.1f} s: {result.total_steps} env steps, {result.total_updates} updates; "
-                  f"metrics {json.dumps(result.metrics, sort_keys=True)}", flush=True)
+            print(
+                f"finished in {seconds:.1f} s: {result.total_steps} env steps, {result.total_updates} updates; "
+                f"metrics {json.dumps(result.metrics, sort_keys=True)}",
+                flush=True,
+            )
             return {"ok": True, "metrics": result.metrics, "seconds": seconds, "host": host, "resumed": resumed}
         except Exception as error:  # noqa: BLE001  (every failure becomes the task's outcome)
             traceback.print_exc()
             sys.stderr.flush()
             message = f"{type(error).__name__}: {error}".splitlines()[0][:2000]
-            return {"ok": False, "error": message, "retryable": type(error).__name__ not in PERMANENT_ERRORS,
-                    "seconds": time.perf_counter() - start, "host": host}
+            return {
+                "ok": False,
+                "error": message,
+                "retryable": type(error).__name__ not in PERMANENT_ERRORS,
+                "seconds": time.perf_counter() - start,
+                "host": host,
+            }
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -240,8 +252,7 @@ class _Worker:
         self.conn, child = ctx.Pipe(duplex=True)
         self.threads = threads
         self.task: str | None = None
-        self.proc = ctx.Process(target=_pool_main, name="pcrl-sweep worker", daemon=True,
-                                args=(child, os.getpid()))
+        self.proc = ctx.Process(target=_pool_main, name="pcrl-sweep worker", daemon=True, args=(child, os.getpid()))
         # The OpenMP runtime reads OMP_NUM_THREADS when it loads, so the process gets it at birth.
         with _environment(OMP_NUM_THREADS=str(threads)):
             self.proc.start()
@@ -331,8 +342,9 @@ class PoolEngine:
                 w.proc.join(10)
                 code = w.proc.exitcode
                 how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
-                outcome = _crash_outcome(f"WorkerDied: the worker process (pid {w.proc.pid}) ended without a result "
-                                         f"({how})")
+                outcome = _crash_outcome(
+                    f"WorkerDied: the worker process (pid {w.proc.pid}) ended without a result ({how})"
+                )
                 w.stop(kill=True)
                 self._workers.remove(w)
             out.append((name, outcome))
@@ -354,8 +366,10 @@ def import_ray() -> Any:
     try:
         import ray
     except ImportError as error:
-        raise SweepError(f"ray: Ray is not installed ({error}); install the extra: pip install 'pcrl[ray]' "
-                         "(or pip install 'ray>=2.9')") from None
+        raise SweepError(
+            f"ray: Ray is not installed ({error}); install the extra: pip install 'pcrl[ray]' "
+            "(or pip install 'ray>=2.9')"
+        ) from None
     return ray
 
 
@@ -386,10 +400,13 @@ class RayEngine:
     def submit(self, task: Task, sweep_dir: Path, attempt: int, plots: bool) -> None:
         """Submits one attempt of ``task``; Ray retries nothing itself (the sweep does)."""
         threads = task.threads
-        ref = self._remote.options(num_cpus=threads, max_retries=0, retry_exceptions=False,
-                                   name=f"pcrl-sweep:{task.name}",
-                                   runtime_env={"env_vars": {"OMP_NUM_THREADS": str(threads)}}
-                                   ).remote(task.to_dict(), str(sweep_dir), attempt, plots)
+        ref = self._remote.options(
+            num_cpus=threads,
+            max_retries=0,
+            retry_exceptions=False,
+            name=f"pcrl-sweep:{task.name}",
+            runtime_env={"env_vars": {"OMP_NUM_THREADS": str(threads)}},
+        ).remote(task.to_dict(), str(sweep_dir), attempt, plots)
         self._refs[ref] = task.name
 
     def wait(self, timeout: float) -> list[tuple[str, dict[str, Any]]]:
@@ -488,8 +505,10 @@ class _Progress:
         """Writes one progress line, with the event that caused it."""
         counts = {s: sum(1 for v in status.values() if v["status"] == s) for s in ("done", "failed", "running")}
         left = self.total - counts["done"] - counts["failed"] - counts["running"]
-        text = (f"[sweep {_clock(time.monotonic() - self.start)}] {counts['done']}/{self.total} done, "
-                f"{counts['running']} running, {counts['failed']} failed, {left} left; {self.eta(left, running_since)}")
+        text = (
+            f"[sweep {_clock(time.monotonic() - self.start)}] {counts['done']}/{self.total} done, "
+            f"{counts['running']} running, {counts['failed']} failed, {left} left; {self.eta(left, running_since)}"
+        )
         self.write(text + (f" | {event}" if event else ""))
         self.last = time.monotonic()
 
@@ -498,9 +517,17 @@ def _default_write(text: str) -> None:
     print(text, flush=True)
 
 
-def run_sweep(sweep_dir: str | os.PathLike, grid: Grid | None = None, *, workers: int | None = None,
-              retries: int = 2, ray: str | None = None, plots: bool = False, heartbeat: float = 60.0,
-              write: Callable[[str], None] = _default_write) -> SweepResult:
+def run_sweep(
+    sweep_dir: str | os.PathLike,
+    grid: Grid | None = None,
+    *,
+    workers: int | None = None,
+    retries: int = 2,
+    ray: str | None = None,
+    plots: bool = False,
+    heartbeat: float = 60.0,
+    write: Callable[[str], None] = _default_write,
+) -> SweepResult:
     """Runs a sweep (or what is left of it) and returns every task's final state.
 
     Args:
@@ -534,18 +561,29 @@ def run_sweep(sweep_dir: str | os.PathLike, grid: Grid | None = None, *, workers
     try:
         lock.acquire()
     except pio.RunLockedError:
-        raise SweepError(f"sweep_dir: {str(sweep_dir)!r} is driven by another pcrl sweep process; wait for it or "
-                         "stop it") from None
+        raise SweepError(
+            f"sweep_dir: {str(sweep_dir)!r} is driven by another pcrl sweep process; wait for it or stop it"
+        ) from None
     try:
         _, tasks = open_sweep(sweep_dir, grid)
-        return _drive(sweep_dir, tasks, workers=workers, retries=retries, ray=ray, plots=plots, heartbeat=heartbeat,
-                      write=write)
+        return _drive(
+            sweep_dir, tasks, workers=workers, retries=retries, ray=ray, plots=plots, heartbeat=heartbeat, write=write
+        )
     finally:
         lock.release()
 
 
-def _drive(sweep_dir: Path, tasks: list[Task], *, workers: int | None, retries: int, ray: str | None, plots: bool,
-           heartbeat: float, write: Callable[[str], None]) -> SweepResult:
+def _drive(
+    sweep_dir: Path,
+    tasks: list[Task],
+    *,
+    workers: int | None,
+    retries: int,
+    ray: str | None,
+    plots: bool,
+    heartbeat: float,
+    write: Callable[[str], None],
+) -> SweepResult:
     # The scheduler: skip finished runs, fail invalid ones, run the rest on the engine with retries.
     by_name = {t.name: t for t in tasks}
     status: dict[str, dict[str, Any]] = {}
@@ -556,20 +594,40 @@ def _drive(sweep_dir: Path, tasks: list[Task], *, workers: int | None, retries: 
         log = str(log_path_of(sweep_dir, task.name).relative_to(sweep_dir))
         if (run_dir_of(sweep_dir, task.name) / RESULT_FILE).exists():
             old = previous.get(task.name, {})
-            status[task.name] = {"status": "done", "attempts": old.get("attempts", 0), "seconds": old.get("seconds"),
-                                 "host": old.get("host"), "error": None, "log": log}
+            status[task.name] = {
+                "status": "done",
+                "attempts": old.get("attempts", 0),
+                "seconds": old.get("seconds"),
+                "host": old.get("host"),
+                "error": None,
+                "log": log,
+            }
             skipped.append(task.name)
         elif task.error is not None:
-            status[task.name] = {"status": "failed", "attempts": 0, "seconds": 0.0, "host": None, "error": task.error,
-                                 "log": log}
+            status[task.name] = {
+                "status": "failed",
+                "attempts": 0,
+                "seconds": 0.0,
+                "host": None,
+                "error": task.error,
+                "log": log,
+            }
             path = log_path_of(sweep_dir, task.name)
             path.parent.mkdir(parents=True, exist_ok=True)
             with open(path, "a") as f:
-                f.write(f"==== {time.strftime('%Y-%m-%d %H:%M:%S')} task {task.name}: not started, its settings are "
-                        f"invalid: {task.error}\n")
+                f.write(
+                    f"==== {time.strftime('%Y-%m-%d %H:%M:%S')} task {task.name}: not started, its settings are "
+                    f"invalid: {task.error}\n"
+                )
         else:
-            status[task.name] = {"status": "pending", "attempts": 0, "seconds": None, "host": None, "error": None,
-                                 "log": log}
+            status[task.name] = {
+                "status": "pending",
+                "attempts": 0,
+                "seconds": None,
+                "host": None,
+                "error": None,
+                "log": log,
+            }
             pending.append((task.name, 0.0))
 
     def save() -> None:
@@ -577,18 +635,22 @@ def _drive(sweep_dir: Path, tasks: list[Task], *, workers: int | None, retries: 
 
     save()
     if not pending:
-        write(f"sweep {sweep_dir}: nothing to run ({len(skipped)} finished earlier, "
-              f"{len(tasks) - len(skipped)} failed)")
+        write(
+            f"sweep {sweep_dir}: nothing to run ({len(skipped)} finished earlier, {len(tasks) - len(skipped)} failed)"
+        )
         return SweepResult(sweep_dir, status, skipped)
     engine: Any = RayEngine(ray, workers) if ray is not None else PoolEngine(workers or os.cpu_count() or 1)
-    write(f"sweep {sweep_dir}: {len(tasks)} tasks on {engine.description}; {len(skipped)} finished earlier, "
-          f"{sum(1 for s in status.values() if s['status'] == 'failed')} with invalid settings, {len(pending)} to run "
-          f"(up to {retries} retries each)")
+    write(
+        f"sweep {sweep_dir}: {len(tasks)} tasks on {engine.description}; {len(skipped)} finished earlier, "
+        f"{sum(1 for s in status.values() if s['status'] == 'failed')} with invalid settings, {len(pending)} to run "
+        f"(up to {retries} retries each)"
+    )
     progress = _Progress(len(tasks), engine.capacity, write)
     started_at: dict[str, float] = {}
     interrupted: list[int] = []
     old_handler = None
     if hasattr(signal, "SIGTERM") and _in_main_thread():
+
         def on_term(signum: int, frame: Any) -> None:
             interrupted.append(signum)
             raise KeyboardInterrupt
@@ -618,10 +680,16 @@ def _drive(sweep_dir: Path, tasks: list[Task], *, workers: int | None, retries: 
                 state["host"] = outcome.get("host")
                 run_dir = run_dir_of(sweep_dir, name)
                 if outcome["ok"] and not (run_dir / RESULT_FILE).exists():
-                    outcome = {"ok": False, "retryable": False, "error": (
-                        f"SharedStorage: the task finished on host {outcome.get('host')} but {run_dir / RESULT_FILE} "
-                        "is not visible to the sweep process; the sweep directory must be on storage every node "
-                        "shares at the same path")}
+                    outcome = {
+                        "ok": False,
+                        "retryable": False,
+                        "error": (
+                            f"SharedStorage: the task finished on host {outcome.get('host')} "
+                            f"but {run_dir / RESULT_FILE} "
+                            "is not visible to the sweep process; the sweep directory must be on storage every node "
+                            "shares at the same path"
+                        ),
+                    }
                 if outcome["ok"]:
                     state["status"], state["error"] = "done", None
                     if isinstance(outcome.get("seconds"), float) and math.isfinite(outcome["seconds"]):
@@ -635,8 +703,10 @@ def _drive(sweep_dir: Path, tasks: list[Task], *, workers: int | None, retries: 
                     event = f"retrying {name} after attempt {state['attempts']} failed: {outcome['error']}"
                 else:
                     state["status"], state["error"] = "failed", outcome["error"]
-                    event = (f"FAILED {name} after {state['attempts']} attempt(s): {outcome['error']} "
-                             f"(log: {sweep_dir / state['log']})")
+                    event = (
+                        f"FAILED {name} after {state['attempts']} attempt(s): {outcome['error']} "
+                        f"(log: {sweep_dir / state['log']})"
+                    )
                 save()
                 progress.line(status, list(started_at.values()), event)
             if time.monotonic() - progress.last >= heartbeat:
@@ -653,8 +723,10 @@ def _drive(sweep_dir: Path, tasks: list[Task], *, workers: int | None, retries: 
             signal.signal(signal.SIGTERM, old_handler)
     save()
     result = SweepResult(sweep_dir, status, skipped)
-    write(f"sweep {sweep_dir}: {len(result.done)}/{len(tasks)} done ({len(skipped)} earlier), "
-          f"{len(result.failed)} failed" + (f": {', '.join(result.failed)}" if result.failed else ""))
+    write(
+        f"sweep {sweep_dir}: {len(result.done)}/{len(tasks)} done ({len(skipped)} earlier), "
+        f"{len(result.failed)} failed" + (f": {', '.join(result.failed)}" if result.failed else "")
+    )
     return result
 
 
@@ -664,8 +736,36 @@ def _in_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-__all__ = ["SWEEP_VERSION", "SWEEP_FILE", "STATUS_FILE", "RUNS_DIR", "LOGS_DIR", "REPORT_DIR", "NAME_SETTINGS",
-           "FIXED_SETTINGS", "TOML_KEYS", "PERMANENT_ERRORS", "SweepError",
-           "parse_values", "Grid", "PLURAL_FLAGS", "add_sweep_arguments", "settings_from_args", "read_toml", "Task",
-           "expand", "read_sweep", "read_status", "open_sweep", "run_dir_of", "log_path_of", "run_task", "PoolEngine",
-           "RayEngine", "import_ray", "SweepResult", "run_sweep", "write_report"]
+__all__ = [
+    "SWEEP_VERSION",
+    "SWEEP_FILE",
+    "STATUS_FILE",
+    "RUNS_DIR",
+    "LOGS_DIR",
+    "REPORT_DIR",
+    "NAME_SETTINGS",
+    "FIXED_SETTINGS",
+    "TOML_KEYS",
+    "PERMANENT_ERRORS",
+    "SweepError",
+    "parse_values",
+    "Grid",
+    "PLURAL_FLAGS",
+    "add_sweep_arguments",
+    "settings_from_args",
+    "read_toml",
+    "Task",
+    "expand",
+    "read_sweep",
+    "read_status",
+    "open_sweep",
+    "run_dir_of",
+    "log_path_of",
+    "run_task",
+    "PoolEngine",
+    "RayEngine",
+    "import_ray",
+    "SweepResult",
+    "run_sweep",
+    "write_report",
+]

@@ -183,8 +183,7 @@ def add_sweep_arguments(parser: Any) -> None:
         flags = ["--" + name.replace("_", "-")]
         if name in PLURAL_FLAGS:
             flags.append(PLURAL_FLAGS[name])
-        parser.add_argument(*flags, dest=name, metavar="LIST", default=None,
-                            help=f"{doc} (a comma list sweeps it)")
+        parser.add_argument(*flags, dest=name, metavar="LIST", default=None, help=f"{doc} (a comma list sweeps it)")
 
 
 def settings_from_args(args: Any) -> dict[str, list[Any]]:
@@ -198,8 +197,7 @@ def settings_from_args(args: Any) -> dict[str, list[Any]]:
 
 
 #: Keys a sweep TOML file may have at its top level (besides the [settings] table).
-TOML_KEYS = ("env", "envs", "preset", "methods", "seeds", "reward_dims", "settings", "out", "workers", "retries",
-             "ray")
+TOML_KEYS = ("env", "envs", "preset", "methods", "seeds", "reward_dims", "settings", "out", "workers", "retries", "ray")
 
 
 def read_toml(path: str | os.PathLike) -> tuple[Grid | None, dict[str, Any]]:
@@ -232,8 +230,9 @@ def read_toml(path: str | os.PathLike) -> tuple[Grid | None, dict[str, Any]]:
         raise ValueError(f"file: {str(path)!r} is not valid TOML ({error})") from None
     unknown = sorted(set(data) - set(TOML_KEYS))
     if unknown:
-        raise ValueError(f"file: {str(path)!r} has unknown key(s) {unknown}; expected keys among "
-                         f"{', '.join(TOML_KEYS)}")
+        raise ValueError(
+            f"file: {str(path)!r} has unknown key(s) {unknown}; expected keys among {', '.join(TOML_KEYS)}"
+        )
     settings = dict(data.get("settings", {}))
     if not isinstance(settings, dict):
         raise ValueError(f"file: [settings] in {str(path)!r} must be a table, got {type(settings).__name__}")
@@ -253,7 +252,7 @@ def read_toml(path: str | os.PathLike) -> tuple[Grid | None, dict[str, Any]]:
     options = {key: data[key] for key in ("out", "workers", "retries", "ray") if key in data}
     if envs is None:
         if settings or "preset" in data:
-            raise ValueError(f"file: {str(path)!r} gives settings but no env (env = \"fruit-tree\")")
+            raise ValueError(f'file: {str(path)!r} gives settings but no env (env = "fruit-tree")')
         return None, options
     return Grid(envs=list(envs), preset=data.get("preset"), settings=settings), options
 
@@ -296,8 +295,13 @@ class Task:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Task:
         """The task of ``to_dict()``'s output."""
-        return cls(name=data["name"], env=data["env"], settings=dict(data["settings"]), config=data.get("config"),
-                   error=data.get("error"))
+        return cls(
+            name=data["name"],
+            env=data["env"],
+            settings=dict(data["settings"]),
+            config=data.get("config"),
+            error=data.get("error"),
+        )
 
 
 def expand(grid: Grid) -> list[Task]:
@@ -364,6 +368,27 @@ def log_path_of(sweep_dir: str | os.PathLike, name: str) -> Path:
     """The log file of task ``name``."""
     return Path(sweep_dir) / LOGS_DIR / f"{name}.log"
 
-__all__ = ["SWEEP_VERSION", "SWEEP_FILE", "STATUS_FILE", "RUNS_DIR", "LOGS_DIR", "REPORT_DIR", "NAME_SETTINGS",
-           "FIXED_SETTINGS", "parse_values", "Grid", "PLURAL_FLAGS", "add_sweep_arguments", "settings_from_args",
-           "TOML_KEYS", "read_toml", "Task", "expand", "read_sweep", "read_status", "run_dir_of", "log_path_of"]
+
+__all__ = [
+    "SWEEP_VERSION",
+    "SWEEP_FILE",
+    "STATUS_FILE",
+    "RUNS_DIR",
+    "LOGS_DIR",
+    "REPORT_DIR",
+    "NAME_SETTINGS",
+    "FIXED_SETTINGS",
+    "parse_values",
+    "Grid",
+    "PLURAL_FLAGS",
+    "add_sweep_arguments",
+    "settings_from_args",
+    "TOML_KEYS",
+    "read_toml",
+    "Task",
+    "expand",
+    "read_sweep",
+    "read_status",
+    "run_dir_of",
+    "log_path_of",
+]

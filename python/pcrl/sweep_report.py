@@ -44,8 +44,10 @@ from pcrl.run import RESULT_FILE
 from pcrl.sweep_grid import REPORT_DIR, RUNS_DIR, Task, read_status, read_sweep
 
 #: The kinds of agent a report covers: (kind, the run file holding its evaluation, a heading).
-AGENT_FILES = (("final", pio.EVAL_JSON, "final agents (eval.json)"),
-               ("best", "best-eval.json", "best agents (best-eval.json, kept by select_every)"))
+AGENT_FILES = (
+    ("final", pio.EVAL_JSON, "final agents (eval.json)"),
+    ("best", "best-eval.json", "best agents (best-eval.json, kept by select_every)"),
+)
 
 #: The method every other one is paired with.
 BASELINE = "ls"
@@ -61,8 +63,12 @@ PAPER_HV_COMPARABLE = {"fruit-tree": True}
 WILCOXON_MIN = 5
 
 #: Metrics of a row: (eval/... key, short name).
-METRICS = (("eval/hypervolume", "hv"), ("eval/hv_fraction", "hv_fraction"), ("eval/cosine_similarity", "cs"),
-           ("eval/distinct_values", "distinct"))
+METRICS = (
+    ("eval/hypervolume", "hv"),
+    ("eval/hv_fraction", "hv_fraction"),
+    ("eval/cosine_similarity", "cs"),
+    ("eval/distinct_values", "distinct"),
+)
 
 
 @dataclass
@@ -155,15 +161,19 @@ def load_records(sweep_dir: str | os.PathLike) -> tuple[Any, list[RunRecord], di
     records = []
     for task in tasks:
         settings = task.settings
-        k = int(task.config["reward_dim"]) if task.config else int(settings.get("reward_dim")
-                                                                    or get_profile(task.env).default_reward_dim)
+        k = (
+            int(task.config["reward_dim"])
+            if task.config
+            else int(settings.get("reward_dim") or get_profile(task.env).default_reward_dim)
+        )
         method = task.config["method"] if task.config else settings.get("method", "preco")
         seed = int(task.config["seed"]) if task.config else int(settings.get("seed", 0))
         run_dir = sweep_dir / RUNS_DIR / task.name
         done = (run_dir / RESULT_FILE).exists()
         state = "done" if done else status.get(task.name, {}).get("status", "pending")
-        record = RunRecord(task=task, k=k, method=method, seed=seed,
-                           variant=tuple((a, settings[a]) for a in axes), state=state)
+        record = RunRecord(
+            task=task, k=k, method=method, seed=seed, variant=tuple((a, settings[a]) for a in axes), state=state
+        )
         if done:
             for kind, filename, _ in AGENT_FILES:
                 if (run_dir / filename).exists():
@@ -206,8 +216,18 @@ def build_rows(records: list[RunRecord]) -> list[Row]:
                 continue
             values: dict[str, list[Any]] = {name: [r.evals[kind].get(key) for r in have] for key, name in METRICS}
             values["onr"] = [r.onr.get(kind) for r in have]
-            rows.append(Row(env=env, k=k, variant=variant, method=method, agent=kind, seeds=[r.seed for r in have],
-                            expected=len(members), values=values))
+            rows.append(
+                Row(
+                    env=env,
+                    k=k,
+                    variant=variant,
+                    method=method,
+                    agent=kind,
+                    seeds=[r.seed for r in have],
+                    expected=len(members),
+                    values=values,
+                )
+            )
     return rows
 
 
@@ -222,9 +242,16 @@ def paired_tests(a: list[float], b: list[float]) -> dict[str, Any]:
 
     diff = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
     n = int(diff.size)
-    out: dict[str, Any] = {"n": n, "mean_diff": float(diff.mean()) if n else None,
-                           "std_diff": float(diff.std(ddof=1)) if n > 1 else None, "ahead": int(np.sum(diff > 0)),
-                           "t_statistic": None, "t_p": None, "wilcoxon_statistic": None, "wilcoxon_p": None}
+    out: dict[str, Any] = {
+        "n": n,
+        "mean_diff": float(diff.mean()) if n else None,
+        "std_diff": float(diff.std(ddof=1)) if n > 1 else None,
+        "ahead": int(np.sum(diff > 0)),
+        "t_statistic": None,
+        "t_p": None,
+        "wilcoxon_statistic": None,
+        "wilcoxon_p": None,
+    }
     with warnings.catch_warnings():
         # Small samples make scipy warn about its approximations; the report states the sample sizes.
         warnings.simplefilter("ignore")
@@ -258,13 +285,25 @@ def build_paired(records: list[RunRecord]) -> list[dict[str, Any]]:
                 seeds = sorted(set(base) & set(mine))
                 if not seeds:
                     continue
-                for key, metric in (("eval/hypervolume", "hypervolume"), ("eval/cosine_similarity",
-                                                                           "cosine_similarity")):
+                for key, metric in (
+                    ("eval/hypervolume", "hypervolume"),
+                    ("eval/cosine_similarity", "cosine_similarity"),
+                ):
                     a = [float(mine[s].evals[kind][key]) for s in seeds]
                     b = [float(base[s].evals[kind][key]) for s in seeds]
-                    out.append({"env": env, "reward_dim": k, "variant": _variant_text(variant), "agent": kind,
-                                "method": method, "baseline": BASELINE, "metric": metric,
-                                "seeds": "/".join(map(str, seeds)), **paired_tests(a, b)})
+                    out.append(
+                        {
+                            "env": env,
+                            "reward_dim": k,
+                            "variant": _variant_text(variant),
+                            "agent": kind,
+                            "method": method,
+                            "baseline": BASELINE,
+                            "metric": metric,
+                            "seeds": "/".join(map(str, seeds)),
+                            **paired_tests(a, b),
+                        }
+                    )
     return out
 
 
@@ -277,8 +316,9 @@ def _ceilings(records: list[RunRecord], env: str, k: int, variant: tuple) -> dic
     config = _block_config(records, env, k, variant)
     if config is None:
         return None
-    return fruit_tree_ceilings(k, depth=int(config["depth"]), gamma=float(config["eval_gamma"]),
-                               resolution=float(config["eval_resolution"]))
+    return fruit_tree_ceilings(
+        k, depth=int(config["depth"]), gamma=float(config["eval_gamma"]), resolution=float(config["eval_resolution"])
+    )
 
 
 def _paper(env: str, k: int, method: str, config: dict[str, Any] | None = None) -> dict[str, Any] | None:
@@ -294,8 +334,9 @@ def _paper(env: str, k: int, method: str, config: dict[str, Any] | None = None) 
 
 def _block_config(records: list[RunRecord], env: str, k: int, variant: tuple) -> dict[str, Any] | None:
     # A valid config of the block's runs (they share everything the report reads from it).
-    return next((r.task.config for r in records if (r.task.env, r.k, r.variant) == (env, k, variant)
-                 and r.task.config), None)
+    return next(
+        (r.task.config for r in records if (r.task.env, r.k, r.variant) == (env, k, variant) and r.task.config), None
+    )
 
 
 def _paper_text(paper: dict[str, Any] | None, key: str, kind: str) -> str:
@@ -310,9 +351,16 @@ def _summary_rows(rows: list[Row], records: list[RunRecord]) -> list[dict[str, A
     # The CSV form of the rows, numbers at full precision.
     out = []
     for row in rows:
-        item: dict[str, Any] = {"env": row.env, "reward_dim": row.k, "variant": _variant_text(row.variant),
-                                "method": row.method, "agent": row.agent, "seeds": len(row.seeds),
-                                "seeds_expected": row.expected, "seed_list": "/".join(map(str, row.seeds))}
+        item: dict[str, Any] = {
+            "env": row.env,
+            "reward_dim": row.k,
+            "variant": _variant_text(row.variant),
+            "method": row.method,
+            "agent": row.agent,
+            "seeds": len(row.seeds),
+            "seeds_expected": row.expected,
+            "seed_list": "/".join(map(str, row.seeds)),
+        }
         for name in ("hv", "hv_fraction", "cs", "onr", "distinct"):
             mean, std, n = _stats(row.values[name])
             item[f"{name}_mean"], item[f"{name}_std"] = mean, std
@@ -336,13 +384,16 @@ def _csv(path: Path, items: list[dict[str, Any]]) -> None:
         pio.atomic_write_csv(path, ["empty"], [])
         return
     header = list(items[0])
-    rows = [["" if item.get(h) is None else repr(item[h]) if isinstance(item[h], float) else str(item[h])
-             for h in header] for item in items]
+    rows = [
+        ["" if item.get(h) is None else repr(item[h]) if isinstance(item[h], float) else str(item[h]) for h in header]
+        for item in items
+    ]
     pio.atomic_write_csv(path, header, rows)
 
 
-def _bar_chart(path: Path, env: str, k: int, variant: tuple, rows: list[Row], ceilings: dict | None,
-               config: dict[str, Any] | None) -> Path:
+def _bar_chart(
+    path: Path, env: str, k: int, variant: tuple, rows: list[Row], ceilings: dict | None, config: dict[str, Any] | None
+) -> Path:
     # HV and CS bars per method (mean, std, the seeds as dots), the paper's values and the ceilings marked.
     import matplotlib
 
@@ -358,21 +409,50 @@ def _bar_chart(path: Path, env: str, k: int, variant: tuple, rows: list[Row], ce
             colour = "#DD8452" if row.method in SIMILARITY_METHODS else "#4C72B0"
             if values:
                 std = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
-                ax.bar(x, float(np.mean(values)), width=0.6, color=colour, yerr=std, capsize=4,
-                       label=None, edgecolor="black", linewidth=0.5)
-                ax.scatter(np.full(len(values), x) + np.linspace(-0.15, 0.15, len(values)), values, s=10,
-                           color="black", zorder=3)
+                ax.bar(
+                    x,
+                    float(np.mean(values)),
+                    width=0.6,
+                    color=colour,
+                    yerr=std,
+                    capsize=4,
+                    label=None,
+                    edgecolor="black",
+                    linewidth=0.5,
+                )
+                ax.scatter(
+                    np.full(len(values), x) + np.linspace(-0.15, 0.15, len(values)),
+                    values,
+                    s=10,
+                    color="black",
+                    zorder=3,
+                )
             paper = _paper(env, k, row.method, config)
             if paper and key in paper and (name == "cs" or PAPER_HV_COMPARABLE.get(env, False)):
                 # The paper's mean and std beside the bar; one legend entry for all of them.
                 labelled = "paper" in ax.get_legend_handles_labels()[1]
-                ax.errorbar(x + 0.38, paper[key], yerr=paper.get(key + "_std"), fmt="D", color="black",
-                            markersize=5, capsize=3, label=None if labelled else "paper")
+                ax.errorbar(
+                    x + 0.38,
+                    paper[key],
+                    yerr=paper.get(key + "_std"),
+                    fmt="D",
+                    color="black",
+                    markersize=5,
+                    capsize=3,
+                    label=None if labelled else "paper",
+                )
         if ceilings:
-            lines = ((ceilings["leaves"]["hypervolume"], "leaf maximum", "-"),
-                     (ceilings["ls"]["hypervolume"], "perfect LS policy", "--")) if name == "hv" else (
-                     (ceilings["aligned"]["cosine_similarity"], "perfect aligned policy", "-"),
-                     (ceilings["ls"]["cosine_similarity"], "perfect LS policy", "--"))
+            lines = (
+                (
+                    (ceilings["leaves"]["hypervolume"], "leaf maximum", "-"),
+                    (ceilings["ls"]["hypervolume"], "perfect LS policy", "--"),
+                )
+                if name == "hv"
+                else (
+                    (ceilings["aligned"]["cosine_similarity"], "perfect aligned policy", "-"),
+                    (ceilings["ls"]["cosine_similarity"], "perfect LS policy", "--"),
+                )
+            )
             for value, label, style in lines:
                 ax.axhline(value, color="grey", linestyle=style, linewidth=1, label=label)
         ax.set_xticks(xs)
@@ -422,34 +502,48 @@ def write_report(sweep_dir: str | os.PathLike) -> list[Path]:
     runs = []
     for r in records:
         final = r.evals.get("final", {})
-        runs.append({"task": r.task.name, "env": r.task.env, "reward_dim": r.k, "method": r.method, "seed": r.seed,
-                     "variant": _variant_text(r.variant), "state": r.state,
-                     "hypervolume": final.get("eval/hypervolume"), "cosine_similarity": final.get(
-                         "eval/cosine_similarity"), "onr": r.onr.get("final"),
-                     "distinct_values": final.get("eval/distinct_values"),
-                     "error": status.get(r.task.name, {}).get("error") if r.state != "done" else None})
+        runs.append(
+            {
+                "task": r.task.name,
+                "env": r.task.env,
+                "reward_dim": r.k,
+                "method": r.method,
+                "seed": r.seed,
+                "variant": _variant_text(r.variant),
+                "state": r.state,
+                "hypervolume": final.get("eval/hypervolume"),
+                "cosine_similarity": final.get("eval/cosine_similarity"),
+                "onr": r.onr.get("final"),
+                "distinct_values": final.get("eval/distinct_values"),
+                "error": status.get(r.task.name, {}).get("error") if r.state != "done" else None,
+            }
+        )
     _csv(out_dir / "runs.csv", runs)
     written.append(out_dir / "runs.csv")
     # The markdown report, one section per (env, k, variant).
     counts = {s: sum(1 for r in records if r.state == s) for s in ("done", "failed", "pending", "running")}
     swept = ", ".join(f"{a} ({', '.join(map(str, grid.settings[a]))})" for a in grid.axes) or "nothing"
     fixed = ", ".join(f"{a}={v[0]}" for a, v in grid.settings.items() if len(v) == 1) or "none"
-    lines = [f"# Sweep report: {sweep_dir.name}", "",
-             f"{len(records)} runs: {counts['done']} finished, {counts['failed']} failed, "
-             f"{counts['pending'] + counts['running']} not finished. Envs: {', '.join(grid.envs)}; preset: "
-             f"{grid.preset or 'each env paper preset'}; swept: {swept}; fixed: {fixed}.", "",
-             "Each row: mean ± sample std over the seeds of the finished runs (\"seeds\": finished of the sweep's). "
-             "HV against the env profile's reference point; \"% of best\": HV over the best reachable HV where the "
-             "env knows it (Fruit-Tree: the non-dominated leaves); CS: mean cos(p, v) over the test grid; ONR "
-             "(eq. 22): across the sweep's methods of the same seed; distinct: distinct values per seed. The "
-             "paper's numbers (pcrl.paper; shown only where the runs' settings are the paper's) are its mean ± std "
-             "over 5 seeds of each run's best agent.",
-             "",
-             f"Paired tests: each method minus {BASELINE.upper()} on the same seeds; the p-values of a paired t-test "
-             f"(scipy.stats.ttest_rel, two-sided, from 2 seeds) and of the Wilcoxon signed-rank test "
-             f"(scipy.stats.wilcoxon, two-sided, from {WILCOXON_MIN} non-zero differences); — where n does not "
-             "allow the test.",
-             ""]
+    lines = [
+        f"# Sweep report: {sweep_dir.name}",
+        "",
+        f"{len(records)} runs: {counts['done']} finished, {counts['failed']} failed, "
+        f"{counts['pending'] + counts['running']} not finished. Envs: {', '.join(grid.envs)}; preset: "
+        f"{grid.preset or 'each env paper preset'}; swept: {swept}; fixed: {fixed}.",
+        "",
+        'Each row: mean ± sample std over the seeds of the finished runs ("seeds": finished of the sweep\'s). '
+        'HV against the env profile\'s reference point; "% of best": HV over the best reachable HV where the '
+        "env knows it (Fruit-Tree: the non-dominated leaves); CS: mean cos(p, v) over the test grid; ONR "
+        "(eq. 22): across the sweep's methods of the same seed; distinct: distinct values per seed. The "
+        "paper's numbers (pcrl.paper; shown only where the runs' settings are the paper's) are its mean ± std "
+        "over 5 seeds of each run's best agent.",
+        "",
+        f"Paired tests: each method minus {BASELINE.upper()} on the same seeds; the p-values of a paired t-test "
+        f"(scipy.stats.ttest_rel, two-sided, from 2 seeds) and of the Wilcoxon signed-rank test "
+        f"(scipy.stats.wilcoxon, two-sided, from {WILCOXON_MIN} non-zero differences); — where n does not "
+        "allow the test.",
+        "",
+    ]
     blocks: list[tuple[Any, ...]] = []
     for row in rows:
         if (row.env, row.k, row.variant) not in blocks:
@@ -464,52 +558,77 @@ def write_report(sweep_dir: str | os.PathLike) -> list[Path]:
             block = [row for row in rows if (row.env, row.k, row.variant, row.agent) == (env, k, variant, kind)]
             if not block:
                 continue
-            lines += [f"### {heading[0].upper() + heading[1:]}", "",
-                      "| method | seeds | HV | % of best | CS | ONR | distinct | paper HV | paper CS |",
-                      "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            lines += [
+                f"### {heading[0].upper() + heading[1:]}",
+                "",
+                "| method | seeds | HV | % of best | CS | ONR | distinct | paper HV | paper CS |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+            ]
             for row in block:
                 paper = _paper(env, k, row.method, config)
                 source = f" ({paper['source']})" if paper else ""
                 distinct = "/".join(str(int(v)) for v in row.values["distinct"] if v is not None) or "—"
-                cells = [row.method, f"{len(row.seeds)} of {row.expected}", _mean_std(row.values["hv"], "hv"),
-                         _mean_std(row.values["hv_fraction"], "hv_fraction"), _mean_std(row.values["cs"], "cs"),
-                         _mean_std(row.values["onr"], "onr"), distinct,
-                         _paper_text(paper, "hypervolume", "hv") + source,
-                         _paper_text(paper, "cosine_similarity", "cs")]
+                cells = [
+                    row.method,
+                    f"{len(row.seeds)} of {row.expected}",
+                    _mean_std(row.values["hv"], "hv"),
+                    _mean_std(row.values["hv_fraction"], "hv_fraction"),
+                    _mean_std(row.values["cs"], "cs"),
+                    _mean_std(row.values["onr"], "onr"),
+                    distinct,
+                    _paper_text(paper, "hypervolume", "hv") + source,
+                    _paper_text(paper, "cosine_similarity", "cs"),
+                ]
                 lines.append("| " + " | ".join(cells) + " |")
             lines.append("")
-            pairs = [p for p in paired if (p["env"], p["reward_dim"], p["variant"], p["agent"])
-                     == (env, k, _variant_text(variant), kind)]
+            pairs = [
+                p
+                for p in paired
+                if (p["env"], p["reward_dim"], p["variant"], p["agent"]) == (env, k, _variant_text(variant), kind)
+            ]
             if pairs:
-                lines += [f"Paired against {BASELINE.upper()} ({kind} agents):", "",
-                          "| method | metric | seeds | mean ± std of the differences | ahead on | t-test p "
-                          "| Wilcoxon p |",
-                          "| --- | --- | --- | --- | --- | --- | --- |"]
+                lines += [
+                    f"Paired against {BASELINE.upper()} ({kind} agents):",
+                    "",
+                    "| method | metric | seeds | mean ± std of the differences | ahead on | t-test p | Wilcoxon p |",
+                    "| --- | --- | --- | --- | --- | --- | --- |",
+                ]
                 for p in pairs:
                     kind_fmt = "hv" if p["metric"] == "hypervolume" else "cs"
                     diff = _fmt(p["mean_diff"], kind=kind_fmt) + (
-                        f" ± {_fmt(p['std_diff'], like=p['mean_diff'], kind=kind_fmt)}" if p["std_diff"] is not None
-                        else "")
-                    lines.append(f"| {p['method']} | {'HV' if kind_fmt == 'hv' else 'CS'} | {p['n']} | {diff} | "
-                                 f"{p['ahead']} of {p['n']} | {_fmt(p['t_p'], kind='p')} | "
-                                 f"{_fmt(p['wilcoxon_p'], kind='p')} |")
+                        f" ± {_fmt(p['std_diff'], like=p['mean_diff'], kind=kind_fmt)}"
+                        if p["std_diff"] is not None
+                        else ""
+                    )
+                    lines.append(
+                        f"| {p['method']} | {'HV' if kind_fmt == 'hv' else 'CS'} | {p['n']} | {diff} | "
+                        f"{p['ahead']} of {p['n']} | {_fmt(p['t_p'], kind='p')} | "
+                        f"{_fmt(p['wilcoxon_p'], kind='p')} |"
+                    )
                 lines.append("")
             if any(row.seeds for row in block):
-                chart = out_dir / (f"bars-{env}-{k}d" + (f"-{_file_part(_variant_text(variant))}" if variant else "")
-                                   + ("" if kind == "final" else f"-{kind}") + ".png")
+                chart = out_dir / (
+                    f"bars-{env}-{k}d"
+                    + (f"-{_file_part(_variant_text(variant))}" if variant else "")
+                    + ("" if kind == "final" else f"-{kind}")
+                    + ".png"
+                )
                 written.append(_bar_chart(chart, env, k, variant, block, ceilings, config))
                 lines += [f"![{env} k={k} {kind}]({chart.name})", ""]
         if ceilings:
             leaves = ceilings["leaves"]
-            lines += ["Ceilings on the same test grid (greedy policies, HV against the origin): "
-                      f"leaf maximum HV {_fmt(leaves['hypervolume'])} ({leaves['distinct_values']} non-dominated "
-                      f"leaves); a perfect LS policy HV {_fmt(ceilings['ls']['hypervolume'])} "
-                      f"({100 * ceilings['ls']['hv_fraction']:.1f} %), CS {ceilings['ls']['cosine_similarity']:.3f}, "
-                      f"{ceilings['ls']['distinct_values']} values; a perfectly aligned policy (the non-dominated "
-                      f"leaf nearest each ray) HV {_fmt(ceilings['aligned']['hypervolume'])} "
-                      f"({100 * ceilings['aligned']['hv_fraction']:.1f} %), CS "
-                      f"{ceilings['aligned']['cosine_similarity']:.3f}, {ceilings['aligned']['distinct_values']} "
-                      "values. A sampling evaluation's mean returns can exceed them.", ""]
+            lines += [
+                "Ceilings on the same test grid (greedy policies, HV against the origin): "
+                f"leaf maximum HV {_fmt(leaves['hypervolume'])} ({leaves['distinct_values']} non-dominated "
+                f"leaves); a perfect LS policy HV {_fmt(ceilings['ls']['hypervolume'])} "
+                f"({100 * ceilings['ls']['hv_fraction']:.1f} %), CS {ceilings['ls']['cosine_similarity']:.3f}, "
+                f"{ceilings['ls']['distinct_values']} values; a perfectly aligned policy (the non-dominated "
+                f"leaf nearest each ray) HV {_fmt(ceilings['aligned']['hypervolume'])} "
+                f"({100 * ceilings['aligned']['hv_fraction']:.1f} %), CS "
+                f"{ceilings['aligned']['cosine_similarity']:.3f}, {ceilings['aligned']['distinct_values']} "
+                "values. A sampling evaluation's mean returns can exceed them.",
+                "",
+            ]
         if note:
             lines += [f"Paper: {note.rstrip('.')}.", ""]
     missing = [r for r in records if r.state != "done"]
@@ -519,8 +638,10 @@ def write_report(sweep_dir: str | os.PathLike) -> list[Path]:
         for r in missing:
             st = status.get(r.task.name, {})
             error = (st.get("error") or r.task.error or "").replace("|", "\\|")
-            lines.append(f"| {r.task.name} | {r.state} | {st.get('attempts', 0)} | {error} | "
-                         f"{st.get('log', 'logs/' + r.task.name + '.log')} |")
+            lines.append(
+                f"| {r.task.name} | {r.state} | {st.get('attempts', 0)} | {error} | "
+                f"{st.get('log', 'logs/' + r.task.name + '.log')} |"
+            )
     else:
         lines.append("None: every run finished.")
     lines.append("")
@@ -529,5 +650,17 @@ def write_report(sweep_dir: str | os.PathLike) -> list[Path]:
     return written
 
 
-__all__ = ["AGENT_FILES", "BASELINE", "SIMILARITY_METHODS", "PAPER_HV_COMPARABLE", "WILCOXON_MIN", "RunRecord",
-           "Row", "load_records", "build_rows", "paired_tests", "build_paired", "write_report"]
+__all__ = [
+    "AGENT_FILES",
+    "BASELINE",
+    "SIMILARITY_METHODS",
+    "PAPER_HV_COMPARABLE",
+    "WILCOXON_MIN",
+    "RunRecord",
+    "Row",
+    "load_records",
+    "build_rows",
+    "paired_tests",
+    "build_paired",
+    "write_report",
+]

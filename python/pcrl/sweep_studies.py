@@ -56,34 +56,52 @@ class Study:
 #: Every study, by name.
 STUDIES: dict[str, Study] = {
     "table1": Study(
-        "table1", "Table 1: Fruit-Tree (depth 6) with 3-6 objectives, PreCo, LS and SDMGrad, 5 seeds; each run "
-                  "keeps its best agent (select_every 10) as App. D does, and its final one",
+        "table1",
+        "Table 1: Fruit-Tree (depth 6) with 3-6 objectives, PreCo, LS and SDMGrad, 5 seeds; each run "
+        "keeps its best agent (select_every 10) as App. D does, and its final one",
         envs=("fruit-tree",),
-        settings={"reward_dim": [3, 4, 5, 6], "method": ["preco", "ls", "sdmgrad"], "seed": list(PAPER_SEEDS),
-                  "select_every": [10]},
-        algo="ppo"),
+        settings={
+            "reward_dim": [3, 4, 5, 6],
+            "method": ["preco", "ls", "sdmgrad"],
+            "seed": list(PAPER_SEEDS),
+            "select_every": [10],
+        },
+        algo="ppo",
+    ),
     "table11": Study(
-        "table11", "Table 11: MO-Reacher (4 objectives), the paper's seven methods, 5 seeds, final agents",
+        "table11",
+        "Table 11: MO-Reacher (4 objectives), the paper's seven methods, 5 seeds, final agents",
         envs=("mo-reacher",),
-        settings={"method": ["ls", "sdmgrad", "capql-style", "pdmorl-style", "epo", "cagrad", "preco"],
-                  "seed": list(PAPER_SEEDS)},
-        algo="ppo"),
+        settings={
+            "method": ["ls", "sdmgrad", "capql-style", "pdmorl-style", "epo", "cagrad", "preco"],
+            "seed": list(PAPER_SEEDS),
+        },
+        algo="ppo",
+    ),
     "table7": Study(
-        "table7", "Table 7: MO-Ant with 2 objectives, LS, SDMGrad, EPO, CAGrad and PreCo, 5 seeds",
+        "table7",
+        "Table 7: MO-Ant with 2 objectives, LS, SDMGrad, EPO, CAGrad and PreCo, 5 seeds",
         envs=("mo-ant-2obj",),
         settings={"method": ["ls", "sdmgrad", "epo", "cagrad", "preco"], "seed": list(PAPER_SEEDS)},
-        algo="td3"),
+        algo="td3",
+    ),
     "table9": Study(
-        "table9", "Table 9: MO-Hopper with 2 objectives, LS, SDMGrad, EPO, CAGrad and PreCo, 5 seeds",
+        "table9",
+        "Table 9: MO-Hopper with 2 objectives, LS, SDMGrad, EPO, CAGrad and PreCo, 5 seeds",
         envs=("mo-hopper-2obj",),
         settings={"method": ["ls", "sdmgrad", "epo", "cagrad", "preco"], "seed": list(PAPER_SEEDS)},
-        algo="td3"),
+        algo="td3",
+    ),
     "table2": Study(
-        "table2", "Table 2: Fruit-Tree 6-D against external MORL baselines (GPI-LS/PD, Envelope, PCN)",
-        missing="it needs the morl-baselines adapter (issue 19, item 5), which pcrl does not have yet"),
+        "table2",
+        "Table 2: Fruit-Tree 6-D against external MORL baselines (GPI-LS/PD, Envelope, PCN)",
+        missing="it needs the morl-baselines adapter (issue 19, item 5), which pcrl does not have yet",
+    ),
     "table6": Study(
-        "table6", "Table 6: PreCo with HER and a Q-buffer against Q-Pensieve",
-        missing="it needs hindsight experience replay and a Q-buffer, which pcrl does not have yet"),
+        "table6",
+        "Table 6: PreCo with HER and a Q-buffer against Q-Pensieve",
+        missing="it needs hindsight experience replay and a Q-buffer, which pcrl does not have yet",
+    ),
 }
 
 

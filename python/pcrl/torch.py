@@ -205,8 +205,9 @@ def _as_tensor_list(outputs: Tensors) -> list[torch.Tensor]:
         if not t.is_floating_point():
             raise ValueError(f"{name}: expected a floating-point tensor, got dtype {t.dtype}")
         if not t.requires_grad:
-            raise ValueError(f"{name}: expected a tensor that requires grad (the model's output), "
-                             "got one that does not")
+            raise ValueError(
+                f"{name}: expected a tensor that requires grad (the model's output), got one that does not"
+            )
         if t.numel() == 0:
             raise ValueError(f"{name}: expected a non-empty tensor, got shape {tuple(t.shape)}")
     return items
@@ -219,12 +220,16 @@ def _objective_tensor(objectives: Tensors) -> tuple[torch.Tensor, bool]:
     else:
         items = list(objectives)
         if not items or not all(isinstance(o, torch.Tensor) for o in items):
-            raise ValueError("objectives: expected a tensor (m,) or (N, m), or a sequence of m tensors, got "
-                             f"{type(objectives).__name__} of {[type(o).__name__ for o in items]}")
+            raise ValueError(
+                "objectives: expected a tensor (m,) or (N, m), or a sequence of m tensors, got "
+                f"{type(objectives).__name__} of {[type(o).__name__ for o in items]}"
+            )
         shapes = {tuple(o.shape) for o in items}
         if len(shapes) != 1 or len(next(iter(shapes))) > 1:
-            raise ValueError("objectives: expected m scalars or m per-sample tensors (N,) of one shape, got shapes "
-                             f"{[tuple(o.shape) for o in items]}")
+            raise ValueError(
+                "objectives: expected m scalars or m per-sample tensors (N,) of one shape, got shapes "
+                f"{[tuple(o.shape) for o in items]}"
+            )
         obj = torch.stack(items, dim=-1)
         from_sequence = True
     if obj.dim() not in (1, 2):
@@ -234,13 +239,16 @@ def _objective_tensor(objectives: Tensors) -> tuple[torch.Tensor, bool]:
     if obj.dim() == 2 and obj.shape[0] < 1:
         raise ValueError(f"objectives: expected N >= 1 samples, got shape {tuple(obj.shape)}")
     if obj.device.type != "cpu":
-        raise ValueError(f"objectives: expected CPU tensors (pcrl's core runs on the CPU), "
-                         f"got a tensor on {obj.device}")
+        raise ValueError(
+            f"objectives: expected CPU tensors (pcrl's core runs on the CPU), got a tensor on {obj.device}"
+        )
     if not obj.is_floating_point():
         raise ValueError(f"objectives: expected floating-point values, got dtype {obj.dtype}")
     if not obj.requires_grad:
-        raise ValueError("objectives: expected values computed from the outputs (requiring grad), got tensors that do "
-                         "not require grad (computed under no_grad or detached?)")
+        raise ValueError(
+            "objectives: expected values computed from the outputs (requiring grad), got tensors that do "
+            "not require grad (computed under no_grad or detached?)"
+        )
     if not bool(torch.isfinite(obj.detach()).all()):
         raise ValueError(f"objectives: expected finite values, got {obj.detach().tolist()}")
     return obj, from_sequence
@@ -251,8 +259,10 @@ def _check_preference(row: np.ndarray, name: str) -> None:
     if not np.all(np.isfinite(row)) or np.any(row < 0):
         raise ValueError(f"{name}: expected a preference on the simplex (finite entries >= 0), got {row.tolist()}")
     if abs(float(row.sum()) - 1.0) > SIMPLEX_TOL:
-        raise ValueError(f"{name}: expected a preference on the simplex (entries summing to 1 within {SIMPLEX_TOL}), "
-                         f"got sum {float(row.sum())!r} for {row.tolist()}")
+        raise ValueError(
+            f"{name}: expected a preference on the simplex (entries summing to 1 within {SIMPLEX_TOL}), "
+            f"got sum {float(row.sum())!r} for {row.tolist()}"
+        )
 
 
 def _as_float64(x, name: str) -> np.ndarray:
@@ -275,8 +285,10 @@ def _preferences(p, groups, m: int, n_samples: int | None) -> tuple[np.ndarray, 
     P = _as_float64(p, "p")
     if P.ndim == 1:
         if groups is not None:
-            raise ValueError(f"groups: expected None with a single preference p of shape ({m},); pass p as (G, {m}) "
-                             "rows to use groups")
+            raise ValueError(
+                f"groups: expected None with a single preference p of shape ({m},); pass p as (G, {m}) "
+                "rows to use groups"
+            )
         if P.shape[0] != m:
             raise ValueError(f"p: expected {m} entries (one per objective), got shape {P.shape}")
         _check_preference(P, "p")
@@ -288,17 +300,20 @@ def _preferences(p, groups, m: int, n_samples: int | None) -> tuple[np.ndarray, 
     if groups is None:
         # One preference per sample: group identical rows.
         if n_samples is not None and P.shape[0] != n_samples:
-            raise ValueError(f"p: expected one row per sample, shape ({n_samples}, {m}) "
-                             "(the outputs' first dimension), "
-                             f"got {P.shape}; pass groups to give (G, {m}) rows")
+            raise ValueError(
+                f"p: expected one row per sample, shape ({n_samples}, {m}) "
+                "(the outputs' first dimension), "
+                f"got {P.shape}; pass groups to give (G, {m}) rows"
+            )
         unique, inverse = np.unique(P, axis=0, return_inverse=True)
         return np.ascontiguousarray(unique), inverse.reshape(-1).astype(np.int64), "per-sample"
     g = groups.detach().numpy() if isinstance(groups, torch.Tensor) else np.asarray(groups)
     if g.dtype.kind not in "iu":
         raise ValueError(f"groups: expected integer group ids, got dtype {g.dtype}")
     if g.ndim != 1 or (n_samples is not None and g.shape[0] != n_samples):
-        raise ValueError(f"groups: expected shape ({n_samples},) (one id per sample, the outputs' first dimension), "
-                         f"got {g.shape}")
+        raise ValueError(
+            f"groups: expected shape ({n_samples},) (one id per sample, the outputs' first dimension), got {g.shape}"
+        )
     if g.size and (g.min() < 0 or g.max() >= P.shape[0]):
         raise ValueError(f"groups: expected ids in [0, {P.shape[0]}) (rows of p), got ids from {g.min()} to {g.max()}")
     return np.ascontiguousarray(P), g.astype(np.int64), "grouped"
@@ -311,14 +326,17 @@ def _batched_grad(obj: torch.Tensor, outs: list[torch.Tensor]) -> tuple[torch.Te
     """All m rows in one vectorized backward (grad_outputs = the identity)."""
     m = obj.shape[0]
     eye = torch.eye(m, dtype=obj.dtype)
-    return torch.autograd.grad(obj, outs, grad_outputs=eye, retain_graph=True, is_grads_batched=True,
-                               allow_unused=True, materialize_grads=True)
+    return torch.autograd.grad(
+        obj, outs, grad_outputs=eye, retain_graph=True, is_grads_batched=True, allow_unused=True, materialize_grads=True
+    )
 
 
 def _loop_grad(obj: torch.Tensor, outs: list[torch.Tensor]) -> tuple[torch.Tensor, ...]:
     """One backward per objective, stacked into (m, *shape) per output tensor."""
-    rows = [torch.autograd.grad(obj[i], outs, retain_graph=True, allow_unused=True, materialize_grads=True)
-            for i in range(obj.shape[0])]
+    rows = [
+        torch.autograd.grad(obj[i], outs, retain_graph=True, allow_unused=True, materialize_grads=True)
+        for i in range(obj.shape[0])
+    ]
     return tuple(torch.stack([r[k] for r in rows]) for k in range(len(outs)))
 
 
@@ -361,8 +379,10 @@ def jacobian(objectives: Tensors, outputs: Tensors, *, mode: str = "auto") -> to
                 grads = _loop_grad(obj, outs)
     except RuntimeError as e:
         if "does not require grad" in str(e) or "not have been used" in str(e):
-            raise ValueError(f"objectives: expected values computed from the outputs, got ones autograd cannot "
-                             f"differentiate with respect to them ({e})") from None
+            raise ValueError(
+                f"objectives: expected values computed from the outputs, got ones autograd cannot "
+                f"differentiate with respect to them ({e})"
+            ) from None
         raise
     # One (m, B) matrix in one dtype the core takes.
     dtype = torch.float64 if any(t.dtype == torch.float64 for t in outs) else torch.float32
@@ -375,8 +395,10 @@ def jacobian(objectives: Tensors, outputs: Tensors, *, mode: str = "auto") -> to
     _check_dependence(J, obj, outs, objectives if from_sequence else None)
     if not bool(torch.isfinite(J).all()):
         bad = sorted({int(i) for i in torch.nonzero(~torch.isfinite(J))[:, 0]})
-        raise ValueError("objectives: expected finite gradients with respect to the outputs, got non-finite entries in "
-                         f"the gradient of objective(s) {bad}")
+        raise ValueError(
+            "objectives: expected finite gradients with respect to the outputs, got non-finite entries in "
+            f"the gradient of objective(s) {bad}"
+        )
     return J
 
 
@@ -411,8 +433,10 @@ def _check_dependence(J: torch.Tensor, obj: torch.Tensor, outs: list[torch.Tenso
     else:
         missing = zero if not _reaches(obj, outs) else []
     if missing:
-        raise ValueError(f"objectives: expected every objective to depend on the outputs, got objective(s) {missing} "
-                         "whose autograd graph does not reach them")
+        raise ValueError(
+            f"objectives: expected every objective to depend on the outputs, got objective(s) {missing} "
+            "whose autograd graph does not reach them"
+        )
 
 
 # ---- 2. the direction --------------------------------------------------------------------
@@ -430,8 +454,18 @@ def _core_array(J: torch.Tensor) -> np.ndarray:
     return J.contiguous().numpy()
 
 
-def direction(J, p, method: str = "preco", *, v=None, groups=None, lam: float = 1.0, eps: float = 1e-4,
-              c: float = 0.5, eta: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+def direction(
+    J,
+    p,
+    method: str = "preco",
+    *,
+    v=None,
+    groups=None,
+    lam: float = 1.0,
+    eps: float = 1e-4,
+    c: float = 0.5,
+    eta: float = 0.0,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The core's ascent direction d (B,) and coefficients (G, m) of a Jacobian J (m, B).
 
     ``p`` (m,) with ``groups=None``, or (G, m) with ``groups`` (B,) giving each *column* of J
@@ -483,8 +517,9 @@ def _as_reference(reference: Tensors, outs: list[torch.Tensor]) -> list[torch.Te
     """The trust region's reference tensors, checked against the outputs."""
     refs = [reference] if isinstance(reference, torch.Tensor) else list(reference)
     if len(refs) != len(outs) or not all(isinstance(r, torch.Tensor) for r in refs):
-        raise ValueError(f"reference: expected {len(outs)} tensor(s) like outputs, got "
-                         f"{[type(r).__name__ for r in refs]}")
+        raise ValueError(
+            f"reference: expected {len(outs)} tensor(s) like outputs, got {[type(r).__name__ for r in refs]}"
+        )
     for k, (r, t) in enumerate(zip(refs, outs)):
         if r.shape != t.shape:
             raise ValueError(f"reference: expected shape {tuple(t.shape)} like outputs[{k}], got {tuple(r.shape)}")
@@ -493,9 +528,16 @@ def _as_reference(reference: Tensors, outs: list[torch.Tensor]) -> list[torch.Te
     return [r.detach() for r in refs]
 
 
-def apply_direction(outputs: Tensors, d: torch.Tensor, *, trust_region: float | None = None,
-                    reference: Tensors | None = None, grad_scaler=None, inputs=None,
-                    retain_graph: bool = False) -> float:
+def apply_direction(
+    outputs: Tensors,
+    d: torch.Tensor,
+    *,
+    trust_region: float | None = None,
+    reference: Tensors | None = None,
+    grad_scaler=None,
+    inputs=None,
+    retain_graph: bool = False,
+) -> float:
     """Backpropagates the ascent direction d (B,) through the model; returns the trust region's clipped fraction.
 
     Accumulates the gradient of -(d . outputs) into the ``.grad`` of the parameters (or of
@@ -519,8 +561,10 @@ def apply_direction(outputs: Tensors, d: torch.Tensor, *, trust_region: float | 
         if not (isinstance(trust_region, (int, float)) and math.isfinite(trust_region) and trust_region > 0):
             raise ValueError(f"trust_region: expected a finite eps > 0, got {trust_region!r}")
         if reference is None:
-            raise ValueError("reference: expected the outputs at the start of the update (tensor(s) like outputs) with "
-                             "trust_region, got None")
+            raise ValueError(
+                "reference: expected the outputs at the start of the update (tensor(s) like outputs) with "
+                "trust_region, got None"
+            )
         refs = _as_reference(reference, outs)
         # Eq. 25 / 33: clip(x, ref - eps, ref + eps) has zero gradient outside the band.
         masks = [((t.detach() - r).abs() <= trust_region) for t, r in zip(outs, refs)]
@@ -555,11 +599,26 @@ def _group_means(values: torch.Tensor, groups: np.ndarray | None, n_groups: int,
     return sums / np.maximum(counts, 1.0)[:, None]
 
 
-def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *, lam: float = 1.0, v=None,
-             groups=None, eps: float = 1e-4, c: float = 0.5, eta: float = 0.0,
-             trust_region: float | None = None, reference: Tensors | None = None,
-             value_estimate: ValueEstimate | None = None, grad_scaler=None, inputs=None,
-             retain_graph: bool = False, jacobian_mode: str = "auto") -> Update:
+def backward(
+    objectives: Tensors,
+    outputs: Tensors,
+    p,
+    method: str = "preco",
+    *,
+    lam: float = 1.0,
+    v=None,
+    groups=None,
+    eps: float = 1e-4,
+    c: float = 0.5,
+    eta: float = 0.0,
+    trust_region: float | None = None,
+    reference: Tensors | None = None,
+    value_estimate: ValueEstimate | None = None,
+    grad_scaler=None,
+    inputs=None,
+    retain_graph: bool = False,
+    jacobian_mode: str = "auto",
+) -> Update:
     """One preference-controlled update: output-level Jacobian, the core's direction, backprop into ``.grad``.
 
     ``objectives`` (to MAXIMIZE): a tensor (m,) of batch values, a per-sample tensor (N, m), or
@@ -590,9 +649,11 @@ def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *,
         n_samples = outs[0].shape[0] if outs[0].dim() > 0 else None
         for k, t in enumerate(outs):
             if t.dim() == 0 or t.shape[0] != n_samples:
-                raise ValueError(f"outputs[{k}]: expected the samples along the first dimension, "
-                                 f"shape ({n_samples}, ...) "
-                                 f"like outputs[0], got {tuple(t.shape)}")
+                raise ValueError(
+                    f"outputs[{k}]: expected the samples along the first dimension, "
+                    f"shape ({n_samples}, ...) "
+                    f"like outputs[0], got {tuple(t.shape)}"
+                )
     P, sample_groups, form = _preferences(p, groups, m, n_samples)
     n_groups = P.shape[0]
     if varying and obj.dim() == 2 and obj.shape[0] != n_samples:
@@ -609,8 +670,10 @@ def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *,
         V = _group_means(V, sample_groups, n_groups, "v") if form == "per-sample" else V.reshape(n_groups, m)
     else:
         if varying and obj.dim() != 2:
-            raise ValueError(f"objectives: expected per-sample values (N, {m}) to estimate v for each preference "
-                             f"(v=None with several preferences), got shape {tuple(obj.shape)}; pass v instead")
+            raise ValueError(
+                f"objectives: expected per-sample values (N, {m}) to estimate v for each preference "
+                f"(v=None with several preferences), got shape {tuple(obj.shape)}; pass v instead"
+            )
         means = _group_means(obj, sample_groups, n_groups, "objectives")
         V = (value_estimate if value_estimate is not None else _DEFAULT_ESTIMATE).update(P, means)
     # The core's direction: one preference, or one coefficient vector per group of columns.
@@ -620,13 +683,35 @@ def backward(objectives: Tensors, outputs: Tensors, p, method: str = "preco", *,
         per_sample = [t.numel() // n_samples for t in outs]
         column_groups = np.concatenate([np.repeat(sample_groups, k) for k in per_sample])
         d, C = direction(J, P, method, v=V, groups=column_groups, lam=lam, eps=eps, c=c, eta=eta)
-    clipped = apply_direction(outs, d, trust_region=trust_region, reference=reference, grad_scaler=grad_scaler,
-                              inputs=inputs, retain_graph=retain_graph)
-    return Update(direction=d, coeffs=C, values=torch.from_numpy(np.ascontiguousarray(V)),
-                  preferences=torch.from_numpy(P),
-                  groups=None if sample_groups is None else torch.from_numpy(sample_groups),
-                  jacobian=J.detach(), clipped=clipped)
+    clipped = apply_direction(
+        outs,
+        d,
+        trust_region=trust_region,
+        reference=reference,
+        grad_scaler=grad_scaler,
+        inputs=inputs,
+        retain_graph=retain_graph,
+    )
+    return Update(
+        direction=d,
+        coeffs=C,
+        values=torch.from_numpy(np.ascontiguousarray(V)),
+        preferences=torch.from_numpy(P),
+        groups=None if sample_groups is None else torch.from_numpy(sample_groups),
+        jacobian=J.detach(),
+        clipped=clipped,
+    )
 
 
-__all__ = ["METHODS", "VALUE_METHODS", "JACOBIAN_MODES", "Update", "ValueEstimate", "default_value_estimate",
-           "jacobian", "direction", "apply_direction", "backward"]
+__all__ = [
+    "METHODS",
+    "VALUE_METHODS",
+    "JACOBIAN_MODES",
+    "Update",
+    "ValueEstimate",
+    "default_value_estimate",
+    "jacobian",
+    "direction",
+    "apply_direction",
+    "backward",
+]

@@ -39,14 +39,14 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 import pcrl_core
-
 from pcrl.config import field_docs
 from pcrl.io import atomic_write_bytes
 
@@ -315,7 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
     for field in dataclasses.fields(ToyConfig):
         flag = "--" + field.name.replace("_", "-")
         if field.type in (bool, "bool"):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=field.default, help=docs[field.name])
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=field.default, help=docs[field.name]
+            )
         else:
             kind = {"int": int, "float": float}[field.type if isinstance(field.type, str) else field.type.__name__]
             parser.add_argument(

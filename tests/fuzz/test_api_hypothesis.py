@@ -21,10 +21,21 @@ from hypothesis.extra import numpy as hnp
 
 import pcrl_core
 
-settings.register_profile("ci", max_examples=150, deadline=None, derandomize=True, database=None,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-settings.register_profile("long", max_examples=5000, deadline=None, database=None,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.register_profile(
+    "ci",
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+settings.register_profile(
+    "long",
+    max_examples=5000,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 settings.load_profile(os.environ.get("PCRL_HYPOTHESIS_PROFILE", "ci"))
 
 # Any float64, and moderate finite ones.
@@ -37,8 +48,13 @@ def arrays(shape, elements=ANY):
     return hnp.arrays(np.float64, shape, elements=elements)
 
 
-@given(st.integers(0, 30).flatmap(lambda n: st.integers(0, 6).flatmap(
-    lambda d: st.tuples(arrays((n, d), st.one_of(MODERATE, ANY)), arrays((d,), st.one_of(MODERATE, ANY))))))
+@given(
+    st.integers(0, 30).flatmap(
+        lambda n: st.integers(0, 6).flatmap(
+            lambda d: st.tuples(arrays((n, d), st.one_of(MODERATE, ANY)), arrays((d,), st.one_of(MODERATE, ANY)))
+        )
+    )
+)
 def test_hypervolume_returns_or_rejects(case):
     """HV is thread independent, equal on the non-dominated subset, and >= 0; bad input is a ValueError."""
     points, ref = case
@@ -58,8 +74,13 @@ def test_hypervolume_returns_or_rejects(case):
         assert (contrib >= 0).all() and (contrib <= hv1 * (1 + 1e-9) + 1e-12).all()
 
 
-@given(st.integers(2, 7).flatmap(lambda m: st.integers(1, 6).flatmap(lambda b: st.tuples(
-    arrays((m, b), MODERATE), arrays((m,), MODERATE), st.floats(0, 5)))))
+@given(
+    st.integers(2, 7).flatmap(
+        lambda m: st.integers(1, 6).flatmap(
+            lambda b: st.tuples(arrays((m, b), MODERATE), arrays((m,), MODERATE), st.floats(0, 5))
+        )
+    )
+)
 def test_min_norm_on_gram_matrices(case):
     """min_norm of G = J J^T: w on the simplex, objective = f(w)."""
     J, u, lam = case
@@ -71,9 +92,17 @@ def test_min_norm_on_gram_matrices(case):
     assert r.objective == pytest.approx(f, rel=1e-8, abs=1e-8 * (1 + np.abs(G).max() * (1 + lam) ** 2))
 
 
-@given(st.sampled_from(pcrl_core.methods()), st.integers(0, 7).flatmap(lambda m: st.tuples(
-    arrays((m, 5), st.one_of(MODERATE, ANY)), arrays((m,), st.one_of(st.floats(0, 1), ANY)),
-    arrays((m,), st.one_of(MODERATE, ANY)))), st.booleans())
+@given(
+    st.sampled_from(pcrl_core.methods()),
+    st.integers(0, 7).flatmap(
+        lambda m: st.tuples(
+            arrays((m, 5), st.one_of(MODERATE, ANY)),
+            arrays((m,), st.one_of(st.floats(0, 1), ANY)),
+            arrays((m,), st.one_of(MODERATE, ANY)),
+        )
+    ),
+    st.booleans(),
+)
 # Found by this test: a float32 d beyond float32's range is +-inf (documented), c stays finite.
 @example("preco", (np.full((2, 5), 3.0), np.array([0.0, 1.0]), np.array([1.13427452e38, 1.13427452e38])), True)
 def test_every_direction_returns_or_rejects(method, case, as_float32):
@@ -98,9 +127,12 @@ def test_every_direction_returns_or_rejects(method, case, as_float32):
     assert np.allclose(np.asarray(d, dtype=np.float64), expect, rtol=1e-4, atol=1e-4 * (1 + np.abs(c).sum()))
 
 
-@given(st.integers(0, 8).flatmap(lambda m: st.tuples(arrays((m,), st.one_of(st.floats(0, 1), ANY)),
-                                                      arrays((m,), st.one_of(MODERATE, ANY)))),
-       st.one_of(st.floats(0, 3), ANY))
+@given(
+    st.integers(0, 8).flatmap(
+        lambda m: st.tuples(arrays((m,), st.one_of(st.floats(0, 1), ANY)), arrays((m,), st.one_of(MODERATE, ANY)))
+    ),
+    st.one_of(st.floats(0, 3), ANY),
+)
 # Found by this test: Psi overflowed to -inf although it fits (about -9e307), and the cosine
 # gradient at a denormal v was inf; now a finite Psi and a ValueError.
 @example((np.array([0.5, 0.5]), np.array([1.34078079e154, 0.0])), 0.5)
@@ -134,7 +166,7 @@ def test_mjcf_from_arbitrary_bytes(tmp_path_factory, name, offset, insert, cut):
     with open(pcrl_core.mujoco_model_file(name), "rb") as f:
         text = f.read()
     offset = min(offset, len(text))
-    data = text[:offset] + insert + text[offset + cut:]
+    data = text[:offset] + insert + text[offset + cut :]
     path = tmp_path_factory.mktemp("mjcf") / "model.xml"
     path.write_bytes(data)
     env_id = {"mo_reacher.xml": "mo-reacher-v5", "mo_hopper.xml": "mo-hopper-v5", "mo_ant.xml": "mo-ant-v5"}[name]
@@ -156,8 +188,10 @@ def test_mjcf_from_arbitrary_bytes(tmp_path_factory, name, offset, insert, cut):
 ENV_IDS = ["fruit-tree-v0", "mo-reacher-v5", "mo-hopper-v5", "mo-hopper-2obj-v5", "mo-ant-v5", "mo-ant-2obj-v5"]
 
 
-@given(st.sampled_from(ENV_IDS), st.lists(st.tuples(st.integers(0, 3), st.lists(ANY, min_size=0, max_size=40),
-                                                     st.booleans()), max_size=12))
+@given(
+    st.sampled_from(ENV_IDS),
+    st.lists(st.tuples(st.integers(0, 3), st.lists(ANY, min_size=0, max_size=40), st.booleans()), max_size=12),
+)
 def test_env_stepping_with_arbitrary_actions_and_states(env_id, ops):
     """Steps, set_state and restore with arbitrary numbers: results or the documented errors."""
     env = pcrl_core.make_env(env_id)
@@ -167,8 +201,9 @@ def test_env_stepping_with_arbitrary_actions_and_states(env_id, ops):
         values = np.array(numbers, dtype=np.float64)
         try:
             if kind <= 1:
-                action = values[: spec.action_dim] if kind == 0 else np.resize(np.nan_to_num(values) % 2,
-                                                                                 spec.action_dim)
+                action = (
+                    values[: spec.action_dim] if kind == 0 else np.resize(np.nan_to_num(values) % 2, spec.action_dim)
+                )
                 if f32:
                     with np.errstate(over="ignore", invalid="ignore"):
                         action = action.astype(np.float32)
@@ -179,7 +214,7 @@ def test_env_stepping_with_arbitrary_actions_and_states(env_id, ops):
             elif kind == 2 and hasattr(env, "set_state"):
                 n = env.nq + env.nv
                 state = np.resize(values, n) if len(values) else np.zeros(n)
-                env.set_state(state[: env.nq], state[env.nq:])
+                env.set_state(state[: env.nq], state[env.nq :])
             else:
                 snap = list(env.snapshot())
                 for i, x in enumerate(numbers[:4]):

@@ -41,8 +41,17 @@ import warnings
 import numpy as np
 
 
-def run_case(env_id: str, max_steps: int, warmstart: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-             actions: np.ndarray, set_at: np.ndarray, set_qpos: np.ndarray, set_qvel: np.ndarray) -> dict:
+def run_case(
+    env_id: str,
+    max_steps: int,
+    warmstart: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    actions: np.ndarray,
+    set_at: np.ndarray,
+    set_qpos: np.ndarray,
+    set_qvel: np.ndarray,
+) -> dict:
     """Runs every episode of one case and returns its arrays."""
     import mo_gymnasium as mo_gym
 
@@ -138,8 +147,9 @@ def main(argv: list[str]) -> int:
         for env_id in cases["noise_ids"]:
             result[f"noise_{env_id}"] = reset_noise(str(env_id), cases["noise_seeds"])
     if "warm_seeds" in cases:
-        result["warm_obs"] = warm_start_spread(cases["warm_seeds"], cases["warm_qpos"], cases["warm_qvel"],
-                                               cases["warm_action"])
+        result["warm_obs"] = warm_start_spread(
+            cases["warm_seeds"], cases["warm_qpos"], cases["warm_qvel"], cases["warm_action"]
+        )
     import mujoco
 
     result["mujoco_version"] = np.array(mujoco.__version__)

@@ -40,8 +40,9 @@ def _cs(prefs: np.ndarray, values: np.ndarray) -> float:
 def synthetic3() -> CalibrationModel:
     """A model of the synthetic agent with 3 objectives (grid candidates)."""
     prefs = _samples(3, 60)
-    return CalibrationModel.fit(prefs, _squared_direction(prefs), restarts=1, seed=0,
-                                solver=SolverSettings(candidates="grid"))
+    return CalibrationModel.fit(
+        prefs, _squared_direction(prefs), restarts=1, seed=0, solver=SolverSettings(candidates="grid")
+    )
 
 
 def test_batched_similarities_equal_the_core_row_by_row():
@@ -65,8 +66,13 @@ def test_calibration_recovers_the_inverse_of_a_known_distortion(m, similarity, s
         model = synthetic3
     else:
         prefs = _samples(m, 40)
-        model = CalibrationModel.fit(prefs, _squared_direction(prefs), restarts=1, seed=0,
-                                     solver=SolverSettings(similarity=similarity, candidates="grid"))
+        model = CalibrationModel.fit(
+            prefs,
+            _squared_direction(prefs),
+            restarts=1,
+            seed=0,
+            solver=SolverSettings(similarity=similarity, candidates="grid"),
+        )
     grid = np.asarray(pcrl_core.preference_grid(m, 0.1))
     solution = model.solve(grid)
     before, after = _cs(grid, _squared_direction(grid)), _cs(grid, _squared_direction(solution.inputs))
@@ -80,8 +86,9 @@ def test_calibration_recovers_the_inverse_of_a_known_distortion(m, similarity, s
 
 
 def test_samples_candidates_keep_to_the_sampled_inputs(synthetic3):
-    model = CalibrationModel.from_dict({**synthetic3.to_dict(), "solver": {**synthetic3.to_dict()["solver"],
-                                                                           "candidates": "samples"}})
+    model = CalibrationModel.from_dict(
+        {**synthetic3.to_dict(), "solver": {**synthetic3.to_dict()["solver"], "candidates": "samples"}}
+    )
     grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
     inputs = model.solve(grid).inputs
     sampled = {tuple(row) for row in np.round(model.prefs, 12)} | {tuple(row) for row in np.round(grid, 12)}
@@ -212,9 +219,28 @@ def test_gp_figure_for_two_objectives(tmp_path):
 def tiny_run(tmp_path_factory):
     """A tiny trained 3-objective Fruit-Tree run (seconds)."""
     run = tmp_path_factory.mktemp("calibrate") / "run"
-    argv = ["train", "fruit-tree", "--run-dir", str(run), "--reward-dim", "3", "--num-preference-samples", "4",
-            "--episodes-per-preference", "1", "--num-envs", "2", "--timesteps-per-update", "4",
-            "--hidden-units", "8", "--eval-resolution", "0.25", "--no-progress", "--no-plots"]
+    argv = [
+        "train",
+        "fruit-tree",
+        "--run-dir",
+        str(run),
+        "--reward-dim",
+        "3",
+        "--num-preference-samples",
+        "4",
+        "--episodes-per-preference",
+        "1",
+        "--num-envs",
+        "2",
+        "--timesteps-per-update",
+        "4",
+        "--hidden-units",
+        "8",
+        "--eval-resolution",
+        "0.25",
+        "--no-progress",
+        "--no-plots",
+    ]
     assert cli.main(argv) == 0
     return run
 

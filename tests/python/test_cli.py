@@ -84,7 +84,7 @@ def test_presets_command_lists_what_each_preset_sets(capsys):
     out = capsys.readouterr().out
     for preset in PRESETS.values():
         assert out.count(f"{preset.name}: {preset.description}") == 1
-        for env, settings in preset.settings.items():
+        for settings in preset.settings.values():
             for key, value in settings.items():
                 assert f"{key}={value!r}" in out
 
@@ -98,34 +98,47 @@ def test_config_round_trips_and_rejects_unknown_fields():
         RunConfig.from_dict({**config.to_dict(), "ppo": {"learning_rate": 1.0}})
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("method", "sgd", "method"), ("reward_dim", 7, "reward_dim"), ("depth", 4, "depth"),
-    ("gamma", 1.5, "gamma"), ("cagrad_c", 1.0, "cagrad_c"), ("num_envs", 0, "num_envs"),
-    ("timesteps_per_update", 1, "timesteps_per_update"), ("seed", -1, "seed"),
-    ("select_every", -1, "select_every"), ("select_metric", "onr", "select_metric"),
-    ("psi_eta", -0.1, "psi_eta"), ("psi_eta", float("nan"), "psi_eta"),
-])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("method", "sgd", "method"),
+        ("reward_dim", 7, "reward_dim"),
+        ("depth", 4, "depth"),
+        ("gamma", 1.5, "gamma"),
+        ("cagrad_c", 1.0, "cagrad_c"),
+        ("num_envs", 0, "num_envs"),
+        ("timesteps_per_update", 1, "timesteps_per_update"),
+        ("seed", -1, "seed"),
+        ("select_every", -1, "select_every"),
+        ("select_metric", "onr", "select_metric"),
+        ("psi_eta", -0.1, "psi_eta"),
+        ("psi_eta", float("nan"), "psi_eta"),
+    ],
+)
 def test_validate_names_the_field(field, value, match):
     with pytest.raises(ValueError, match=match):
         make_config(**{field: value})
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["train", "fruit-tree", "--method", "sgd"], "invalid choice: 'sgd'"),
-    (["train", "fruit-tree", "--seed", "abc"], "invalid int value: 'abc'"),
-    (["train", "fruit-tree", "--reward-dim", "9"], "reward_dim: expected 3, 4, 5, 6 for fruit-tree, got 9"),
-    (["train", "fruit-tree", "--gamma", "0"], "gamma: expected a value in (0, 1]"),
-    (["train", "pong"], "invalid choice: 'pong'"),
-    (["train"], "give an ENV"),
-    (["train", "--resume", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
-    (["eval", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
-    (["plot", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
-    (["train", "mo-ant", "--algo", "ppo"], "mo-ant has continuous actions, which ppo cannot train"),
-    (["eval", "x", "--episodes", "0"], "expected a positive integer"),
-    (["train", "fruit-tree", "--select-metric", "onr"], "invalid choice: 'onr'"),
-    (["eval", "x", "--agent", "worst"], "invalid choice: 'worst'"),
-    (["frobnicate"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["train", "fruit-tree", "--method", "sgd"], "invalid choice: 'sgd'"),
+        (["train", "fruit-tree", "--seed", "abc"], "invalid int value: 'abc'"),
+        (["train", "fruit-tree", "--reward-dim", "9"], "reward_dim: expected 3, 4, 5, 6 for fruit-tree, got 9"),
+        (["train", "fruit-tree", "--gamma", "0"], "gamma: expected a value in (0, 1]"),
+        (["train", "pong"], "invalid choice: 'pong'"),
+        (["train"], "give an ENV"),
+        (["train", "--resume", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
+        (["eval", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
+        (["plot", "/nonexistent/run"], "'/nonexistent/run' does not exist"),
+        (["train", "mo-ant", "--algo", "ppo"], "mo-ant has continuous actions, which ppo cannot train"),
+        (["eval", "x", "--episodes", "0"], "expected a positive integer"),
+        (["train", "fruit-tree", "--select-metric", "onr"], "invalid choice: 'onr'"),
+        (["eval", "x", "--agent", "worst"], "invalid choice: 'worst'"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
 def test_bad_input_is_a_clear_error(argv, message, capsys):
     assert _exit_code(argv) == 2
     err = capsys.readouterr().err
@@ -152,17 +165,41 @@ def test_existing_run_is_not_overwritten_silently(tmp_path, capsys):
 
 
 def test_console_entry_exits_non_zero_in_a_subprocess():
-    out = subprocess.run([sys.executable, "-m", "pcrl", "train", "fruit-tree", "--clip-eps", "-1"],
-                         capture_output=True, text=True, env=_env(), timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "pcrl", "train", "fruit-tree", "--clip-eps", "-1"],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=60,
+    )
     assert out.returncode == 2
     assert "clip_eps: expected > 0" in out.stderr
 
 
 def test_eval_and_plot_of_a_trained_run(tmp_path, capsys):
     run = tmp_path / "run"
-    argv = ["train", "fruit-tree", "--run-dir", str(run), "--reward-dim", "3", "--num-preference-samples", "2",
-            "--episodes-per-preference", "1", "--num-envs", "2", "--timesteps-per-update", "4",
-            "--hidden-units", "8", "--eval-resolution", "0.5", "--no-progress", "--no-plots"]
+    argv = [
+        "train",
+        "fruit-tree",
+        "--run-dir",
+        str(run),
+        "--reward-dim",
+        "3",
+        "--num-preference-samples",
+        "2",
+        "--episodes-per-preference",
+        "1",
+        "--num-envs",
+        "2",
+        "--timesteps-per-update",
+        "4",
+        "--hidden-units",
+        "8",
+        "--eval-resolution",
+        "0.5",
+        "--no-progress",
+        "--no-plots",
+    ]
     assert cli.main(argv) == 0
     other = tmp_path / "other"
     argv[argv.index(str(run))] = str(other)
@@ -199,7 +236,8 @@ def test_bench_reports_throughput(capsys):
 
 
 def test_toy_subcommand_dispatches_to_pcrl_toy():
-    out = subprocess.run([sys.executable, "-m", "pcrl", "toy", "--help"], capture_output=True, text=True,
-                         env=_env(), timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "pcrl", "toy", "--help"], capture_output=True, text=True, env=_env(), timeout=60
+    )
     assert out.returncode == 0, out.stderr
     assert "usage" in out.stdout.lower()

@@ -63,9 +63,14 @@ def ref_coeffs(method, J, p, v, lam=1.0, eps=1e-4, c=0.5, eta=0.0):
         u = ref_psi_grad(p, v)
         rho = c * np.sqrt(u @ G @ u)
         obj = lambda w: w @ G @ u + rho * np.sqrt(max(w @ G @ w, 1e-300))
-        res = scipy.optimize.minimize(obj, np.full(m, 1 / m), bounds=[(0, 1)] * m, method="SLSQP",
-                                      constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1}],
-                                      options={"ftol": 1e-15, "maxiter": 2000})
+        res = scipy.optimize.minimize(
+            obj,
+            np.full(m, 1 / m),
+            bounds=[(0, 1)] * m,
+            method="SLSQP",
+            constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1}],
+            options={"ftol": 1e-15, "maxiter": 2000},
+        )
         w = res.x
         return u + rho / np.sqrt(w @ G @ w) * w
     raise AssertionError(method)
@@ -289,8 +294,9 @@ def test_group_directions_equal_per_group_calls(method, B, sorted_ids):
             np.testing.assert_allclose(C[g], want, rtol=1e-12, atol=1e-14, err_msg=f"group {g}")
     for g in range(ng - 1):
         cols = groups == g
-        dg, cg = call(method, np.ascontiguousarray(J[:, cols]), P[g], V[g], lam=0.7, eps=1e-3, c=0.4,
-                      return_coeffs=True)
+        dg, cg = call(
+            method, np.ascontiguousarray(J[:, cols]), P[g], V[g], lam=0.7, eps=1e-3, c=0.4, return_coeffs=True
+        )
         scale = 1 + np.abs(cg).max()
         np.testing.assert_allclose(C[g], cg, rtol=0, atol=1e-12 * scale, err_msg=f"group {g}")
         np.testing.assert_allclose(d[cols], dg, rtol=1e-12 * scale, atol=1e-12 * scale, err_msg=f"group {g}")
@@ -423,27 +429,52 @@ BAD = [
     (lambda: pc.preco_direction(GOOD_J, GOOD_P, 1.0, with_nan(GOOD_V, 0)), "v: expected finite"),
     (lambda: pc.epo_direction(GOOD_J, GOOD_P, GOOD_V, -1e-3), "eps: expected"),
     (lambda: pc.cagrad_direction(GOOD_J, GOOD_P, GOOD_V, -0.1), "c: expected"),
-    (lambda: pc.group_directions("adam", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None]),
-     'method: expected one of "preco"'),
-    (lambda: pc.group_directions("ls", GOOD_J, np.zeros(9, np.int64), GOOD_P[None], None), "groups: expected shape (10,)"),
+    (
+        lambda: pc.group_directions("adam", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None]),
+        'method: expected one of "preco"',
+    ),
+    (
+        lambda: pc.group_directions("ls", GOOD_J, np.zeros(9, np.int64), GOOD_P[None], None),
+        "groups: expected shape (10,)",
+    ),
     (lambda: pc.group_directions("ls", GOOD_J, np.zeros(10), GOOD_P[None], None), "groups: expected an integer array"),
-    (lambda: pc.group_directions("ls", GOOD_J, np.arange(10), GOOD_P[None], None),
-     "groups: expected group ids in [0, 1), got 1 at column 1"),
+    (
+        lambda: pc.group_directions("ls", GOOD_J, np.arange(10), GOOD_P[None], None),
+        "groups: expected group ids in [0, 1), got 1 at column 1",
+    ),
     (lambda: pc.group_directions("ls", GOOD_J, -np.ones(10, np.int64), GOOD_P[None], None), "got -1 at column 0"),
-    (lambda: pc.group_directions("ls", GOOD_J, np.zeros(10, np.int64), GOOD_P[None, :2], None), "P: expected shape (G, 3)"),
-    (lambda: pc.group_directions("ls", GOOD_J, np.zeros(10, np.int64), np.array([[0.5, 0.6, 0.0]]), None),
-     "P[0]: expected a preference on the simplex"),
-    (lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], np.ones((2, 3))),
-     "V: expected shape (1, 3)"),
-    (lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], with_nan(GOOD_V[None], (0, 1))),
-     "V[0]: expected finite"),
-    (lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None], lam=-1.0),
-     "lam: expected"),
-    (lambda: pc.preco_direction(torch.ones(3, 4, requires_grad=True), GOOD_P, 1.0, GOOD_V), "J: expected an array-like"),
+    (
+        lambda: pc.group_directions("ls", GOOD_J, np.zeros(10, np.int64), GOOD_P[None, :2], None),
+        "P: expected shape (G, 3)",
+    ),
+    (
+        lambda: pc.group_directions("ls", GOOD_J, np.zeros(10, np.int64), np.array([[0.5, 0.6, 0.0]]), None),
+        "P[0]: expected a preference on the simplex",
+    ),
+    (
+        lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], np.ones((2, 3))),
+        "V: expected shape (1, 3)",
+    ),
+    (
+        lambda: pc.group_directions(
+            "preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], with_nan(GOOD_V[None], (0, 1))
+        ),
+        "V[0]: expected finite",
+    ),
+    (
+        lambda: pc.group_directions("preco", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None], lam=-1.0),
+        "lam: expected",
+    ),
+    (
+        lambda: pc.preco_direction(torch.ones(3, 4, requires_grad=True), GOOD_P, 1.0, GOOD_V),
+        "J: expected an array-like",
+    ),
     (lambda: pc.preco_direction(GOOD_J, GOOD_P, 1.0, GOOD_V, eta=-0.1), "eta: expected 0 (the eq. 44"),
     (lambda: pc.cagrad_direction(GOOD_J, GOOD_P, GOOD_V, 0.4, eta=float("inf")), "eta: expected"),
-    (lambda: pc.group_directions("epo", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None], eta=-1.0),
-     "eta: expected"),
+    (
+        lambda: pc.group_directions("epo", GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None], eta=-1.0),
+        "eta: expected",
+    ),
 ]
 
 
@@ -458,8 +489,14 @@ def test_bad_input_raises_value_error(index):
 # ---- the method registry and the generic direction entry ----
 
 # What each method reads, as the core's docs state it (directions.hpp).
-DOCUMENTED_PARAMS = {"preco": ("lam", "eta"), "ls": (), "sdmgrad": ("lam",), "epo": ("eps", "eta"),
-                     "cagrad": ("c", "eta"), "mgda": ()}
+DOCUMENTED_PARAMS = {
+    "preco": ("lam", "eta"),
+    "ls": (),
+    "sdmgrad": ("lam",),
+    "epo": ("eps", "eta"),
+    "cagrad": ("c", "eta"),
+    "mgda": (),
+}
 # Base scalars and a changed value of each that moves d of a method that reads it (eps = 2.5 > 1 - CS
 # always selects EPO's MGDA mode; eta > 0 selects eq. 38).
 BASE_PARAMS = dict(lam=1.0, eps=1e-4, c=0.5, eta=0.0)
@@ -476,8 +513,12 @@ def test_methods_lists_the_registry_in_documented_order():
 @pytest.mark.parametrize("method", ["preco", "ls", "sdmgrad", "epo", "cagrad", "mgda"])
 def test_method_info_matches_the_documented_params(method):
     info = pc.method_info(method)
-    assert info == {"name": method, "uses_preference": method != "mgda",
-                    "uses_values": method in ("preco", "epo", "cagrad"), "params": DOCUMENTED_PARAMS[method]}
+    assert info == {
+        "name": method,
+        "uses_preference": method != "mgda",
+        "uses_values": method in ("preco", "epo", "cagrad"),
+        "params": DOCUMENTED_PARAMS[method],
+    }
     assert isinstance(info["params"], tuple)
 
 
@@ -520,8 +561,9 @@ def per_method(method, J, p, v, lam, eps, c, eta, return_coeffs):
 def test_direction_equals_the_per_method_function_bitwise(method, dtype, seed):
     J, p, v = instance(seed + 300, B=50 + 4000 * (seed % 3))
     J = J.astype(dtype)
-    scalars = dict(lam=0.2 + 0.4 * (seed % 3), eps=[1e-4, 0.3, 2.5][seed % 3], c=0.1 + 0.2 * (seed % 4),
-                   eta=[0.0, 0.1][seed % 2])
+    scalars = dict(
+        lam=0.2 + 0.4 * (seed % 3), eps=[1e-4, 0.3, 2.5][seed % 3], c=0.1 + 0.2 * (seed % 4), eta=[0.0, 0.1][seed % 2]
+    )
     d, c = pc.direction(method, J, p, v, **scalars, return_coeffs=True)
     d_ref, c_ref = per_method(method, J, p, v, **scalars, return_coeffs=True)
     assert d.dtype == d_ref.dtype == dtype and c.dtype == np.float64
@@ -572,16 +614,21 @@ def test_direction_does_not_copy_j(dtype):
     assert peak < 0.5 * J.nbytes, peak
 
 
-@pytest.mark.parametrize("func", [lambda name: pc.method_info(name),
-                                  lambda name: pc.direction(name, GOOD_J, GOOD_P, GOOD_V),
-                                  lambda name: pc.group_directions(name, GOOD_J, np.zeros(10, np.int64), GOOD_P[None],
-                                                                   GOOD_V[None])])
+@pytest.mark.parametrize(
+    "func",
+    [
+        lambda name: pc.method_info(name),
+        lambda name: pc.direction(name, GOOD_J, GOOD_P, GOOD_V),
+        lambda name: pc.group_directions(name, GOOD_J, np.zeros(10, np.int64), GOOD_P[None], GOOD_V[None]),
+    ],
+)
 @pytest.mark.parametrize("name", ["adam", "PreCo", ""])
 def test_unknown_method_names_list_the_valid_ones(func, name):
     with pytest.raises(ValueError) as info:
         func(name)
-    assert str(info.value) == ('method: expected one of "preco", "ls", "sdmgrad", "epo", "cagrad", "mgda", '
-                               f'got "{name}"')
+    assert str(info.value) == (
+        f'method: expected one of "preco", "ls", "sdmgrad", "epo", "cagrad", "mgda", got "{name}"'
+    )
 
 
 TRANSPOSED = "J: expected an m x B array with one row per objective (m = 3, {}), got 10 x 3; pass J.T"

@@ -9,9 +9,9 @@ import torch
 import pcrl_core
 from pcrl import evaluate as ev
 from pcrl.agent import Agent
-from pcrl.loading import load
 from pcrl.algos.networks import Actor, Critic
 from pcrl.config import make_config
+from pcrl.loading import load
 from pcrl.plots import reacher_tip_xy
 
 #: Depth-6 leaves of the reference Fruit-Tree (MO-Gymnasium's table), 6 nutrients each.
@@ -59,8 +59,8 @@ def test_episode_mean_and_discount():
     config = make_config(reward_dim=3, eval_envs=3, eval_gamma=0.5)
     prefs = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     values = ev.rollout_values(policy, lambda n: ev_make(config, n), prefs, episodes=2, gamma=0.5, num_envs=3)
-    np.testing.assert_allclose(values[0], 0.5 ** 5 * _leaf(32, 3), atol=1e-6)  # R then L x5: leaf 100000b
-    np.testing.assert_allclose(values[1], 0.5 ** 5 * _leaf(0, 3), atol=1e-6)
+    np.testing.assert_allclose(values[0], 0.5**5 * _leaf(32, 3), atol=1e-6)  # R then L x5: leaf 100000b
+    np.testing.assert_allclose(values[1], 0.5**5 * _leaf(0, 3), atol=1e-6)
     assert calls["n"] >= 6
 
 
@@ -97,7 +97,7 @@ def test_reference_points():
     reacher = make_config(env="mo-reacher", max_episode_steps=250)
     np.testing.assert_allclose(ev.reference_point(reacher), np.full(4, -0.4 * 250))
     reacher.eval_gamma = 0.99
-    np.testing.assert_allclose(ev.reference_point(reacher), np.full(4, -0.4 * (1 - 0.99 ** 250) / 0.01))
+    np.testing.assert_allclose(ev.reference_point(reacher), np.full(4, -0.4 * (1 - 0.99**250) / 0.01))
 
 
 def test_onr_across_runs():
@@ -130,13 +130,16 @@ def test_agent_act_shapes_and_broadcast():
     assert set(np.unique(sampled)) <= {0, 1}
 
 
-@pytest.mark.parametrize("bad,match", [
-    (np.array([0.5, 0.5]), "expected 3 entries"),
-    (np.array([0.5, 0.6, -0.1]), "non-negative"),
-    (np.array([0.5, 0.6, 0.1]), "summing to 1"),
-    (np.array([np.nan, 0.5, 0.5]), "finite"),
-    (np.full((3, 3), 1 / 3), "one per observation"),
-])
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        (np.array([0.5, 0.5]), "expected 3 entries"),
+        (np.array([0.5, 0.6, -0.1]), "non-negative"),
+        (np.array([0.5, 0.6, 0.1]), "summing to 1"),
+        (np.array([np.nan, 0.5, 0.5]), "finite"),
+        (np.full((3, 3), 1 / 3), "one per observation"),
+    ],
+)
 def test_agent_rejects_bad_preferences(bad, match):
     with pytest.raises(ValueError, match=match):
         _agent().act(np.zeros((2, 2)), bad)
@@ -193,26 +196,39 @@ def test_pcrl_load_is_lazy_and_loads_a_run(tmp_path):
     import pcrl
     from pcrl.algos.ppo import Trainer
 
-    config = make_config(reward_dim=3, num_preference_samples=2, episodes_per_preference=1, num_envs=2,
-                         timesteps_per_update=4, hidden_units=8, progress=False)
+    config = make_config(
+        reward_dim=3,
+        num_preference_samples=2,
+        episodes_per_preference=1,
+        num_envs=2,
+        timesteps_per_update=4,
+        hidden_units=8,
+        progress=False,
+    )
     trainers = []
-    result = pcrl.train(config, tmp_path, evaluate=False, plots=False,
-                        trainer=lambda c: trainers.append(Trainer(c)) or trainers[-1])
+    result = pcrl.train(
+        config, tmp_path, evaluate=False, plots=False, trainer=lambda c: trainers.append(Trainer(c)) or trainers[-1]
+    )
     trainer = trainers[0]
     assert result.metrics is None and result.run_dir == tmp_path
     agent = pcrl.load(tmp_path)
     obs = np.array([0, 0])
     p = np.array([0.2, 0.3, 0.5])
-    assert agent.act(obs, p) == int(torch.softmax(trainer.actor(torch.zeros(1, 2), torch.as_tensor(p[None], dtype=torch.float32)), -1).argmax())
+    assert agent.act(obs, p) == int(
+        torch.softmax(trainer.actor(torch.zeros(1, 2), torch.as_tensor(p[None], dtype=torch.float32)), -1).argmax()
+    )
 
 
-@pytest.mark.parametrize("stochastic,episodes,resolution,stem", [
-    (False, None, None, "eval"),
-    (False, 1, 0.1, "eval"),
-    (True, 10, None, "eval-stochastic-e10-r0.1"),
-    (False, 3, None, "eval-mode-e3-r0.1"),
-    (False, None, 0.25, "eval-mode-e1-r0.25"),
-])
+@pytest.mark.parametrize(
+    "stochastic,episodes,resolution,stem",
+    [
+        (False, None, None, "eval"),
+        (False, 1, 0.1, "eval"),
+        (True, 10, None, "eval-stochastic-e10-r0.1"),
+        (False, 3, None, "eval-mode-e3-r0.1"),
+        (False, None, 0.25, "eval-mode-e1-r0.25"),
+    ],
+)
 def test_eval_stem_names_other_protocols(stochastic, episodes, resolution, stem):
     assert ev.eval_stem(make_config(), stochastic, episodes, resolution) == stem
 

@@ -20,12 +20,33 @@ DEPTHS = (5, 6, 7)
 # Exact HV of the non-dominated leaves (first k nutrients, undiscounted, reference = origin),
 # as moocore / pygmo / pymoo give them (reference notes, table 1.1).
 KNOWN_HV = {
-    (5, 3): 235.707290, (5, 4): 669.122569, (5, 5): 2540.447719, (5, 6): 8808.418720,
-    (6, 3): 262.878852, (6, 4): 1168.798075, (6, 5): 3459.622158, (6, 6): 12575.873297,
-    (7, 3): 309.825541, (7, 4): 1384.028883, (7, 5): 5391.782917, (7, 6): 17665.284404,
+    (5, 3): 235.707290,
+    (5, 4): 669.122569,
+    (5, 5): 2540.447719,
+    (5, 6): 8808.418720,
+    (6, 3): 262.878852,
+    (6, 4): 1168.798075,
+    (6, 5): 3459.622158,
+    (6, 6): 12575.873297,
+    (7, 3): 309.825541,
+    (7, 4): 1384.028883,
+    (7, 5): 5391.782917,
+    (7, 6): 17665.284404,
 }
-KNOWN_ND = {(5, 3): 13, (5, 4): 24, (5, 5): 30, (5, 6): 32, (6, 3): 24, (6, 4): 48, (6, 5): 59,
-            (6, 6): 64, (7, 3): 29, (7, 4): 70, (7, 5): 106, (7, 6): 128}
+KNOWN_ND = {
+    (5, 3): 13,
+    (5, 4): 24,
+    (5, 5): 30,
+    (5, 6): 32,
+    (6, 3): 24,
+    (6, 4): 48,
+    (6, 5): 59,
+    (6, 6): 64,
+    (7, 3): 29,
+    (7, 4): 70,
+    (7, 5): 106,
+    (7, 6): 128,
+}
 
 
 def reference(depth: int) -> gym.Env:
@@ -156,8 +177,15 @@ def test_registered_ids_and_import_pcrl():
 
 def test_docstring_sections():
     doc = FruitTreeEnv.__doc__
-    for section in ("## Description", "## Observation Space", "## Action Space", "## Reward Space",
-                    "## Starting State", "## Episode Termination", "## Version History"):
+    for section in (
+        "## Description",
+        "## Observation Space",
+        "## Action Space",
+        "## Reward Space",
+        "## Starting State",
+        "## Episode Termination",
+        "## Version History",
+    ):
         assert section in doc, section
 
 

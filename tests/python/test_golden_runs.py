@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from golden_runs import CASES, DATA, run_case
 
 GOLDEN = json.loads(DATA.read_text())

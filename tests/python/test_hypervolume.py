@@ -254,9 +254,7 @@ def test_non_dominated_keeps_first_duplicate():
 
 def test_contributions_are_exclusive_volumes():
     p = np.array([[1.0, 3.0], [2.0, 2.0], [2.0, 2.0], [3.0, 1.0], [0.5, 0.5], [4.0, -1.0]])
-    np.testing.assert_array_equal(
-        pcrl_core.hv_contributions(p, np.zeros(2)), [1.0, 0.0, 0.0, 1.0, 0.0, 0.0]
-    )
+    np.testing.assert_array_equal(pcrl_core.hv_contributions(p, np.zeros(2)), [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
     for seed in range(4):
         rng = np.random.default_rng(seed)
         q = simplex_front(rng, 15, 5)

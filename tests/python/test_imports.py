@@ -28,10 +28,13 @@ def _graph() -> dict[str, set[str]]:
             elif isinstance(node, ast.ImportFrom):
                 base = node.module or ""
                 if node.level:
-                    base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+                    base = ".".join(
+                        package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else [])
+                    )
                 # `from pkg import sub` imports the module pkg.sub; `from mod import name` imports mod.
-                targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
-                           for alias in node.names]
+                targets = [
+                    f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base for alias in node.names
+                ]
             for target in targets:
                 if target in modules and target != name:
                     graph[name].add(target)
@@ -47,7 +50,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(node)
         for nxt in sorted(graph[node]):
             if state.get(nxt) == 1:
-                return stack[stack.index(nxt):] + [nxt]
+                return stack[stack.index(nxt) :] + [nxt]
             if nxt not in state:
                 found = visit(nxt)
                 if found:
@@ -75,11 +78,19 @@ def test_python_layer_has_no_import_cycle():
     assert _cycle(graph) is None, " -> ".join(_cycle(graph))
 
 
-@pytest.mark.parametrize("low,high", [
-    ("pcrl.envs.profiles", "pcrl.config"), ("pcrl.registry", "pcrl.algos.ppo"), ("pcrl.evaluate", "pcrl.run"),
-    ("pcrl.agent", "pcrl.algos.ppo"), ("pcrl.config", "pcrl.run"), ("pcrl.algos.ppo", "pcrl.run"),
-    ("pcrl.seeding", "pcrl.algos.ppo"), ("pcrl.plots", "pcrl.cli"),
-])
+@pytest.mark.parametrize(
+    "low,high",
+    [
+        ("pcrl.envs.profiles", "pcrl.config"),
+        ("pcrl.registry", "pcrl.algos.ppo"),
+        ("pcrl.evaluate", "pcrl.run"),
+        ("pcrl.agent", "pcrl.algos.ppo"),
+        ("pcrl.config", "pcrl.run"),
+        ("pcrl.algos.ppo", "pcrl.run"),
+        ("pcrl.seeding", "pcrl.algos.ppo"),
+        ("pcrl.plots", "pcrl.cli"),
+    ],
+)
 def test_lower_layers_do_not_import_higher_ones(low, high):
     graph = _graph()
     reach, todo = set(), [low]
@@ -100,12 +111,26 @@ def _env_name_comparisons(path: Path) -> list[str]:
         if not isinstance(node, ast.Compare):
             continue
         operands = [node.left, *node.comparators]
-        names = [o for o in operands if (isinstance(o, (ast.Name, ast.Attribute))
-                                         and (o.id if isinstance(o, ast.Name) else o.attr).endswith("env"))
-                 or (isinstance(o, ast.Call) and getattr(o.func, "id", "") == "getattr" and len(o.args) > 1
-                     and getattr(o.args[1], "value", None) == "env")]
-        consts = [c.value for o in operands for c in ([o] if isinstance(o, ast.Constant) else
-                  getattr(o, "elts", [])) if isinstance(c, ast.Constant)]
+        names = [
+            o
+            for o in operands
+            if (
+                isinstance(o, (ast.Name, ast.Attribute))
+                and (o.id if isinstance(o, ast.Name) else o.attr).endswith("env")
+            )
+            or (
+                isinstance(o, ast.Call)
+                and getattr(o.func, "id", "") == "getattr"
+                and len(o.args) > 1
+                and getattr(o.args[1], "value", None) == "env"
+            )
+        ]
+        consts = [
+            c.value
+            for o in operands
+            for c in ([o] if isinstance(o, ast.Constant) else getattr(o, "elts", []))
+            if isinstance(c, ast.Constant)
+        ]
         if names and any(value in PROFILES for value in consts):
             found.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno}")
     return found
@@ -113,16 +138,22 @@ def _env_name_comparisons(path: Path) -> list[str]:
 
 def test_no_env_name_branches_outside_the_profiles():
     # Env facts live in the env profiles (pcrl.envs.profiles): code elsewhere asks the profile, never the name.
-    found = [hit for path in sorted(PACKAGE.rglob("*.py")) if path.name != "profiles.py"
-             for hit in _env_name_comparisons(path)]
+    found = [
+        hit
+        for path in sorted(PACKAGE.rglob("*.py"))
+        if path.name != "profiles.py"
+        for hit in _env_name_comparisons(path)
+    ]
     assert not found, "branches on an env name (put the fact in its EnvProfile instead): " + ", ".join(found)
 
 
 def test_the_env_name_check_finds_a_branch(tmp_path):
     bad = PACKAGE / "_probe_env_branch.py"
     try:
-        bad.write_text('def f(config, env):\n    return (config.env == "fruit-tree" or env in ("mo-reacher",)\n'
-                       '            or getattr(config, "env", None) != "mo-ant")\n')
+        bad.write_text(
+            'def f(config, env):\n    return (config.env == "fruit-tree" or env in ("mo-reacher",)\n'
+            '            or getattr(config, "env", None) != "mo-ant")\n'
+        )
         assert len(_env_name_comparisons(bad)) == 3
     finally:
         bad.unlink()

@@ -28,8 +28,18 @@ from pcrl.run import train
 #: a trust region 10x Table 13's (0.001), a larger step (Table 13: 3e-4) and more entropy (pcrl's
 #: preset: 0.3), so that the agent moves that far in 240 updates. Seeds 0-3 of this budget reached
 #: HV 153-212 and CS 0.86-0.93 (PreCo and LS) against the floor's HV ~44 and CS ~0.80.
-SHORT = dict(env="fruit-tree", reward_dim=3, num_preference_samples=500, episodes_per_preference=8,
-             hidden_units=64, clip_eps=0.01, lr=1e-3, entropy_coef=0.5, checkpoint_every=10 ** 6, progress=False)
+SHORT = dict(
+    env="fruit-tree",
+    reward_dim=3,
+    num_preference_samples=500,
+    episodes_per_preference=8,
+    hidden_units=64,
+    clip_eps=0.01,
+    lr=1e-3,
+    entropy_coef=0.5,
+    checkpoint_every=10**6,
+    progress=False,
+)
 
 #: How clearly the agent must beat the floor: HV by this factor, CS by this margin.
 HV_FACTOR = 2.0
@@ -41,7 +51,7 @@ def floor() -> dict[str, float]:
     """HV and CS of the uniformly random policy on the test grid (its exact expected values)."""
     config = make_config(**SHORT)
     leaves = config.profile.leaves(config)
-    assert leaves.shape == (2 ** config.depth, 3)
+    assert leaves.shape == (2**config.depth, 3)
     prefs = np.asarray(pcrl_core.preference_grid(3, config.eval_resolution))
     mean = leaves.mean(axis=0)
     cs = float(np.mean(prefs @ mean / (np.linalg.norm(prefs, axis=1) * np.linalg.norm(mean))))
@@ -52,8 +62,10 @@ def floor() -> dict[str, float]:
     sampled = evaluate(lambda obs, p: rng.integers(2, size=obs.shape[0]), config, episodes=1000).metrics
     assert sampled["eval/cosine_similarity"] == pytest.approx(exact["cs"], abs=0.005)
     assert exact["hv"] <= sampled["eval/hypervolume"] <= 1.25 * exact["hv"]
-    return {"hv": max(exact["hv"], sampled["eval/hypervolume"]),
-            "cs": max(exact["cs"], sampled["eval/cosine_similarity"])}
+    return {
+        "hv": max(exact["hv"], sampled["eval/hypervolume"]),
+        "cs": max(exact["cs"], sampled["eval/cosine_similarity"]),
+    }
 
 
 @pytest.mark.parametrize("method", ["preco", "ls"])

@@ -104,8 +104,12 @@ def test_matches_scipy_slsqp(seed):
     G, u, lam = random_instance(500 + seed)
     m = len(G)
     res = scipy.optimize.minimize(
-        lambda w: f(G, u, lam, w), np.full(m, 1 / m), jac=lambda w: 2 * G @ w + 2 * lam * G @ u,
-        bounds=[(0, 1)] * m, constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1}], method="SLSQP",
+        lambda w: f(G, u, lam, w),
+        np.full(m, 1 / m),
+        jac=lambda w: 2 * G @ w + 2 * lam * G @ u,
+        bounds=[(0, 1)] * m,
+        constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1}],
+        method="SLSQP",
         options={"ftol": 1e-15, "maxiter": 1000},
     )
     r = pc.min_norm(G, u, lam)
@@ -120,7 +124,8 @@ DEGENERATE = {
     "duplicated": np.array([[1.0, 0, 2], [0, 1, -1], [1, 0, 2], [0, 1, -1], [2, 2, 2]]),
     "rank_one_m6": np.outer([1.0, 0.5, -0.2, 2.0, -1.0, 0.7], [0.3, -1.0, 2.0, 0.5]),
     "fewer_columns_than_objectives": np.random.default_rng(0).normal(size=(6, 2)),
-    "nearly_collinear": np.outer([1.0, 2.0, 3.0], [1.0, -2.0, 0.5]) + 1e-7 * np.random.default_rng(1).normal(size=(3, 3)),
+    "nearly_collinear": np.outer([1.0, 2.0, 3.0], [1.0, -2.0, 0.5])
+    + 1e-7 * np.random.default_rng(1).normal(size=(3, 3)),
 }
 
 

@@ -80,7 +80,8 @@ def test_notes_name_the_reference_point_caveat():
 def test_paper_result_for_a_run_config_checks_the_papers_settings():
     from pcrl.config import make_config
 
-    assert paper.paper_result_for(make_config(reward_dim=5, method="preco")) == paper.paper_result("fruit-tree", 5,
-                                                                                                   "preco")
+    assert paper.paper_result_for(make_config(reward_dim=5, method="preco")) == paper.paper_result(
+        "fruit-tree", 5, "preco"
+    )
     # The paper's Fruit-Tree is depth 6: a depth-5 run has no paper number.
     assert paper.paper_result_for(make_config(reward_dim=5, depth=5, method="preco")) is None

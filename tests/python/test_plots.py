@@ -17,8 +17,9 @@ from pcrl.loading import read_config
 from pcrl.oracles import oracle_leaves
 
 
-def synthetic_run(run: Path, reward_dim: int = 3, resolution: float = 0.1, select: bool = False,
-                  kind: str = "aligned") -> tuple[np.ndarray, np.ndarray]:
+def synthetic_run(
+    run: Path, reward_dim: int = 3, resolution: float = 0.1, select: bool = False, kind: str = "aligned"
+) -> tuple[np.ndarray, np.ndarray]:
     """A run directory without training: config.json, an eval.json whose values are one perfect policy's leaves,
     and metrics.jsonl with ten round records (and selection records with ``select``)."""
     config = make_config(reward_dim=reward_dim, eval_resolution=resolution, select_every=5 if select else 0)
@@ -27,24 +28,42 @@ def synthetic_run(run: Path, reward_dim: int = 3, resolution: float = 0.1, selec
     leaves = config.profile.leaves(config)
     prefs = np.asarray(pcrl_core.preference_grid(reward_dim, resolution))
     values = leaves[oracle_leaves(leaves, prefs, (kind,))[kind]]
-    metrics = compute_metrics(prefs, values, config.profile.reference_point(config),
-                              config.profile.best_hypervolume(config))
+    metrics = compute_metrics(
+        prefs, values, config.profile.reference_point(config), config.profile.best_hypervolume(config)
+    )
     metrics.update({"eval/episodes_per_preference": 1, "eval/stochastic": False})
     write_eval(run, EvalResult(prefs=prefs, values=values, metrics=metrics))
     lines = []
     for r in range(10):
-        lines.append({"round": r, "steps": 1200 * (r + 1), "updates": 12 * (r + 1), "lam": 1.0 + 0.4 * r,
-                      "train/entropy": 0.69 - 0.01 * r, "train/critic_loss": 60.0 / (r + 1),
-                      "train/mean_discounted_return": [3.0 + 0.1 * r + 0.2 * i for i in range(reward_dim)]})
+        lines.append(
+            {
+                "round": r,
+                "steps": 1200 * (r + 1),
+                "updates": 12 * (r + 1),
+                "lam": 1.0 + 0.4 * r,
+                "train/entropy": 0.69 - 0.01 * r,
+                "train/critic_loss": 60.0 / (r + 1),
+                "train/mean_discounted_return": [3.0 + 0.1 * r + 0.2 * i for i in range(reward_dim)],
+            }
+        )
         if select and r % 5 == 4:
-            lines.append({"select/round": r, "select/steps": 1200 * (r + 1), "select/score": 100.0 + r,
-                          "select/improved": True, "select/hypervolume": 100.0 + r,
-                          "select/cosine_similarity": 0.8 + 0.01 * r})
+            lines.append(
+                {
+                    "select/round": r,
+                    "select/steps": 1200 * (r + 1),
+                    "select/score": 100.0 + r,
+                    "select/improved": True,
+                    "select/hypervolume": 100.0 + r,
+                    "select/cosine_similarity": 0.8 + 0.01 * r,
+                }
+            )
     lines.append(dict(metrics))
     (run / pio.METRICS_FILE).write_text("".join(json.dumps(line) + "\n" for line in lines))
     if select:
-        pio.atomic_write_json(run / pio.BEST_JSON, {"round": 9, "steps": 12000, "updates": 120, "metric": "hv",
-                                                   "score": 109.0, "metrics": metrics})
+        pio.atomic_write_json(
+            run / pio.BEST_JSON,
+            {"round": 9, "steps": 12000, "updates": 120, "metric": "hv", "score": 109.0, "metrics": metrics},
+        )
     return prefs, values
 
 
@@ -90,8 +109,15 @@ def test_values_3d_has_front_rays_and_a_legend_for_every_colour(tmp_path, captur
     assert any(t.startswith("Pareto front (24 non-dominated leaves") for t in texts)
     assert f"reached values v(p), all {len(prefs)} test preferences" in texts
     rays = [t for t in texts if t.startswith("p = [")]
-    assert rays == ["p = [1, 0, 0]", "p = [0, 1, 0]", "p = [0, 0, 1]", "p = [0.5, 0.5, 0]", "p = [0.5, 0, 0.5]",
-                    "p = [0, 0.5, 0.5]", "p = [0.3, 0.3, 0.4]"]
+    assert rays == [
+        "p = [1, 0, 0]",
+        "p = [0, 1, 0]",
+        "p = [0, 0, 1]",
+        "p = [0.5, 0.5, 0]",
+        "p = [0.5, 0, 0.5]",
+        "p = [0, 0.5, 0.5]",
+        "p = [0.3, 0.3, 0.4]",
+    ]
     # Each ray is a dashed line from the origin along its p; its star is the value reached for that p.
     ax = fig.axes[0]
     dashed = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
@@ -139,6 +165,7 @@ def test_pareto_front_is_the_leaves_for_fruit_tree_and_the_best_found_elsewhere(
     leaves = config.profile.leaves(config)
     assert len(front) == len(pcrl_core.non_dominated(np.ascontiguousarray(leaves))) == 24
     assert "leaves" in label
+
     # Without leaves: the non-dominated reached values.
     class NoLeaves:
         pass
@@ -164,8 +191,11 @@ def test_controllability_is_a_simplex_map_for_three_objectives_and_a_histogram_o
             assert len(mesh) == 1
             np.testing.assert_allclose(mesh[0].get_array(), cos)
             assert any(ax.get_label() == "<colorbar>" for ax in fig.axes)
-            assert {t.get_text() for t in ax.texts} == {"all weight on Protein", "all weight on Carbs",
-                                                        "all weight on Fats"}
+            assert {t.get_text() for t in ax.texts} == {
+                "all weight on Protein",
+                "all weight on Carbs",
+                "all weight on Fats",
+            }
         else:
             ax = fig.axes[0]
             counts = [p.get_height() for p in ax.patches if p.get_fill()]
@@ -179,13 +209,24 @@ def test_training_curves_show_selection_entropy_lambda_returns(tmp_path, capture
     run = tmp_path / "run"
     synthetic_run(run, select=True)
     final = json.loads((run / "eval.json").read_text())
-    plots.plot_training(pio.read_metrics(run), ["Protein", "Carbs", "Fats"], run, "t", final=final,
-                        best_hv=final["eval/best_hypervolume"])
+    plots.plot_training(
+        pio.read_metrics(run),
+        ["Protein", "Carbs", "Fats"],
+        run,
+        "t",
+        final=final,
+        best_hv=final["eval/best_hypervolume"],
+    )
     fig = captured["training.png"]
     titles = [ax.get_title() for ax in fig.axes]
-    assert titles[:6] == ["hypervolume (test grid)", "cosine similarity (test grid)", "policy entropy",
-                          "lambda (weight of the similarity term)", "training returns per objective",
-                          "critic loss"]
+    assert titles[:6] == [
+        "hypervolume (test grid)",
+        "cosine similarity (test grid)",
+        "policy entropy",
+        "lambda (weight of the similarity term)",
+        "training returns per objective",
+        "critic loss",
+    ]
     hv = fig.axes[0].get_lines()[0]
     np.testing.assert_array_equal(hv.get_xdata(), [6000, 12000])
     np.testing.assert_array_equal(hv.get_ydata(), [104.0, 109.0])

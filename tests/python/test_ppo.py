@@ -15,11 +15,11 @@ import pytest
 import torch
 
 import pcrl_core
+from pcrl import io as pio
 from pcrl.algos import ppo
 from pcrl.algos.baselines import entropy_augmented_rewards, pdmorl_style_direction
 from pcrl.algos.buffers import RolloutBuffer, compute_gae
 from pcrl.algos.networks import Actor, Critic, ObsTransform
-from pcrl import io as pio
 from pcrl.config import make_config
 from pcrl.registry import METHOD_NAMES as METHODS
 from pcrl.run import train
@@ -28,9 +28,26 @@ from pcrl.seeding import derive_seed
 REPO = Path(__file__).resolve().parents[2]
 
 #: A tiny Fruit-Tree budget: 2 envs x 2 rounds x 2 episodes, a small network.
-TINY = ["--reward-dim", "3", "--num-preference-samples", "4", "--episodes-per-preference", "2",
-        "--num-envs", "2", "--timesteps-per-update", "6", "--hidden-units", "16", "--hidden-layers", "2",
-        "--eval-resolution", "0.5", "--no-progress", "--no-plots"]
+TINY = [
+    "--reward-dim",
+    "3",
+    "--num-preference-samples",
+    "4",
+    "--episodes-per-preference",
+    "2",
+    "--num-envs",
+    "2",
+    "--timesteps-per-update",
+    "6",
+    "--hidden-units",
+    "16",
+    "--hidden-layers",
+    "2",
+    "--eval-resolution",
+    "0.5",
+    "--no-progress",
+    "--no-plots",
+]
 
 
 def _env() -> dict[str, str]:
@@ -63,8 +80,13 @@ def test_compute_gae_matches_scalar_loop(seed):
     terminated = rng.random((T, N)) < 0.2
     ended = terminated | (rng.random((T, N)) < 0.2)
     for gamma, lam in ((0.99, 1.0), (0.9, 0.95), (1.0, 0.0)):
-        adv, ret = compute_gae(*(torch.as_tensor(a) for a in (rewards, values, next_values)),
-                               torch.as_tensor(terminated), torch.as_tensor(ended), gamma, lam)
+        adv, ret = compute_gae(
+            *(torch.as_tensor(a) for a in (rewards, values, next_values)),
+            torch.as_tensor(terminated),
+            torch.as_tensor(ended),
+            gamma,
+            lam,
+        )
         want = _reference_gae(rewards, values, next_values, terminated, ended, gamma, lam)
         np.testing.assert_allclose(adv.numpy(), want, atol=1e-12, err_msg=f"seed={seed} gamma={gamma} lam={lam}")
         np.testing.assert_allclose(ret.numpy(), want + values, atol=1e-12, err_msg=f"seed={seed}")
@@ -86,7 +108,15 @@ def test_gae_lambda_one_is_return_minus_value():
 def test_compute_gae_rejects_bad_shapes_and_does_not_mutate():
     r = torch.zeros(4, 2, 3)
     with pytest.raises(ValueError, match="rewards/values/next_values"):
-        compute_gae(r, torch.zeros(4, 2, 2), r, torch.zeros(4, 2, dtype=torch.bool), torch.zeros(4, 2, dtype=torch.bool), 0.9, 1.0)
+        compute_gae(
+            r,
+            torch.zeros(4, 2, 2),
+            r,
+            torch.zeros(4, 2, dtype=torch.bool),
+            torch.zeros(4, 2, dtype=torch.bool),
+            0.9,
+            1.0,
+        )
     with pytest.raises(ValueError, match="terminated/ended"):
         compute_gae(r, r, r, torch.zeros(4, dtype=torch.bool), torch.zeros(4, 2, dtype=torch.bool), 0.9, 1.0)
     rewards = torch.randn(4, 2, 3, generator=torch.Generator().manual_seed(0))
@@ -104,13 +134,29 @@ def test_buffer_batch_drops_invalid_steps_and_bootstraps_truncation():
 
     ones = torch.ones(2)
     # Step 0: env 0 truncates (bootstrap v(next)=5), env 1 continues.
-    buffer.add(torch.tensor([[1.0], [2.0]]), torch.ones(2, 1), torch.tensor([0, 1]), ones,
-               torch.tensor([[1.0], [1.0]]), torch.tensor([[5.0], [3.0]]), torch.tensor([False, False]),
-               torch.tensor([True, False]), torch.tensor([True, True]))
+    buffer.add(
+        torch.tensor([[1.0], [2.0]]),
+        torch.ones(2, 1),
+        torch.tensor([0, 1]),
+        ones,
+        torch.tensor([[1.0], [1.0]]),
+        torch.tensor([[5.0], [3.0]]),
+        torch.tensor([False, False]),
+        torch.tensor([True, False]),
+        torch.tensor([True, True]),
+    )
     # Step 1: env 0 is past its budget (invalid), env 1 terminates.
-    buffer.add(torch.tensor([[0.0], [3.0]]), torch.ones(2, 1), torch.tensor([0, 0]), ones,
-               torch.tensor([[7.0], [2.0]]), torch.tensor([[0.0], [9.0]]), torch.tensor([False, True]),
-               torch.tensor([False, True]), torch.tensor([False, True]))
+    buffer.add(
+        torch.tensor([[0.0], [3.0]]),
+        torch.ones(2, 1),
+        torch.tensor([0, 0]),
+        ones,
+        torch.tensor([[7.0], [2.0]]),
+        torch.tensor([[0.0], [9.0]]),
+        torch.tensor([False, True]),
+        torch.tensor([False, True]),
+        torch.tensor([False, True]),
+    )
     batch = buffer.batch(ConstantCritic(), gamma=0.5, lam=1.0)
     assert batch.obs.shape[0] == 3
     assert batch.env_index.tolist() == [0, 1, 1]
@@ -132,9 +178,7 @@ def test_fruit_tree_path_features_by_hand():
     assert t.out_dim == 7
     # Root: no action yet. (3, 5): 5 = 101b, so right, left, right. Leaf 58 = 111010b.
     out = t(torch.tensor([[0.0, 0.0], [3.0, 5.0], [6.0, 58.0]]))
-    want = torch.tensor([[0.0, 0, 0, 0, 0, 0, 0],
-                         [0.5, 1, -1, 1, 0, 0, 0],
-                         [1.0, 1, 1, 1, -1, 1, -1]])
+    want = torch.tensor([[0.0, 0, 0, 0, 0, 0, 0], [0.5, 1, -1, 1, 0, 0, 0], [1.0, 1, 1, 1, -1, 1, -1]])
     torch.testing.assert_close(out, want)
 
 
@@ -214,15 +258,25 @@ def test_pdmorl_style_direction_matches_numpy(seed):
     for b in range(B):
         p, v = P[groups[b]], V[groups[b]]
         nv, npn = np.linalg.norm(v), np.linalg.norm(p)
-        cos_grad = p / (npn * nv) - (p @ v) * v / (npn * nv ** 3)
+        cos_grad = p / (npn * nv) - (p @ v) * v / (npn * nv**3)
         want[b] = J[:, b] @ (p + 0.7 * nv * cos_grad)
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12, err_msg=f"seed={seed}")
 
 
-@pytest.mark.parametrize("method,norm,eta", [("preco", "none", 0.0), ("sdmgrad", "none", 0.0), ("epo", "none", 0.0),
-                                             ("cagrad", "none", 0.0), ("ls", "none", 0.0), ("mgda", "none", 0.0),
-                                             ("capql-style", "none", 0.0), ("preco", "group", 0.0),
-                                             ("preco", "none", 0.1)])
+@pytest.mark.parametrize(
+    "method,norm,eta",
+    [
+        ("preco", "none", 0.0),
+        ("sdmgrad", "none", 0.0),
+        ("epo", "none", 0.0),
+        ("cagrad", "none", 0.0),
+        ("ls", "none", 0.0),
+        ("mgda", "none", 0.0),
+        ("capql-style", "none", 0.0),
+        ("preco", "group", 0.0),
+        ("preco", "none", 0.1),
+    ],
+)
 def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypatch, tmp_path):
     """Spy on a real training run: the d the actor is trained with is the core's d for J, p, v."""
     calls, batches, used, pointers, orders = [], [], [], [], []
@@ -255,19 +309,38 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
     monkeypatch.setattr(ppo.torch, "randperm", spy_randperm)
     monkeypatch.setattr(ppo, "update_direction", spy_update_direction)
     monkeypatch.setattr(ppo, "actor_objective", spy_objective)
-    config = make_config(method=method, reward_dim=3, num_preference_samples=4, episodes_per_preference=2,
-                         num_envs=2, timesteps_per_update=6, minibatch_size=1000, update_epochs=1,
-                         hidden_units=16, hidden_layers=2, progress=False, direction_normalization=norm,
-                         psi_eta=eta)
+    config = make_config(
+        method=method,
+        reward_dim=3,
+        num_preference_samples=4,
+        episodes_per_preference=2,
+        num_envs=2,
+        timesteps_per_update=6,
+        minibatch_size=1000,
+        update_epochs=1,
+        hidden_units=16,
+        hidden_layers=2,
+        progress=False,
+        direction_normalization=norm,
+        psi_eta=eta,
+    )
     trainers = []
-    train(config, tmp_path / "run", evaluate=False, plots=False,
-          trainer=lambda c: trainers.append(ppo.Trainer(c)) or trainers[-1])
+    train(
+        config,
+        tmp_path / "run",
+        evaluate=False,
+        plots=False,
+        trainer=lambda c: trainers.append(ppo.Trainer(c)) or trainers[-1],
+    )
     trainer = trainers[0]
     assert calls and len(calls) == len(batches) == len(used) == len(orders) == trainer.total_updates
     # The orders are real shuffles, so a d paired with the wrong sample would show.
     assert any(not torch.equal(order, torch.arange(len(order))) for order in orders)
-    for (name, J, groups, P, V, kw, d), (batch, group_prefs, group_values, lam), (d_used, actions_used, probs_used), \
-            pointer, order in zip(calls, batches, used, pointers, orders):
+    for (name, J, groups, P, V, kw, d), (batch, group_prefs, group_values, lam), (
+        d_used,
+        actions_used,
+        probs_used,
+    ), pointer, order in zip(calls, batches, used, pointers, orders):
         assert name == ("ls" if method == "capql-style" else method)
         # J is the advantage matrix of the batch, one column per transition (eq. 37), as float32 without a copy.
         assert J.dtype == np.float32 and pointer == batch.J.data_ptr()
@@ -318,8 +391,13 @@ def test_normalize_direction_matches_numpy(seed):
 @pytest.mark.parametrize("method", METHODS)
 def test_smoke_train_every_method(method, tmp_path):
     run = tmp_path / "run"
-    out = subprocess.run([sys.executable, "-m", "pcrl", "train", "fruit-tree", "--method", method,
-                          "--run-dir", str(run), *TINY], capture_output=True, text=True, env=_env(), timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "pcrl", "train", "fruit-tree", "--method", method, "--run-dir", str(run), *TINY],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert "eval/hypervolume" in out.stdout and "eval/cosine_similarity" in out.stdout
     for name in ("config.json", "metrics.jsonl", "checkpoint.pt", "model.pt", "eval.json", "eval.csv"):
@@ -331,10 +409,36 @@ def test_smoke_train_every_method(method, tmp_path):
 
 
 def _train_cmd(run: Path, extra=()) -> list[str]:
-    return [sys.executable, "-m", "pcrl", "train", "fruit-tree", "--run-dir", str(run), "--seed", "3",
-            "--reward-dim", "3", "--num-preference-samples", "24", "--episodes-per-preference", "4",
-            "--num-envs", "2", "--timesteps-per-update", "8", "--hidden-units", "32", "--checkpoint-every", "1",
-            "--eval-resolution", "0.25", "--no-progress", "--no-plots", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "pcrl",
+        "train",
+        "fruit-tree",
+        "--run-dir",
+        str(run),
+        "--seed",
+        "3",
+        "--reward-dim",
+        "3",
+        "--num-preference-samples",
+        "24",
+        "--episodes-per-preference",
+        "4",
+        "--num-envs",
+        "2",
+        "--timesteps-per-update",
+        "8",
+        "--hidden-units",
+        "32",
+        "--checkpoint-every",
+        "1",
+        "--eval-resolution",
+        "0.25",
+        "--no-progress",
+        "--no-plots",
+        *extra,
+    ]
 
 
 def _final(run: Path) -> dict:
@@ -350,8 +454,7 @@ def test_resume_after_kill_equals_uninterrupted_run(extra, tmp_path):
     out = subprocess.run(_train_cmd(straight, extra), capture_output=True, text=True, env=_env(), timeout=120)
     assert out.returncode == 0, out.stderr
     killed = tmp_path / "killed"
-    proc = subprocess.Popen(_train_cmd(killed, extra), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=_env())
+    proc = subprocess.Popen(_train_cmd(killed, extra), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env())
     checkpoint = killed / "checkpoint.pt"
     deadline = time.time() + 60
     # Kill the run as soon as its first checkpoint exists (well before its 12 rounds end).
@@ -363,8 +466,13 @@ def test_resume_after_kill_equals_uninterrupted_run(extra, tmp_path):
     assert not (killed / "eval.json").exists()
     state = pio.load_torch(checkpoint)
     assert 1 <= state["run"]["next_round"] < 12
-    out = subprocess.run([sys.executable, "-m", "pcrl", "train", "--resume", str(killed), "--no-plots"],
-                         capture_output=True, text=True, env=_env(), timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "pcrl", "train", "--resume", str(killed), "--no-plots"],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     a, b = _final(straight), _final(killed)
     assert len(b["train"]) == 12
@@ -406,8 +514,8 @@ def test_best_agent_selection_keeps_the_best_evaluated_agent(metric, tmp_path):
     # best.pt holds the agent that scored: evaluated again (greedy, deterministic env) it repeats exactly.
     again = json.loads((selected / "best-eval.json").read_text())
     assert {k: again[k] for k in best["metrics"]} == best["metrics"]
-    from pcrl.loading import load
     from pcrl.evaluate import evaluate_agent
+    from pcrl.loading import load
 
     agent = load(selected, which="best")
     assert evaluate_agent(agent, agent.config).metrics == best["metrics"]
@@ -447,8 +555,16 @@ def test_training_is_deterministic_across_processes_and_seeds_differ(tmp_path):
 
 
 def test_critic_warmup_leaves_the_actor_untouched_then_trains_it():
-    config = make_config(reward_dim=3, num_preference_samples=4, episodes_per_preference=2, num_envs=2,
-                         timesteps_per_update=4, hidden_units=8, critic_warmup_rounds=1, progress=False)
+    config = make_config(
+        reward_dim=3,
+        num_preference_samples=4,
+        episodes_per_preference=2,
+        num_envs=2,
+        timesteps_per_update=4,
+        hidden_units=8,
+        critic_warmup_rounds=1,
+        progress=False,
+    )
     trainer = ppo.Trainer(config)
     assert trainer.num_rounds == 2
 

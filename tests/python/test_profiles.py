@@ -58,11 +58,16 @@ class _Cfg:
 
     def __init__(self, reward_dim, max_episode_steps=0, eval_gamma=1.0):
         self.reward_dim, self.max_episode_steps, self.eval_gamma, self.env_threads = (
-            reward_dim, max_episode_steps, eval_gamma, 1)
+            reward_dim,
+            max_episode_steps,
+            eval_gamma,
+            1,
+        )
 
 
-@pytest.mark.parametrize("name,dim,actions", [("mo-hopper", 3, 3), ("mo-ant", 3, 8), ("mo-hopper-2obj", 2, 3),
-                                              ("mo-ant-2obj", 2, 8)])
+@pytest.mark.parametrize(
+    "name,dim,actions", [("mo-hopper", 3, 3), ("mo-ant", 3, 8), ("mo-hopper-2obj", 2, 3), ("mo-ant-2obj", 2, 8)]
+)
 def test_locomotion_profiles_are_ready_for_a_continuous_trainer(name, dim, actions):
     profile = get_profile(name)
     cfg = _Cfg(dim, max_episode_steps=20)

@@ -61,8 +61,10 @@ def test_direction_equals_the_core_for_every_core_method(seed, dtype):
         assert d.dtype == dtype
         np.testing.assert_array_equal(d, np.asarray(want), err_msg=f"{name} seed={seed}")
     # capql-style is LS on the (augmented) rewards.
-    np.testing.assert_array_equal(methods.direction("capql-style", J, groups, P, V, cos_weight=1.0, **kw),
-                                  methods.direction("ls", J, groups, P, V, cos_weight=1.0, **kw))
+    np.testing.assert_array_equal(
+        methods.direction("capql-style", J, groups, P, V, cos_weight=1.0, **kw),
+        methods.direction("ls", J, groups, P, V, cos_weight=1.0, **kw),
+    )
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -72,5 +74,5 @@ def test_pdmorl_style_direction_by_hand(seed):
     for b in range(J.shape[1]):
         p, v = P[groups[b]], V[groups[b]]
         nv, np_ = np.linalg.norm(v), np.linalg.norm(p)
-        cos_grad = p / (np_ * nv) - (p @ v) * v / (np_ * nv ** 3)
+        cos_grad = p / (np_ * nv) - (p @ v) * v / (np_ * nv**3)
         assert d[b] == pytest.approx(J[:, b] @ (p + 0.7 * nv * cos_grad), rel=1e-10, abs=1e-12), f"seed={seed}"

@@ -27,16 +27,32 @@ def _browser() -> str:
         path = shutil.which(name)
         if path:
             return path
-    pytest.fail("the report's browser test needs chromium: apt-get install -y chromium "
-                "(or set PCRL_CHROMIUM to a Chrome/Chromium binary)")
+    pytest.fail(
+        "the report's browser test needs chromium: apt-get install -y chromium "
+        "(or set PCRL_CHROMIUM to a Chrome/Chromium binary)"
+    )
 
 
 def _dump_dom(page, fragment: str = "") -> tuple[str, str]:
     """The DOM of a page after its scripts ran (headless chromium --dump-dom), and the browser's stderr."""
     url = page.resolve().as_uri() + fragment
-    out = subprocess.run([_browser(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-                          "--enable-logging=stderr", "--v=0", "--virtual-time-budget=10000", "--dump-dom", url],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            _browser(),
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            url,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout, out.stderr
 
@@ -66,8 +82,11 @@ def test_page_is_self_contained(page):
     images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)
     assert len(images) == 5 and all(base64.b64decode(img)[:4] == b"\x89PNG" for img in images)
     # The data the script reads is the run's eval.json.
-    data = json.loads(re.search(r'<script type="application/json" id="pcrl-data">(.*?)</script>', text, re.S)
-                      .group(1).replace("<\\/", "</"))
+    data = json.loads(
+        re.search(r'<script type="application/json" id="pcrl-data">(.*?)</script>', text, re.S)
+        .group(1)
+        .replace("<\\/", "</")
+    )
     evaluation = json.loads((run / "eval.json").read_text())
     np.testing.assert_allclose(data["values"], evaluation["values"], rtol=1e-5)
     assert data["prefs"] == evaluation["prefs"] and data["names"] == ["Protein", "Carbs", "Fats"]
@@ -123,8 +142,9 @@ def test_report_of_a_sweep_directory_is_the_sweeps_report(tmp_path, capsys, monk
     sweep.mkdir()
     (sweep / "sweep.json").write_text("{}")
     calls = []
-    monkeypatch.setattr(pcrl.sweep, "write_report", lambda path: calls.append(path) or [path / "report" / "a.md"],
-                        raising=False)
+    monkeypatch.setattr(
+        pcrl.sweep, "write_report", lambda path: calls.append(path) or [path / "report" / "a.md"], raising=False
+    )
     assert cli.main(["report", str(sweep)]) == 0
     assert calls == [sweep]
     assert f"wrote {sweep / 'report' / 'a.md'}" in capsys.readouterr().out
@@ -134,8 +154,9 @@ def test_a_script_error_reaches_the_selftest_and_the_page(page, tmp_path):
     # The check above could fail: a page whose script throws reports the error instead of a result.
     _, path = page
     broken = tmp_path / "broken.html"
-    broken.write_text(path.read_text().replace("var m = data.names.length;",
-                                               "var m = data.names.length; notAFunction();", 1))
+    broken.write_text(
+        path.read_text().replace("var m = data.names.length;", "var m = data.names.length; notAFunction();", 1)
+    )
     dom, _ = _dump_dom(broken, "#selftest")
     result = _selftest(dom)
     assert result["ok"] is False and any("notAFunction" in e for e in result["errors"])

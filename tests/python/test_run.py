@@ -29,7 +29,7 @@ class LeafAgent:
     def policy_fn(self, *, deterministic: bool = True, seed: int = 0):
         def act(obs, p):
             obs = np.atleast_2d(obs)
-            leaf = (self.skill + 11 * np.argmax(p, axis=1)) % 2 ** DEPTH
+            leaf = (self.skill + 11 * np.argmax(p, axis=1)) % 2**DEPTH
             row = obs[:, 0].astype(np.int64)
             return ((leaf >> np.maximum(DEPTH - 1 - row, 0)) & 1).astype(np.int64)
 
@@ -39,7 +39,7 @@ class LeafAgent:
 class StandInTrainer:
     """A trainer of the protocol without networks: its 'skill' moves by a seeded draw each round."""
 
-    instances: list["StandInTrainer"] = []
+    instances: list[StandInTrainer] = []
 
     def __init__(self, config, crash_at: int | None = None):
         self.config = config
@@ -57,15 +57,19 @@ class StandInTrainer:
         if r == self.crash_at:
             raise RuntimeError(f"stand-in crash in round {r}")
         rng = np.random.default_rng(derive_seed(self.config.seed, r, 9))
-        self.skill = (self.skill * 7 + int(rng.integers(2 ** DEPTH))) % 2 ** DEPTH
+        self.skill = (self.skill * 7 + int(rng.integers(2**DEPTH))) % 2**DEPTH
         self.total_steps += 10
         self.total_updates += 1
         self.rounds_run.append(r)
         return {"round": r, "steps": self.total_steps, "skill": self.skill}
 
     def state_dict(self):
-        return {"skill": self.skill, "steps": self.total_steps, "updates": self.total_updates,
-                "weights": torch.full((2,), float(self.skill))}
+        return {
+            "skill": self.skill,
+            "steps": self.total_steps,
+            "updates": self.total_updates,
+            "weights": torch.full((2,), float(self.skill)),
+        }
 
     def load_state_dict(self, state):
         self.skill = int(state["skill"])
@@ -85,8 +89,9 @@ class StandInTrainer:
 
 
 def _config(**extra):
-    settings = dict(env="fruit-tree", reward_dim=3, depth=DEPTH, eval_resolution=0.25, checkpoint_every=2,
-                    progress=False)
+    settings = dict(
+        env="fruit-tree", reward_dim=3, depth=DEPTH, eval_resolution=0.25, checkpoint_every=2, progress=False
+    )
     return make_config(**{**settings, **extra})
 
 
@@ -174,10 +179,20 @@ def test_existing_run_needs_resume_or_overwrite(tmp_path):
 
 def test_second_process_is_refused_by_the_lock(tmp_path):
     run_dir = tmp_path / "run"
-    holder = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time; from pcrl.io import RunLock; lock = RunLock(sys.argv[1]); lock.acquire(); "
-        "print('locked', flush=True); time.sleep(60)"), str(run_dir)], stdout=subprocess.PIPE, text=True,
-        env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)})
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            (
+                "import sys, time; from pcrl.io import RunLock; lock = RunLock(sys.argv[1]); lock.acquire(); "
+                "print('locked', flush=True); time.sleep(60)"
+            ),
+            str(run_dir),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)},
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
         with pytest.raises(RunLockedError, match=rf"in use by another pcrl process \(pid {holder.pid}\)"):
@@ -215,8 +230,10 @@ def test_config_round_trips_and_reads_version_1(tmp_path):
     config = make_config(env="mo-reacher", method="epo", lr=1e-3, max_episode_steps=250)
     again = type(config).from_dict(json.loads(config.to_json()))
     assert again == config and again.algo_config.lr == 1e-3 and again.reward_dim == 4
-    flat = {**{k: v for k, v in config.to_dict().items() if k not in ("version", "ppo", "algo")},
-            **config.to_dict()["ppo"]}
+    flat = {
+        **{k: v for k, v in config.to_dict().items() if k not in ("version", "ppo", "algo")},
+        **config.to_dict()["ppo"],
+    }
     assert type(config).from_dict(flat) == config
     with pytest.raises(ValueError, match="config: expected version 1 or 2, got 7"):
         type(config).from_dict({**config.to_dict(), "version": 7})

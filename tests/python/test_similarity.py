@@ -66,11 +66,13 @@ def test_exact_grad_and_cosine_grad_match_finite_differences(seed):
     v = rng.normal(0, 2, m)
     if clear_argmax(p, v):
         fd = fd_grad(lambda x: pc.psi(p, x), v)
-        np.testing.assert_allclose(pc.psi_exact_grad(p, v), fd, atol=1e-6 * (1 + np.abs(fd).max()),
-                                   err_msg=f"seed {seed}")
+        np.testing.assert_allclose(
+            pc.psi_exact_grad(p, v), fd, atol=1e-6 * (1 + np.abs(fd).max()), err_msg=f"seed {seed}"
+        )
     fd = fd_grad(lambda x: pc.cosine_similarity(p, x), v)
-    np.testing.assert_allclose(pc.cosine_similarity_grad(p, v), fd, atol=1e-7 * (1 + 1 / np.linalg.norm(v)),
-                               err_msg=f"seed {seed}")
+    np.testing.assert_allclose(
+        pc.cosine_similarity_grad(p, v), fd, atol=1e-7 * (1 + 1 / np.linalg.norm(v)), err_msg=f"seed {seed}"
+    )
 
 
 def test_cosine_grad_matches_torch_autograd():
@@ -124,8 +126,10 @@ def test_inputs_are_not_mutated_and_tensors_and_lists_work():
         ref = f(p, v)
         np.testing.assert_array_equal(f(torch.tensor(p), torch.tensor(v)), ref)
         np.testing.assert_array_equal(f(list(p), list(v)), ref)
-        np.testing.assert_array_equal(f(p.astype(np.float32), v.astype(np.float32)),
-                                      f(p.astype(np.float32).astype(float), v.astype(np.float32).astype(float)))
+        np.testing.assert_array_equal(
+            f(p.astype(np.float32), v.astype(np.float32)),
+            f(p.astype(np.float32).astype(float), v.astype(np.float32).astype(float)),
+        )
     pc.psi_prime_grad(p, v, 0.5)
     np.testing.assert_array_equal(p, p0)
     np.testing.assert_array_equal(v, v0)

@@ -15,8 +15,22 @@ from pcrl.oracles import fruit_tree_ceilings, oracle_leaves
 from pcrl.paper import paper_result
 from pcrl.run import train
 
-TINY = ["--reward-dim", "3", "--num-preference-samples", "2", "--episodes-per-preference", "1", "--num-envs", "2",
-        "--timesteps-per-update", "4", "--hidden-units", "8", "--eval-resolution", "0.5"]
+TINY = [
+    "--reward-dim",
+    "3",
+    "--num-preference-samples",
+    "2",
+    "--episodes-per-preference",
+    "1",
+    "--num-envs",
+    "2",
+    "--timesteps-per-update",
+    "4",
+    "--hidden-units",
+    "8",
+    "--eval-resolution",
+    "0.5",
+]
 
 
 def _metrics(config, kind: str = "ls") -> dict:
@@ -24,8 +38,9 @@ def _metrics(config, kind: str = "ls") -> dict:
     leaves = config.profile.leaves(config)
     prefs = np.asarray(pcrl_core.preference_grid(config.reward_dim, config.eval_resolution))
     values = leaves[oracle_leaves(leaves, prefs, (kind,))[kind]]
-    metrics = compute_metrics(prefs, values, config.profile.reference_point(config),
-                              config.profile.best_hypervolume(config))
+    metrics = compute_metrics(
+        prefs, values, config.profile.reference_point(config), config.profile.best_hypervolume(config)
+    )
     metrics.update({"eval/episodes_per_preference": 1, "eval/stochastic": False})
     return metrics
 
@@ -36,11 +51,15 @@ def test_fruit_tree_summary_states_values_meanings_ceilings_and_the_paper():
     text = summary.summary_text(config, metrics)
     tops = fruit_tree_ceilings(3, 6, 1.0, 0.1)
     # The values, each with its eval.json key.
-    assert f"HV  {metrics['eval/hypervolume']:.6g} = {100 * metrics['eval/hv_fraction']:.1f} % of the best " \
-           f"reachable {metrics['eval/best_hypervolume']:.6g} [eval/hypervolume, eval/hv_fraction]" in text
+    assert (
+        f"HV  {metrics['eval/hypervolume']:.6g} = {100 * metrics['eval/hv_fraction']:.1f} % of the best "
+        f"reachable {metrics['eval/best_hypervolume']:.6g} [eval/hypervolume, eval/hv_fraction]" in text
+    )
     assert f"CS  {metrics['eval/cosine_similarity']:.3f} [eval/cosine_similarity]" in text
-    assert f"distinct values  {metrics['eval/distinct_values']} of 66 test preferences [eval/distinct_values]; " \
-           "the Pareto front has 24 leaves" in text
+    assert (
+        f"distinct values  {metrics['eval/distinct_values']} of 66 test preferences [eval/distinct_values]; "
+        "the Pareto front has 24 leaves" in text
+    )
     # What each means: the reference point, what is good.
     assert "measured from the origin; higher is better" in " ".join(text.split())
     assert "1 means every value lies on its preference's ray" in " ".join(text.split())
@@ -54,8 +73,9 @@ def test_fruit_tree_summary_states_values_meanings_ceilings_and_the_paper():
     # The paper's Table 1 entry for 3-objective PreCo.
     paper = paper_result("fruit-tree", 3, "preco")
     assert "paper (Table 1, preco, 3 objectives" in text
-    assert f"HV {paper['hypervolume']:.6g} ± {paper['hypervolume_std']:.6g}, CS {paper['cosine_similarity']:.6g}" \
-           in text
+    assert (
+        f"HV {paper['hypervolume']:.6g} ± {paper['hypervolume_std']:.6g}, CS {paper['cosine_similarity']:.6g}" in text
+    )
     # Explanation lines are wrapped.
     assert max(len(line) for line in text.splitlines() if line.startswith("      ")) <= summary.WIDTH
 
@@ -83,8 +103,14 @@ def test_reacher_summary_names_its_reference_point_and_the_papers_caveat():
     ref = config.profile.reference_point(config)
     words = summary.reference_words(config)
     assert words == f"{ref[0]:.6g} in every objective (the lowest possible return)"
-    metrics = {"eval/hypervolume": 4.5e9, "eval/cosine_similarity": 0.85, "eval/distinct_values": 4,
-               "eval/num_preferences": 4, "eval/episodes_per_preference": 10, "eval/stochastic": False}
+    metrics = {
+        "eval/hypervolume": 4.5e9,
+        "eval/cosine_similarity": 0.85,
+        "eval/distinct_values": 4,
+        "eval/num_preferences": 4,
+        "eval/episodes_per_preference": 10,
+        "eval/stochastic": False,
+    }
     text = summary.summary_text(config, metrics)
     assert "HV  4.5e+09 [eval/hypervolume]; no best reachable HV is known for this env" in text
     assert "Pareto front" not in text and "perfect" not in text
@@ -107,14 +133,19 @@ def test_train_and_eval_print_the_summary_and_progress(tmp_path, capsys):
 
 
 def test_train_shows_one_progress_line_per_figure(tmp_path, capsys):
-    config = make_config(**{k.lstrip("-").replace("-", "_"): float(v) if "." in v else int(v)
-                            for k, v in zip(TINY[::2], TINY[1::2])})
+    config = make_config(
+        **{k.lstrip("-").replace("-", "_"): float(v) if "." in v else int(v) for k, v in zip(TINY[::2], TINY[1::2])}
+    )
     result = train(config, tmp_path / "run", progress=True)
     err = capsys.readouterr().err
     for name in ("values_3d.png, values_pairs.png", "controllability.png", "training.png"):
         assert re.search(rf"drawing {re.escape(name)} \.\.\. \d+\.\d s", err), name
-    assert [p.split("/")[-1] for p in result.extra["figures"]] == ["values_3d.png", "values_pairs.png",
-                                                                   "controllability.png", "training.png"]
+    assert [p.split("/")[-1] for p in result.extra["figures"]] == [
+        "values_3d.png",
+        "values_pairs.png",
+        "controllability.png",
+        "training.png",
+    ]
     # Without progress the end of a run is silent.
     train(config, tmp_path / "quiet", progress=False)
     assert "drawing" not in capsys.readouterr().err

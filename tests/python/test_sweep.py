@@ -21,9 +21,28 @@ from pcrl.sweep import Grid, expand, parse_values, read_sweep, read_toml
 from pcrl.sweep_studies import STUDIES, study_grid
 
 #: Tiny Fruit-Tree runs (depth 5, 3 objectives, 30 rounds of 2 envs, a checkpoint every 2 rounds): ~2 s each.
-SETTINGS = ["--reward-dims", "3", "--depth", "5", "--num-preference-samples", "60", "--episodes-per-preference",
-            "2", "--num-envs", "2", "--timesteps-per-update", "10", "--hidden-units", "32", "--hidden-layers", "1",
-            "--eval-resolution", "0.25", "--checkpoint-every", "2"]
+SETTINGS = [
+    "--reward-dims",
+    "3",
+    "--depth",
+    "5",
+    "--num-preference-samples",
+    "60",
+    "--episodes-per-preference",
+    "2",
+    "--num-envs",
+    "2",
+    "--timesteps-per-update",
+    "10",
+    "--hidden-units",
+    "32",
+    "--hidden-layers",
+    "1",
+    "--eval-resolution",
+    "0.25",
+    "--checkpoint-every",
+    "2",
+]
 
 #: The sweep of most tests: 2 methods x 2 seeds.
 GRID = ["fruit-tree", "--methods", "preco,ls", "--seeds", "0-1", *SETTINGS]
@@ -75,8 +94,11 @@ def _mid_run(out: Path, names=NAMES):
     # A task that is past its first checkpoint and far from its end (30 rounds): (name, the pid running it).
     for name in names:
         run_dir = out / "runs" / name
-        if (run_dir / "checkpoint.pt").exists() and not (run_dir / "result.json").exists() \
-                and 3 <= _rounds_logged(run_dir) <= 20:
+        if (
+            (run_dir / "checkpoint.pt").exists()
+            and not (run_dir / "result.json").exists()
+            and 3 <= _rounds_logged(run_dir) <= 20
+        ):
             pids = _attempt_pids(out / "logs" / f"{name}.log")
             if pids:
                 return name, pids[-1]
@@ -111,8 +133,9 @@ def pool_sweep(tmp_path_factory) -> Path:
 def ray_sweep(tmp_path_factory) -> tuple[Path, str, int]:
     # A sweep on a local Ray (ray.init(num_cpus=2)) in which one Ray worker is killed mid-task.
     out = tmp_path_factory.mktemp("ray") / "sweep"
-    proc = _start(out, "sweep", *GRID, "--out", str(out), "--workers", "2", "--ray", "local", "--retries", "2",
-                  "--no-report")
+    proc = _start(
+        out, "sweep", *GRID, "--out", str(out), "--workers", "2", "--ray", "local", "--retries", "2", "--no-report"
+    )
     name, worker = _wait_for(lambda: _mid_run(out), proc, out)
     os.kill(worker, signal.SIGKILL)
     assert proc.wait(300) == 0, _output(out)
@@ -150,18 +173,34 @@ def test_grid_checks_envs_settings_and_choices():
 
 
 def test_expand_names_orders_and_validates_each_point():
-    grid = Grid(envs=["fruit-tree"], preset="quick",
-                settings={"method": ["preco", "ls"], "seed": [0, 1], "reward_dim": [3, 5], "lr": [3e-4, -1.0]})
+    grid = Grid(
+        envs=["fruit-tree"],
+        preset="quick",
+        settings={"method": ["preco", "ls"], "seed": [0, 1], "reward_dim": [3, 5], "lr": [3e-4, -1.0]},
+    )
     tasks = expand(grid)
     assert len(tasks) == 16
     # reward_dim, then the other swept settings, then seed, then method.
-    assert [t.name for t in tasks[:5]] == ["fruit-tree-3d-preco-s0-lr=0.0003", "fruit-tree-3d-ls-s0-lr=0.0003",
-                                          "fruit-tree-3d-preco-s1-lr=0.0003", "fruit-tree-3d-ls-s1-lr=0.0003",
-                                          "fruit-tree-3d-preco-s0-lr=-1"]
+    assert [t.name for t in tasks[:5]] == [
+        "fruit-tree-3d-preco-s0-lr=0.0003",
+        "fruit-tree-3d-ls-s0-lr=0.0003",
+        "fruit-tree-3d-preco-s1-lr=0.0003",
+        "fruit-tree-3d-ls-s1-lr=0.0003",
+        "fruit-tree-3d-preco-s0-lr=-1",
+    ]
     good = tasks[0]
     assert good.error is None and good.threads == 1
-    expected = make_config(env="fruit-tree", method="preco", seed=0, reward_dim=3, lr=3e-4, progress=False,
-                           num_preference_samples=1000, episodes_per_preference=20, checkpoint_every=5)
+    expected = make_config(
+        env="fruit-tree",
+        method="preco",
+        seed=0,
+        reward_dim=3,
+        lr=3e-4,
+        progress=False,
+        num_preference_samples=1000,
+        episodes_per_preference=20,
+        checkpoint_every=5,
+    )
     assert good.config == expected.to_dict()
     bad = tasks[4]
     assert bad.config is None and bad.error == "ValueError: lr: expected > 0, got -1.0"
@@ -172,12 +211,21 @@ def test_expand_names_orders_and_validates_each_point():
 
 def test_toml_file_gives_the_same_grid_as_flags(tmp_path):
     path = tmp_path / "sweep.toml"
-    path.write_text('env = "fruit-tree"\npreset = "quick"\nmethods = ["preco", "ls"]\nseeds = "0-1"\n'
-                    'workers = 2\n\n[settings]\nnum_preference_samples = 20\nentropy_coef = [0.1, 0.3]\n')
+    path.write_text(
+        'env = "fruit-tree"\npreset = "quick"\nmethods = ["preco", "ls"]\nseeds = "0-1"\n'
+        "workers = 2\n\n[settings]\nnum_preference_samples = 20\nentropy_coef = [0.1, 0.3]\n"
+    )
     grid, options = read_toml(path)
-    assert grid.to_dict() == {"envs": ["fruit-tree"], "preset": "quick",
-                              "settings": {"num_preference_samples": [20], "entropy_coef": [0.1, 0.3],
-                                           "method": ["preco", "ls"], "seed": [0, 1]}}
+    assert grid.to_dict() == {
+        "envs": ["fruit-tree"],
+        "preset": "quick",
+        "settings": {
+            "num_preference_samples": [20],
+            "entropy_coef": [0.1, 0.3],
+            "method": ["preco", "ls"],
+            "seed": [0, 1],
+        },
+    }
     assert options == {"workers": 2}
     assert grid.axes == ["entropy_coef", "method", "seed"]
     path.write_text('env = "fruit-tree"\nmethod = "ls"\n')
@@ -220,8 +268,9 @@ def test_killed_sweep_and_killed_worker_finish_without_recomputing(tmp_path, poo
     args = ("sweep", *GRID, "--out", str(out), "--no-report", "--workers", "1")
     proc = _start(out, *args)
     # Kill the sweep process once the first run has finished and the second is mid-run.
-    name, worker = _wait_for(lambda: (out / "runs" / NAMES[0] / "result.json").exists() and _mid_run(out, NAMES[1:2]),
-                             proc, out)
+    name, worker = _wait_for(
+        lambda: (out / "runs" / NAMES[0] / "result.json").exists() and _mid_run(out, NAMES[1:2]), proc, out
+    )
     finished = (out / "runs" / NAMES[0] / "result.json").stat().st_mtime_ns
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(30)
@@ -265,22 +314,45 @@ def test_killed_ray_worker_is_retried_from_its_checkpoint(ray_sweep, pool_sweep)
 
 def test_failed_tasks_are_recorded_and_the_others_finish(tmp_path):
     out = tmp_path / "sweep"
-    names = ["fruit-tree-3d-ls-s0-lr=0.0003", "fruit-tree-3d-ls-s1-lr=0.0003", "fruit-tree-3d-ls-s0-lr=-1",
-             "fruit-tree-3d-ls-s1-lr=-1"]
+    names = [
+        "fruit-tree-3d-ls-s0-lr=0.0003",
+        "fruit-tree-3d-ls-s1-lr=0.0003",
+        "fruit-tree-3d-ls-s0-lr=-1",
+        "fruit-tree-3d-ls-s1-lr=-1",
+    ]
     # One run directory is broken before the sweep starts: a checkpoint without its config.
     broken = out / "runs" / names[1]
     broken.mkdir(parents=True)
     (broken / "checkpoint.pt").write_bytes(b"not a checkpoint")
-    result = _pcrl("sweep", "fruit-tree", "--methods", "ls", "--seeds", "0-1", "--lr", "3e-4,-1", *SETTINGS,
-                   "--out", str(out), "--workers", "2", "--retries", "1")
+    result = _pcrl(
+        "sweep",
+        "fruit-tree",
+        "--methods",
+        "ls",
+        "--seeds",
+        "0-1",
+        "--lr",
+        "3e-4,-1",
+        *SETTINGS,
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--retries",
+        "1",
+    )
     assert result.returncode == 1, result.stdout + result.stderr
     status = json.loads((out / "status.json").read_text())["tasks"]
     assert status[names[0]]["status"] == "done"
     assert status[names[1]]["status"] == "failed" and status[names[1]]["attempts"] == 2
     assert "is not a pcrl run directory (no config.json)" in status[names[1]]["error"]
     for name in names[2:]:
-        assert status[name] == {**status[name], "status": "failed", "attempts": 0,
-                                "error": "ValueError: lr: expected > 0, got -1.0"}
+        assert status[name] == {
+            **status[name],
+            "status": "failed",
+            "attempts": 0,
+            "error": "ValueError: lr: expected > 0, got -1.0",
+        }
         assert "its settings are invalid" in (out / "logs" / f"{name}.log").read_text()
     # The broken run's log holds each attempt's traceback.
     assert (out / "logs" / f"{names[1]}.log").read_text().count("Traceback") == 2
@@ -302,8 +374,10 @@ def test_refusals_are_one_line_errors(pool_sweep, tmp_path):
     missing = _pcrl("sweep", "--resume", str(tmp_path / "none"))
     assert missing.returncode == 2 and "is not a pcrl sweep directory" in missing.stderr
     # Without Ray installed, --ray names the extra to install.
-    code = ("import sys; sys.modules['ray'] = None; from pcrl.cli import main; "
-            f"raise SystemExit(main(['sweep', 'fruit-tree', '--out', {str(tmp_path / 'r')!r}, '--ray', 'local']))")
+    code = (
+        "import sys; sys.modules['ray'] = None; from pcrl.cli import main; "
+        f"raise SystemExit(main(['sweep', 'fruit-tree', '--out', {str(tmp_path / 'r')!r}, '--ray', 'local']))"
+    )
     no_ray = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert no_ray.returncode == 2 and "pip install 'pcrl[ray]'" in no_ray.stderr
     assert not (tmp_path / "r").exists()

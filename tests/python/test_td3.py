@@ -27,15 +27,58 @@ from pcrl.registry import METHOD_NAMES, direction
 from pcrl.run import train
 
 #: A tiny MO-Hopper budget: 3 rounds of 100 steps, 16-unit networks, 50-step episodes, a 3-point test grid.
-TINY = dict(env="mo-hopper-2obj", seed=0, total_steps=300, steps_per_round=100, start_steps=50, batch_size=32,
-            hidden_units=16, hidden_layers=2, max_episode_steps=50, eval_resolution=0.5, eval_episodes=1,
-            eval_envs=8, progress=False, checkpoint_every=1, value_states=2, preference_groups=4)
+TINY = dict(
+    env="mo-hopper-2obj",
+    seed=0,
+    total_steps=300,
+    steps_per_round=100,
+    start_steps=50,
+    batch_size=32,
+    hidden_units=16,
+    hidden_layers=2,
+    max_episode_steps=50,
+    eval_resolution=0.5,
+    eval_episodes=1,
+    eval_envs=8,
+    progress=False,
+    checkpoint_every=1,
+    value_states=2,
+    preference_groups=4,
+)
 
 #: Command-line flags of a 6-round tiny run (the kill test's).
-TINY_FLAGS = ["--seed", "3", "--total-steps", "600", "--steps-per-round", "100", "--start-steps", "50",
-              "--batch-size", "32", "--hidden-units", "16", "--hidden-layers", "2", "--max-episode-steps", "50",
-              "--eval-resolution", "0.5", "--eval-episodes", "1", "--eval-envs", "8", "--checkpoint-every", "1",
-              "--value-states", "2", "--preference-groups", "4", "--no-progress", "--no-plots"]
+TINY_FLAGS = [
+    "--seed",
+    "3",
+    "--total-steps",
+    "600",
+    "--steps-per-round",
+    "100",
+    "--start-steps",
+    "50",
+    "--batch-size",
+    "32",
+    "--hidden-units",
+    "16",
+    "--hidden-layers",
+    "2",
+    "--max-episode-steps",
+    "50",
+    "--eval-resolution",
+    "0.5",
+    "--eval-episodes",
+    "1",
+    "--eval-envs",
+    "8",
+    "--checkpoint-every",
+    "1",
+    "--value-states",
+    "2",
+    "--preference-groups",
+    "4",
+    "--no-progress",
+    "--no-plots",
+]
 
 
 def _env() -> dict[str, str]:
@@ -92,8 +135,9 @@ def test_action_jacobian_equals_per_objective_autograd_and_finite_differences(se
         step = torch.zeros(n, action_dim, dtype=torch.float64)
         step[:, j] = eps
         fd = (q1_64(actions.double() + step) - q1_64(actions.double() - step)) / (2 * eps)
-        np.testing.assert_allclose(J.reshape(m, n, action_dim)[:, :, j], fd.T.numpy(), rtol=1e-3, atol=1e-4,
-                                   err_msg=f"seed={seed} action {j}")
+        np.testing.assert_allclose(
+            J.reshape(m, n, action_dim)[:, :, j], fd.T.numpy(), rtol=1e-3, atol=1e-4, err_msg=f"seed={seed} action {j}"
+        )
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -147,7 +191,8 @@ def test_gaussian_log_density_matches_torch_distributions():
     mean, log_std = actor.distribution(obs, prefs)
     dist = torch.distributions.TransformedDistribution(
         torch.distributions.Independent(torch.distributions.Normal(mean, log_std.exp()), 1),
-        [torch.distributions.TanhTransform(), torch.distributions.AffineTransform((high + low) / 2, (high - low) / 2)])
+        [torch.distributions.TanhTransform(), torch.distributions.AffineTransform((high + low) / 2, (high - low) / 2)],
+    )
     torch.testing.assert_close(log_prob, dist.log_prob(actions), rtol=1e-3, atol=1e-3)
 
 
@@ -190,8 +235,7 @@ def test_grouped_direction_is_each_groups_own_direction(method):
     d = direction(method, J, columns, P, V, lam=3.0, eps=3e-4, c=0.1, eta=0.0, cos_weight=1.0)
     for g in range(3):
         block = np.ascontiguousarray(J[:, columns == g])
-        want, _ = pcrl_core.direction(method, block, P[g], V[g], lam=3.0, eps=3e-4, c=0.1, eta=0.0,
-                                      return_coeffs=True)
+        want, _ = pcrl_core.direction(method, block, P[g], V[g], lam=3.0, eps=3e-4, c=0.1, eta=0.0, return_coeffs=True)
         np.testing.assert_allclose(d[columns == g], np.asarray(want), rtol=1e-5, atol=1e-6, err_msg=f"group {g}")
 
 
@@ -204,8 +248,18 @@ def test_ls_actor_step_is_td3s_scalarized_policy_gradient():
     a = actor(obs, prefs)
     _, J = td3.action_jacobian(critic, obs, a.detach(), prefs)
     rows = torch.arange(32)
-    d = direction("ls", J, rows.repeat_interleave(4).numpy(), prefs.double().numpy(), np.zeros((32, 3)), lam=0.0,
-                  eps=0.0, c=0.1, eta=0.0, cos_weight=1.0)
+    d = direction(
+        "ls",
+        J,
+        rows.repeat_interleave(4).numpy(),
+        prefs.double().numpy(),
+        np.zeros((32, 3)),
+        lam=0.0,
+        eps=0.0,
+        c=0.1,
+        eta=0.0,
+        cos_weight=1.0,
+    )
     surrogate = -(a * torch.as_tensor(d).reshape(32, 4)).sum() / 32
     got = torch.autograd.grad(surrogate, list(actor.parameters()))
     reference = -(prefs * critic.q1(obs, actor(obs, prefs), prefs)).sum(-1).mean()
@@ -299,8 +353,9 @@ def test_smoke_train_every_method(method, tmp_path):
 
 
 def test_episode_grouping_and_group_scaling_train(tmp_path):
-    result = train(make_config(**{**TINY, "preference_groups": 0, "direction_scale": "group"}), tmp_path / "run",
-                   plots=False)
+    result = train(
+        make_config(**{**TINY, "preference_groups": 0, "direction_scale": "group"}), tmp_path / "run", plots=False
+    )
     assert math.isfinite(result.metrics["eval/hypervolume"])
 
 
@@ -342,8 +397,18 @@ def _final(run: Path) -> dict:
 
 def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
     def command(run: Path) -> list[str]:
-        return [sys.executable, "-m", "pcrl", "train", "mo-hopper-2obj", "--method", "preco", "--run-dir", str(run),
-                *TINY_FLAGS]
+        return [
+            sys.executable,
+            "-m",
+            "pcrl",
+            "train",
+            "mo-hopper-2obj",
+            "--method",
+            "preco",
+            "--run-dir",
+            str(run),
+            *TINY_FLAGS,
+        ]
 
     # The uninterrupted run, through the command line: the env's paper preset under the flags.
     straight = tmp_path / "straight"
@@ -368,8 +433,13 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path):
     assert 1 <= state["run"]["next_round"] < 6
     # The checkpoint holds the replay buffer as tensors (it loads with weights_only=True).
     assert isinstance(state["trainer"]["buffer"]["obs"], torch.Tensor)
-    out = subprocess.run([sys.executable, "-m", "pcrl", "train", "--resume", str(killed), "--no-plots"],
-                         capture_output=True, text=True, env=_env(), timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "pcrl", "train", "--resume", str(killed), "--no-plots"],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     a, b = _final(straight), _final(killed)
     assert len(b["train"]) == 6
@@ -384,7 +454,13 @@ def test_paper_presets_and_defaults():
     hp = TD3Config()
     assert (hp.batch_size, hp.buffer_size, hp.start_steps, hp.policy_delay, hp.tau) == (256, 1_000_000, 2500, 2, 5e-3)
     assert (hp.exploration_noise, hp.noise_clip, hp.lr, hp.gamma, hp.hidden_layers, hp.hidden_units) == (
-        0.1, 0.5, 3e-4, 0.99, 3, 256)
+        0.1,
+        0.5,
+        3e-4,
+        0.99,
+        3,
+        256,
+    )
     for env in ("mo-hopper", "mo-hopper-2obj", "mo-ant", "mo-ant-2obj"):
         config = build_config(env, None, {"total_steps": 5000})
         assert config.algo == "td3" and config.max_episode_steps == 500 and config.eval_episodes == 10
@@ -393,18 +469,21 @@ def test_paper_presets_and_defaults():
         assert quick.algo_config.total_steps == 5000 and quick.max_episode_steps == 500
 
 
-@pytest.mark.parametrize("settings,message", [
-    ({"total_steps": 0}, "total_steps: expected >= 1, got 0"),
-    ({"num_envs": 3}, "steps_per_round: expected a positive multiple of num_envs"),
-    ({"preference_groups": 300}, "preference_groups: expected 0 .* or 1..batch_size"),
-    ({"value_states": 0}, "value_states: expected >= 1"),
-    ({"direction_scale": "batch"}, "direction_scale: expected none or group, got 'batch'"),
-    ({"tau": 0.0}, r"tau: expected a value in \(0, 1\]"),
-    ({"buffer_size": 10}, "buffer_size: expected >= batch_size"),
-    ({"policy_delay": 0}, "policy_delay: expected >= 1"),
-    ({"algo": "ppo"}, "algo: mo-hopper-2obj has continuous actions, which ppo cannot train"),
-    ({"num_preference_samples": 10}, "num_preference_samples is not a setting of the run or of algo td3"),
-])
+@pytest.mark.parametrize(
+    "settings,message",
+    [
+        ({"total_steps": 0}, "total_steps: expected >= 1, got 0"),
+        ({"num_envs": 3}, "steps_per_round: expected a positive multiple of num_envs"),
+        ({"preference_groups": 300}, "preference_groups: expected 0 .* or 1..batch_size"),
+        ({"value_states": 0}, "value_states: expected >= 1"),
+        ({"direction_scale": "batch"}, "direction_scale: expected none or group, got 'batch'"),
+        ({"tau": 0.0}, r"tau: expected a value in \(0, 1\]"),
+        ({"buffer_size": 10}, "buffer_size: expected >= batch_size"),
+        ({"policy_delay": 0}, "policy_delay: expected >= 1"),
+        ({"algo": "ppo"}, "algo: mo-hopper-2obj has continuous actions, which ppo cannot train"),
+        ({"num_preference_samples": 10}, "num_preference_samples is not a setting of the run or of algo td3"),
+    ],
+)
 def test_bad_settings_are_clear_errors(settings, message):
     with pytest.raises(ValueError, match=message):
         make_config(env="mo-hopper-2obj", **settings)

@@ -31,8 +31,9 @@ class Net(torch.nn.Module):
         """Seeded layers in the given dtype."""
         super().__init__()
         torch.manual_seed(0)
-        self.body = torch.nn.Sequential(torch.nn.Linear(4, 16), torch.nn.Tanh(), torch.nn.Linear(16, 8),
-                                        torch.nn.Tanh())
+        self.body = torch.nn.Sequential(
+            torch.nn.Linear(4, 16), torch.nn.Tanh(), torch.nn.Linear(16, 8), torch.nn.Tanh()
+        )
         self.head_a = torch.nn.Linear(8, 3)
         self.head_b = torch.nn.Linear(8, 2)
         self.unused = torch.nn.Linear(4, 4)
@@ -51,9 +52,14 @@ def inputs(n=12, dtype=torch.float32, seed=1):
 
 def objectives_of(a, b):
     """Three per-sample objectives (N, 3) to maximize, each depending on both heads."""
-    return torch.stack([torch.tanh(a).sum(1) - 0.1 * (b ** 2).sum(1),
-                        -((a - 1.0) ** 2).mean(1) + b[:, 0],
-                        torch.sin(a[:, 0] * b[:, 1]) + a[:, 2]], dim=1)
+    return torch.stack(
+        [
+            torch.tanh(a).sum(1) - 0.1 * (b**2).sum(1),
+            -((a - 1.0) ** 2).mean(1) + b[:, 0],
+            torch.sin(a[:, 0] * b[:, 1]) + a[:, 2],
+        ],
+        dim=1,
+    )
 
 
 def reference_jacobian(x, net):
@@ -62,8 +68,8 @@ def reference_jacobian(x, net):
         a, b = net(x)
 
     def f(flat):
-        aa = flat[:a.numel()].reshape(a.shape)
-        bb = flat[a.numel():].reshape(b.shape)
+        aa = flat[: a.numel()].reshape(a.shape)
+        bb = flat[a.numel() :].reshape(b.shape)
         return objectives_of(aa, bb).mean(0)
 
     return torch.autograd.functional.jacobian(f, torch.cat([a.reshape(-1), b.reshape(-1)]))
@@ -287,8 +293,9 @@ def test_minimizing_optimizer_step_increases_the_objectives():
 def test_inputs_restrict_accumulation_and_retain_graph():
     net, x = Net(), inputs()
     a, b = net(x)
-    pt.backward(objectives_of(a, b), (a, b), [0.2, 0.3, 0.5], "ls", inputs=list(net.head_a.parameters()),
-                retain_graph=True)
+    pt.backward(
+        objectives_of(a, b), (a, b), [0.2, 0.3, 0.5], "ls", inputs=list(net.head_a.parameters()), retain_graph=True
+    )
     assert net.head_a.weight.grad is not None and net.head_b.weight.grad is None and net.body[0].weight.grad is None
     # The retained graph takes a second backward.
     (a.sum() + b.sum()).backward()
@@ -320,7 +327,7 @@ def test_trust_region_cuts_entries_that_left_the_band():
     shift[2, 1] = -0.25
     shift[3, 3] = 0.05
     reference = z.detach() + shift
-    objectives = torch.stack([(out * torch.arange(20.0, dtype=torch.float64).reshape(5, 4)).sum(), -(out ** 2).sum()])
+    objectives = torch.stack([(out * torch.arange(20.0, dtype=torch.float64).reshape(5, 4)).sum(), -(out**2).sum()])
     update = pt.backward(objectives, out, [0.5, 0.5], "ls", trust_region=0.1, reference=reference)
     inside = shift.abs() <= 0.1
     torch.testing.assert_close(z.grad, -update.direction.reshape(5, 4) * inside)
@@ -348,7 +355,7 @@ def test_apply_direction_reuses_a_direction():
 def test_running_value_estimate_is_an_ema_per_preference():
     est = pt.ValueEstimate(momentum=0.75)
     z = torch.randn(10, 2, dtype=torch.float64, requires_grad=True)
-    obj1 = torch.stack([z[:, 0], -z[:, 1] ** 2], dim=1)
+    obj1 = torch.stack([z[:, 0], -(z[:, 1] ** 2)], dim=1)
     first = pt.backward(obj1, z, P2, "preco", value_estimate=est).values.numpy()[0]
     np.testing.assert_allclose(first, obj1.detach().mean(0).numpy(), rtol=1e-14)
     obj2 = obj1 * 2.0
@@ -398,16 +405,19 @@ def test_value_estimate_capacity_and_checks():
 def fresh(n=6):
     """A leaf (n, 2) and two per-sample objectives of it."""
     z = torch.randn(n, 2, requires_grad=True)
-    return z, torch.stack([z[:, 0], -z[:, 1] ** 2], dim=1)
+    return z, torch.stack([z[:, 0], -(z[:, 1] ** 2)], dim=1)
 
 
-@pytest.mark.parametrize("p, match", [
-    ([0.6, 0.6], "p: expected a preference on the simplex .*sum"),
-    ([-0.1, 1.1], "p: expected a preference on the simplex .*>= 0"),
-    ([float("nan"), 1.0], "p: expected a preference on the simplex"),
-    ([0.2, 0.3, 0.5], "p: expected 2 entries"),
-    ([[0.5, 0.5], [0.9, 0.2]], r"p\[1\]: expected a preference on the simplex"),
-])
+@pytest.mark.parametrize(
+    "p, match",
+    [
+        ([0.6, 0.6], "p: expected a preference on the simplex .*sum"),
+        ([-0.1, 1.1], "p: expected a preference on the simplex .*>= 0"),
+        ([float("nan"), 1.0], "p: expected a preference on the simplex"),
+        ([0.2, 0.3, 0.5], "p: expected 2 entries"),
+        ([[0.5, 0.5], [0.9, 0.2]], r"p\[1\]: expected a preference on the simplex"),
+    ],
+)
 def test_bad_preferences(p, match):
     z, obj = fresh()
     with pytest.raises(ValueError, match=match):
@@ -555,19 +565,25 @@ def test_preference_lm_example_follows_p(one_thread):
     prefs = np.array([[0.2, 0.8], [0.5, 0.5], [0.8, 0.2]])
     s = ex.Settings(pretrain_steps=80, steps=150, groups=6, per_group=8, eval_samples=256)
     results = ex.run(s, prefs, ("preco",))
-    assert_follows_preferences(prefs, results["preco"], {"base": results["base"], "fixed-p": results["fixed-p"]},
-                               margin=0.05)
+    assert_follows_preferences(
+        prefs, results["preco"], {"base": results["base"], "fixed-p": results["fixed-p"]}, margin=0.05
+    )
     assert results["preco"]["cs"].min() > 0.95, results["preco"]["cs"]
 
 
-@pytest.mark.parametrize("name, extra", [("multitask_regression", []),
-                                         ("preference_lm", ["--pretrain-steps", "5", "--epochs", "2",
-                                                            "--eval-samples", "32"])])
+@pytest.mark.parametrize(
+    "name, extra",
+    [
+        ("multitask_regression", []),
+        ("preference_lm", ["--pretrain-steps", "5", "--epochs", "2", "--eval-samples", "32"]),
+    ],
+)
 def test_example_command_lines(name, extra, tmp_path, capsys, one_thread):
     # The scripts' main() as `python examples/<name>.py ...` runs it, in this process to save start-up.
     out = tmp_path / "result.json"
-    assert load_example(name).main(["--steps", "5", "--prefs", "2", "--methods", "preco", "--json", str(out),
-                                    *extra]) == 0
+    assert (
+        load_example(name).main(["--steps", "5", "--prefs", "2", "--methods", "preco", "--json", str(out), *extra]) == 0
+    )
     printed = capsys.readouterr().out
     assert "mean CS preco:" in printed and "mean CS fixed-p:" in printed
     data = json.loads(out.read_text())

@@ -121,7 +121,9 @@ def test_accepts_lists_and_torch_tensors_without_mutating() -> None:
     np.testing.assert_array_equal(pcrl_core.toy_losses(torch.tensor(x)), expected)
     np.testing.assert_array_equal(pcrl_core.toy_losses(x.tolist()), expected)
     np.testing.assert_array_equal(pcrl_core.toy_losses(np.asfortranarray(x)), expected)
-    np.testing.assert_array_equal(pcrl_core.toy_loss_jacobian(torch.tensor([1.0, -3.0])), pcrl_core.toy_loss_jacobian(x[0]))
+    np.testing.assert_array_equal(
+        pcrl_core.toy_loss_jacobian(torch.tensor([1.0, -3.0])), pcrl_core.toy_loss_jacobian(x[0])
+    )
 
 
 @pytest.mark.parametrize(
@@ -251,9 +253,7 @@ def test_bad_arguments_raise(kwargs, match) -> None:
 
 def test_main_writes_json_and_figure(tmp_path: Path) -> None:
     out = tmp_path / "toy"
-    status = toy.main(
-        ["--out", str(out), "--iterations", "3000", "--p", "0.4,0.6", "--methods", "preco,ls", "--quiet"]
-    )
+    status = toy.main(["--out", str(out), "--iterations", "3000", "--p", "0.4,0.6", "--methods", "preco,ls", "--quiet"])
     assert status == 0
     doc = json.loads((out / "toy.json").read_text())
     assert doc["config"]["iterations"] == 3000

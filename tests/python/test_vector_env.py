@@ -146,8 +146,16 @@ def test_episode_statistics_and_copies():
 def test_actions_of_any_dtype_and_torch_tensors():
     base = np.array([1, 0, 1, 1], dtype=np.int64)
     expected = None
-    for actions in (base, base.astype(np.int32), base.astype(np.float32), base.astype(np.uint8),
-                    base.tolist(), torch.tensor(base), base.reshape(4, 1), base.astype(np.float64)):
+    for actions in (
+        base,
+        base.astype(np.int32),
+        base.astype(np.float32),
+        base.astype(np.uint8),
+        base.tolist(),
+        torch.tensor(base),
+        base.reshape(4, 1),
+        base.astype(np.float64),
+    ):
         venv = make_vec("pcrl/fruit-tree-v0", num_envs=4, seed=0, depth=6)
         out = venv.step(actions)[0]
         if expected is None:
@@ -239,8 +247,16 @@ def test_envs_out_of_phase_give_partial_final_obs_masks():
     core = pcrl_core.VectorEnv.__new__(pcrl_core.VectorEnv)
     core.__setstate__(tuple(state))
     venv = NativeVectorEnv.__new__(NativeVectorEnv)
-    venv.__setstate__({"core": core, "id": "fruit-tree-v0", "options": {"depth": depth}, "copy": True,
-                       "np_random": None, "np_random_seed": None})
+    venv.__setstate__(
+        {
+            "core": core,
+            "id": "fruit-tree-v0",
+            "options": {"depth": depth},
+            "copy": True,
+            "np_random": None,
+            "np_random_seed": None,
+        }
+    )
     oracle = LoopOracle(lambda: FruitTreeEnv(depth=depth), n)
     oracle.reset()
     for env, r in zip(oracle.envs, rows):

@@ -14,9 +14,15 @@ from dataclasses import dataclass
 import torch
 
 
-def compute_gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
-                terminated: torch.Tensor, ended: torch.Tensor, gamma: float, lam: float
-                ) -> tuple[torch.Tensor, torch.Tensor]:
+def compute_gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    next_values: torch.Tensor,
+    terminated: torch.Tensor,
+    ended: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Vector-valued generalized advantage estimation over a (T, N, m) rollout.
 
     ``values[t]`` is v(s_t, p) and ``next_values[t]`` is v(s_{t+1}, p) for the state that
@@ -27,11 +33,15 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.
     Returns ``(advantages, returns)``, both (T, N, m), with returns = advantages + values.
     """
     if not (rewards.shape == values.shape == next_values.shape and rewards.dim() == 3):
-        raise ValueError(f"rewards/values/next_values: expected equal (T, N, m) shapes, got "
-                         f"{tuple(rewards.shape)}, {tuple(values.shape)}, {tuple(next_values.shape)}")
+        raise ValueError(
+            f"rewards/values/next_values: expected equal (T, N, m) shapes, got "
+            f"{tuple(rewards.shape)}, {tuple(values.shape)}, {tuple(next_values.shape)}"
+        )
     if terminated.shape != rewards.shape[:2] or ended.shape != rewards.shape[:2]:
-        raise ValueError(f"terminated/ended: expected shape {tuple(rewards.shape[:2])}, got "
-                         f"{tuple(terminated.shape)}, {tuple(ended.shape)}")
+        raise ValueError(
+            f"terminated/ended: expected shape {tuple(rewards.shape[:2])}, got "
+            f"{tuple(terminated.shape)}, {tuple(ended.shape)}"
+        )
     keep = (1.0 - terminated.to(rewards.dtype)).unsqueeze(-1)
     carry = (1.0 - ended.to(rewards.dtype)).unsqueeze(-1)
     deltas = rewards + gamma * keep * next_values - values
@@ -90,9 +100,18 @@ class RolloutBuffer:
         """Empties the buffer (keeps the storage)."""
         self.size = 0
 
-    def add(self, obs: torch.Tensor, prefs: torch.Tensor, actions: torch.Tensor, probs: torch.Tensor,
-            rewards: torch.Tensor, next_obs: torch.Tensor, terminated: torch.Tensor, ended: torch.Tensor,
-            valid: torch.Tensor) -> None:
+    def add(
+        self,
+        obs: torch.Tensor,
+        prefs: torch.Tensor,
+        actions: torch.Tensor,
+        probs: torch.Tensor,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        terminated: torch.Tensor,
+        ended: torch.Tensor,
+        valid: torch.Tensor,
+    ) -> None:
         """Stores one step of every env."""
         if self.size >= self.steps:
             raise RuntimeError(f"RolloutBuffer.add: the buffer holds {self.steps} steps and is full")
@@ -120,14 +139,20 @@ class RolloutBuffer:
             values = critic(obs, prefs)
             next_values = critic(self.next_obs[:n], prefs)
         ended = self.ended[:n].clone()
-        advantages, returns = compute_gae(self.rewards[:n], values, next_values, self.terminated[:n],
-                                          ended, gamma, lam)
+        advantages, returns = compute_gae(self.rewards[:n], values, next_values, self.terminated[:n], ended, gamma, lam)
         mask = self.valid[:n]
         env_index = torch.arange(self.num_envs).expand(n, self.num_envs)
         # Selecting the valid steps of the objective-major view gives J (m, B) in the one copy it needs.
         J = advantages.permute(2, 0, 1)[:, mask]
-        return Batch(obs=obs[mask], prefs=prefs[mask], actions=self.actions[:n][mask],
-                     probs_old=self.probs[:n][mask], J=J, returns=returns[mask], env_index=env_index[mask])
+        return Batch(
+            obs=obs[mask],
+            prefs=prefs[mask],
+            actions=self.actions[:n][mask],
+            probs_old=self.probs[:n][mask],
+            J=J,
+            returns=returns[mask],
+            env_index=env_index[mask],
+        )
 
 
 __all__ = ["compute_gae", "Batch", "RolloutBuffer"]

@@ -77,8 +77,15 @@ class ObsTransform(nn.Module):
 class Actor(nn.Module):
     """Categorical policy pi(a | s, p): an MLP from [scaled s, p] to the action logits."""
 
-    def __init__(self, obs_dim: int, reward_dim: int, num_actions: int, hidden_layers: int = 3,
-                 hidden_units: int = 256, transform: ObsTransform | None = None):
+    def __init__(
+        self,
+        obs_dim: int,
+        reward_dim: int,
+        num_actions: int,
+        hidden_layers: int = 3,
+        hidden_units: int = 256,
+        transform: ObsTransform | None = None,
+    ):
         super().__init__()
         self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
         self.body = mlp(self.transform.out_dim + reward_dim, num_actions, hidden_layers, hidden_units)
@@ -91,8 +98,14 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Multi-objective value v(s, p): an MLP from [scaled s, p] to m values."""
 
-    def __init__(self, obs_dim: int, reward_dim: int, hidden_layers: int = 3, hidden_units: int = 256,
-                 transform: ObsTransform | None = None):
+    def __init__(
+        self,
+        obs_dim: int,
+        reward_dim: int,
+        hidden_layers: int = 3,
+        hidden_units: int = 256,
+        transform: ObsTransform | None = None,
+    ):
         super().__init__()
         self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
         self.body = mlp(self.transform.out_dim + reward_dim, reward_dim, hidden_layers, hidden_units)
@@ -100,8 +113,6 @@ class Critic(nn.Module):
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the value vectors (..., m)."""
         return self.body(torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1))
-
-
 
 
 class SquashedActionScale(nn.Module):
@@ -112,8 +123,9 @@ class SquashedActionScale(nn.Module):
         low = torch.as_tensor(low, dtype=torch.float32).reshape(-1)
         high = torch.as_tensor(high, dtype=torch.float32).reshape(-1)
         if low.shape != high.shape or not bool(torch.all(torch.isfinite(low) & torch.isfinite(high) & (high > low))):
-            raise ValueError(f"action bounds: expected finite low < high of one shape, got {low.tolist()} and "
-                             f"{high.tolist()}")
+            raise ValueError(
+                f"action bounds: expected finite low < high of one shape, got {low.tolist()} and {high.tolist()}"
+            )
         self.register_buffer("scale", (high - low) / 2.0)
         self.register_buffer("centre", (high + low) / 2.0)
 
@@ -125,8 +137,16 @@ class SquashedActionScale(nn.Module):
 class DeterministicActor(nn.Module):
     """TD3's deterministic policy mu(s, p): an MLP from [scaled s, p] to tanh-squashed actions in the box."""
 
-    def __init__(self, obs_dim: int, reward_dim: int, low: torch.Tensor, high: torch.Tensor, hidden_layers: int = 3,
-                 hidden_units: int = 256, transform: ObsTransform | None = None):
+    def __init__(
+        self,
+        obs_dim: int,
+        reward_dim: int,
+        low: torch.Tensor,
+        high: torch.Tensor,
+        hidden_layers: int = 3,
+        hidden_units: int = 256,
+        transform: ObsTransform | None = None,
+    ):
         super().__init__()
         self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
         self.bounds = SquashedActionScale(low, high)
@@ -146,8 +166,16 @@ LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 class GaussianActor(nn.Module):
     """A tanh-squashed Gaussian policy pi(a | s, p) (SAC): an MLP from [scaled s, p] to mean and log std."""
 
-    def __init__(self, obs_dim: int, reward_dim: int, low: torch.Tensor, high: torch.Tensor, hidden_layers: int = 3,
-                 hidden_units: int = 256, transform: ObsTransform | None = None):
+    def __init__(
+        self,
+        obs_dim: int,
+        reward_dim: int,
+        low: torch.Tensor,
+        high: torch.Tensor,
+        hidden_layers: int = 3,
+        hidden_units: int = 256,
+        transform: ObsTransform | None = None,
+    ):
         super().__init__()
         self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
         self.bounds = SquashedActionScale(low, high)
@@ -166,8 +194,9 @@ class GaussianActor(nn.Module):
         mean, _ = self.distribution(obs, p)
         return self.bounds(torch.tanh(mean))
 
-    def sample(self, obs: torch.Tensor, p: torch.Tensor, generator: torch.Generator | None = None
-               ) -> tuple[torch.Tensor, torch.Tensor]:
+    def sample(
+        self, obs: torch.Tensor, p: torch.Tensor, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns a reparameterized action sample and its log density log pi(a | s, p) (...,).
 
         a = centre + scale * tanh(mean + std * eps) with eps ~ N(0, I) drawn from ``generator``; the
@@ -194,8 +223,15 @@ class TwinCritic(nn.Module):
     autograd, by one reverse pass over the m objectives stacked as rows.
     """
 
-    def __init__(self, obs_dim: int, reward_dim: int, action_dim: int, hidden_layers: int = 3,
-                 hidden_units: int = 256, transform: ObsTransform | None = None):
+    def __init__(
+        self,
+        obs_dim: int,
+        reward_dim: int,
+        action_dim: int,
+        hidden_layers: int = 3,
+        hidden_units: int = 256,
+        transform: ObsTransform | None = None,
+    ):
         super().__init__()
         self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
         self.reward_dim = int(reward_dim)
@@ -236,8 +272,9 @@ class TwinCritic(nn.Module):
         return h
 
     @torch.no_grad()
-    def squared_error_backward(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor, target: torch.Tensor
-                               ) -> torch.Tensor:
+    def squared_error_backward(
+        self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor, target: torch.Tensor
+    ) -> torch.Tensor:
         """Sets each parameter's ``.grad`` to that of the TD loss and returns the loss (a 0-d tensor).
 
         The loss is sum over both critics and the m objectives of the batch mean of
@@ -268,8 +305,9 @@ class TwinCritic(nn.Module):
         return loss
 
     @torch.no_grad()
-    def q1_with_action_jacobian(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor
-                                ) -> tuple[torch.Tensor, torch.Tensor]:
+    def q1_with_action_jacobian(
+        self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns Q_1 (B, m) and its action Jacobian (m, B, action_dim): [i, b, j] = d Q_1i(s_b, a_b, p_b) / d a_bj.
 
         The Jacobian is laid out objective-major, so ``jac.reshape(m, B * action_dim)`` is eq. 26's
@@ -293,10 +331,20 @@ class TwinCritic(nn.Module):
         for layer in range(last - 1, 0, -1):
             g = (g.reshape(m * batch, -1) @ self.weights[layer][0].t()).reshape(m, batch, -1) * masks[layer - 1]
         # The first layer's action columns give d Q_1i / d a.
-        w_action = self.weights[0][0][self.obs_width:self.obs_width + self.action_dim]
+        w_action = self.weights[0][0][self.obs_width : self.obs_width + self.action_dim]
         jac = (g.reshape(m * batch, -1) @ w_action.t()).reshape(m, batch, self.action_dim)
         return h, jac
 
 
-__all__ = ["mlp", "ObsTransform", "Actor", "Critic", "SquashedActionScale", "DeterministicActor", "LOG_STD_MIN",
-           "LOG_STD_MAX", "GaussianActor", "TwinCritic"]
+__all__ = [
+    "mlp",
+    "ObsTransform",
+    "Actor",
+    "Critic",
+    "SquashedActionScale",
+    "DeterministicActor",
+    "LOG_STD_MIN",
+    "LOG_STD_MAX",
+    "GaussianActor",
+    "TwinCritic",
+]

@@ -71,10 +71,10 @@ def build_networks(config: RunConfig, obs_dim: int, num_actions: int) -> tuple[A
     """The actor and the critic of a run, initialized from the run seed."""
     hp: PPOConfig = config.algo_config
     torch.manual_seed(config.seed)
-    actor = Actor(obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units,
-                  obs_transform_for(config, obs_dim))
-    critic = Critic(obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units,
-                    obs_transform_for(config, obs_dim))
+    actor = Actor(
+        obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
+    )
+    critic = Critic(obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim))
     return actor, critic
 
 
@@ -107,8 +107,9 @@ def lam_at(config: RunConfig, round_index: int, num_rounds: int) -> float:
     return config.lam_start + (config.lam_end - config.lam_start) * frac
 
 
-def update_direction(config: RunConfig, batch: Batch, group_prefs: np.ndarray, group_values: np.ndarray,
-                     lam: float) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+def update_direction(
+    config: RunConfig, batch: Batch, group_prefs: np.ndarray, group_values: np.ndarray, lam: float
+) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
     """The policy-level update direction d (B,) of a batch, from its J = advantages^T (eq. 37).
 
     ``batch.J`` (m, B) float32 reaches the core as it is (no copy). Returns ``(d, J, groups)``: d as
@@ -120,8 +121,18 @@ def update_direction(config: RunConfig, batch: Batch, group_prefs: np.ndarray, g
     groups = groups.astype(np.int64)
     P = np.ascontiguousarray(group_prefs[present])
     V = np.ascontiguousarray(group_values[present])
-    d = direction(config.method, J, groups, P, V, lam=lam, eps=config.epo_eps, c=config.cagrad_c,
-                  eta=config.psi_eta, cos_weight=config.cos_weight)
+    d = direction(
+        config.method,
+        J,
+        groups,
+        P,
+        V,
+        lam=lam,
+        eps=config.epo_eps,
+        c=config.cagrad_c,
+        eta=config.psi_eta,
+        cos_weight=config.cos_weight,
+    )
     return torch.as_tensor(d, dtype=torch.float32), J, groups
 
 
@@ -145,9 +156,16 @@ def normalize_direction(d: torch.Tensor, groups: np.ndarray, mode: str) -> torch
     return centred / (var[g].sqrt() + 1e-8)
 
 
-def actor_objective(actor: Actor, obs: torch.Tensor, prefs: torch.Tensor, actions: torch.Tensor,
-                    probs_old: torch.Tensor, d: torch.Tensor, clip_eps: float, entropy_coef: float
-                    ) -> tuple[torch.Tensor, torch.Tensor]:
+def actor_objective(
+    actor: Actor,
+    obs: torch.Tensor,
+    prefs: torch.Tensor,
+    actions: torch.Tensor,
+    probs_old: torch.Tensor,
+    d: torch.Tensor,
+    clip_eps: float,
+    entropy_coef: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Eq. 33 with d as the advantage, plus the entropy bonus; returns (objective, entropy).
 
     clip(pi, pi_old - eps, pi_old + eps) has zero gradient outside the band, which keeps
@@ -230,8 +248,9 @@ class Trainer:
 
     # ---- the loop ----------------------------------------------------------------------
 
-    def _group_values(self, prefs: torch.Tensor, start_obs: torch.Tensor, return_sum: torch.Tensor,
-                      episodes_done: torch.Tensor) -> np.ndarray:
+    def _group_values(
+        self, prefs: torch.Tensor, start_obs: torch.Tensor, return_sum: torch.Tensor, episodes_done: torch.Tensor
+    ) -> np.ndarray:
         """v of each env's preference: mean finished-episode return, else v(s_0, p)."""
         with torch.no_grad():
             critic_v = self.critic(start_obs, prefs)
@@ -239,8 +258,9 @@ class Trainer:
         values = torch.where(done.unsqueeze(-1), return_sum / episodes_done.clamp(min=1).unsqueeze(-1), critic_v)
         return values.numpy().astype(np.float64)
 
-    def _update(self, prefs_np: np.ndarray, values: np.ndarray, lam: float, gen: torch.Generator,
-                train_actor: bool = True) -> dict[str, float]:
+    def _update(
+        self, prefs_np: np.ndarray, values: np.ndarray, lam: float, gen: torch.Generator, train_actor: bool = True
+    ) -> dict[str, float]:
         """One PPO update from the buffer: direction from the core, then the epochs."""
         cfg, hp = self.config, self.hp
         batch = self.buffer.batch(self.critic, hp.gamma, hp.gae_lambda)
@@ -256,18 +276,27 @@ class Trainer:
         for _ in range(hp.update_epochs):
             order = torch.randperm(size, generator=gen)
             for start in range(0, size, minibatch):
-                idx = order[start:start + minibatch]
-                objective, entropy = actor_objective(self.actor, batch.obs[idx], batch.prefs[idx],
-                                                     batch.actions[idx], batch.probs_old[idx], d[idx],
-                                                     hp.clip_eps, hp.entropy_coef)
+                idx = order[start : start + minibatch]
+                objective, entropy = actor_objective(
+                    self.actor,
+                    batch.obs[idx],
+                    batch.prefs[idx],
+                    batch.actions[idx],
+                    batch.probs_old[idx],
+                    d[idx],
+                    hp.clip_eps,
+                    hp.entropy_coef,
+                )
                 if train_actor:
                     self.actor_opt.zero_grad(set_to_none=True)
                     (-objective).backward()
                     if hp.max_grad_norm > 0:
                         torch.nn.utils.clip_grad_norm_(self.actor.parameters(), hp.max_grad_norm)
                     self.actor_opt.step()
-                critic_loss = hp.value_coef * ((self.critic(batch.obs[idx], batch.prefs[idx])
-                                                - batch.returns[idx]) ** 2).sum(-1).mean()
+                critic_loss = (
+                    hp.value_coef
+                    * ((self.critic(batch.obs[idx], batch.prefs[idx]) - batch.returns[idx]) ** 2).sum(-1).mean()
+                )
                 self.critic_opt.zero_grad(set_to_none=True)
                 critic_loss.backward()
                 if hp.max_grad_norm > 0:
@@ -317,8 +346,7 @@ class Trainer:
             rewards = torch.as_tensor(np.asarray(rewards_np, dtype=np.float32))
             final_obs = torch.as_tensor(final_observations(next_obs_np, infos, ended_np), dtype=torch.float32)
             # capql-style, eq. 20: alpha * H(pi(.|s, p)) joins every objective's reward.
-            train_rewards = (entropy_augmented_rewards(rewards, probs_all, cfg.entropy_alpha) if augment
-                             else rewards)
+            train_rewards = entropy_augmented_rewards(rewards, probs_all, cfg.entropy_alpha) if augment else rewards
             terminated = torch.as_tensor(term_np)
             ended = torch.as_tensor(ended_np)
             self.buffer.add(obs, prefs, actions, probs, train_rewards, final_obs, terminated, ended, valid)
@@ -358,8 +386,9 @@ def load_agent(config: RunConfig, state: dict[str, Any]) -> Agent:
     hp: PPOConfig = config.algo_config
     obs_dim = int(state["obs_dim"])
     num_actions = int(state["num_actions"])
-    actor = Actor(obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units,
-                  obs_transform_for(config, obs_dim))
+    actor = Actor(
+        obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
+    )
     actor.load_state_dict(state["actor"])
     critic = Critic(obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim))
     critic.load_state_dict(state["critic"])

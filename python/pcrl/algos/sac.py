@@ -26,8 +26,14 @@ import torch
 from pcrl.algos.networks import GaussianActor, TwinCritic
 
 
-def soft_target_values(actor: GaussianActor, target_critic: TwinCritic, next_obs: torch.Tensor, prefs: torch.Tensor,
-                       alpha: float, generator: torch.Generator) -> torch.Tensor:
+def soft_target_values(
+    actor: GaussianActor,
+    target_critic: TwinCritic,
+    next_obs: torch.Tensor,
+    prefs: torch.Tensor,
+    alpha: float,
+    generator: torch.Generator,
+) -> torch.Tensor:
     """min_k Q'_k(s', a', p) - alpha log pi(a' | s', p) per objective (B, m), a' sampled from the current actor."""
     with torch.no_grad():
         next_actions, next_log_prob = actor.sample(next_obs, prefs, generator)

@@ -86,8 +86,15 @@ class ReplayBuffer:
         self.pos = 0
         self.size = 0
 
-    def add(self, obs: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor, next_obs: torch.Tensor,
-            terminated: torch.Tensor, prefs: torch.Tensor) -> None:
+    def add(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        terminated: torch.Tensor,
+        prefs: torch.Tensor,
+    ) -> None:
         """Appends n transitions (one row each), overwriting the oldest once full."""
         n = obs.shape[0]
         idx = (self.pos + torch.arange(n)) % self.capacity
@@ -104,7 +111,7 @@ class ReplayBuffer:
     def state_dict(self) -> dict[str, Any]:
         """The filled rows and the write position (tensors and plain data)."""
         state: dict[str, Any] = {"capacity": self.capacity, "pos": self.pos, "size": self.size}
-        state.update({name: getattr(self, name)[:self.size].clone() for name in self.FIELDS})
+        state.update({name: getattr(self, name)[: self.size].clone() for name in self.FIELDS})
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -116,7 +123,7 @@ class ReplayBuffer:
         for name in self.FIELDS:
             target = getattr(self, name)
             target.zero_()
-            target[:self.size] = state[name]
+            target[: self.size] = state[name]
 
 
 class StartStates:
@@ -141,14 +148,14 @@ class StartStates:
 
     def state_dict(self) -> dict[str, Any]:
         """The stored rows and the write position."""
-        return {"obs": self.obs[:self.size].clone(), "pos": self.pos, "size": self.size}
+        return {"obs": self.obs[: self.size].clone(), "pos": self.pos, "size": self.size}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restores a state written by state_dict()."""
         self.size = int(state["size"])
         self.pos = int(state["pos"])
         self.obs.zero_()
-        self.obs[:self.size] = state["obs"]
+        self.obs[: self.size] = state["obs"]
 
 
 def make_envs(config: RunConfig, num_envs: int, seed: int) -> Any:
@@ -181,16 +188,18 @@ def episode_groups(prefs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return unique, inverse
 
 
-def action_jacobian(critic: TwinCritic, obs: torch.Tensor, actions: torch.Tensor, prefs: torch.Tensor
-                    ) -> tuple[torch.Tensor, np.ndarray]:
+def action_jacobian(
+    critic: TwinCritic, obs: torch.Tensor, actions: torch.Tensor, prefs: torch.Tensor
+) -> tuple[torch.Tensor, np.ndarray]:
     """Q_1 (B, m) and eq. 26's J = grad_a Q_1 as an (m, B * |A|) float32 C-contiguous array (column b * |A| + j)."""
     q1, jac = critic.q1_with_action_jacobian(obs, actions, prefs)
     m, batch, action_dim = jac.shape
     return q1, jac.reshape(m, batch * action_dim).numpy()
 
 
-def group_values(actor: torch.nn.Module, critic: TwinCritic, starts: torch.Tensor, group_prefs: torch.Tensor
-                 ) -> np.ndarray:
+def group_values(
+    actor: torch.nn.Module, critic: TwinCritic, starts: torch.Tensor, group_prefs: torch.Tensor
+) -> np.ndarray:
     """v_g = mean over the start states of Q_1(s_0, mu(s_0, p_g), p_g) for each group (G, m) float64 (eq. 4)."""
     count, groups = starts.shape[0], group_prefs.shape[0]
     obs = starts.repeat(groups, 1)
@@ -239,8 +248,9 @@ class Trainer:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr, fused=True)
         #: Rounds of the whole run (the last one may be shorter).
         self.num_rounds = math.ceil(hp.total_steps / hp.steps_per_round)
-        self.buffer = ReplayBuffer(min(hp.buffer_size, hp.total_steps + hp.num_envs), self.obs_dim, self.action_dim,
-                                   config.reward_dim)
+        self.buffer = ReplayBuffer(
+            min(hp.buffer_size, hp.total_steps + hp.num_envs), self.obs_dim, self.action_dim, config.reward_dim
+        )
         self.starts = StartStates(START_STATE_CAPACITY, self.obs_dim)
         #: Actor updates the whole run will make (the lambda schedule's length).
         self.planned_actor_updates = max(1, (hp.total_steps - hp.start_steps) // hp.policy_delay)
@@ -306,8 +316,9 @@ class Trainer:
 
     # ---- the update --------------------------------------------------------------------
 
-    def _batch_preferences(self, prefs: torch.Tensor, gen: torch.Generator
-                           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _batch_preferences(
+        self, prefs: torch.Tensor, gen: torch.Generator
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The batch's preferences (B, m), its groups' preferences (G, m) and each row's group (B,)."""
         k = self.hp.preference_groups
         if k == 0:
@@ -317,19 +328,29 @@ class Trainer:
         row_groups = relabel_groups(prefs.shape[0], k)
         return group_prefs[row_groups], group_prefs, row_groups
 
-    def _critic_update(self, obs: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor, next_obs: torch.Tensor,
-                       terminated: torch.Tensor, prefs: torch.Tensor, gen: torch.Generator) -> float:
+    def _critic_update(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        terminated: torch.Tensor,
+        prefs: torch.Tensor,
+        gen: torch.Generator,
+    ) -> float:
         """One step on both critics' squared TD errors (summed over critics and objectives, mean over the batch)."""
         hp = self.hp
         with torch.no_grad():
             if self.soft:
-                q_next = soft_target_values(self.actor, self.target_critic, next_obs, prefs,
-                                            self.config.entropy_alpha, gen)
+                q_next = soft_target_values(
+                    self.actor, self.target_critic, next_obs, prefs, self.config.entropy_alpha, gen
+                )
             else:
                 noise = torch.randn(actions.shape, generator=gen).mul_(hp.policy_noise)
                 noise = noise.clamp_(-hp.noise_clip, hp.noise_clip) * self.action_scale
-                next_actions = torch.maximum(torch.minimum(self.target_actor(next_obs, prefs) + noise,
-                                                           self.action_high), self.action_low)
+                next_actions = torch.maximum(
+                    torch.minimum(self.target_actor(next_obs, prefs) + noise, self.action_high), self.action_low
+                )
                 q_next = self.target_critic(next_obs, next_actions, prefs).amin(0)
             target = rewards + hp.gamma * (1.0 - terminated).unsqueeze(-1) * q_next
         # The twin critics' squared TD errors and their gradients in one hand-written pass.
@@ -337,8 +358,14 @@ class Trainer:
         self.critic_opt.step()
         return float(loss.detach())
 
-    def _actor_update(self, obs: torch.Tensor, prefs: torch.Tensor, group_prefs: torch.Tensor,
-                      row_groups: torch.Tensor, gen: torch.Generator) -> dict[str, float]:
+    def _actor_update(
+        self,
+        obs: torch.Tensor,
+        prefs: torch.Tensor,
+        group_prefs: torch.Tensor,
+        row_groups: torch.Tensor,
+        gen: torch.Generator,
+    ) -> dict[str, float]:
         """One actor step along the MOO direction of eq. 26's J, then the target networks' Polyak step."""
         cfg, hp = self.config, self.hp
         batch = obs.shape[0]
@@ -357,8 +384,18 @@ class Trainer:
         lam = lam_at_update(cfg, self.actor_updates, self.planned_actor_updates)
         column_groups = row_groups.repeat_interleave(self.action_dim).numpy()
         P = group_prefs.double().numpy()
-        d = direction(cfg.method, J, column_groups, P, V, lam=lam, eps=cfg.epo_eps, c=cfg.cagrad_c, eta=cfg.psi_eta,
-                      cos_weight=cfg.cos_weight)
+        d = direction(
+            cfg.method,
+            J,
+            column_groups,
+            P,
+            V,
+            lam=lam,
+            eps=cfg.epo_eps,
+            c=cfg.cagrad_c,
+            eta=cfg.psi_eta,
+            cos_weight=cfg.cos_weight,
+        )
         d = torch.as_tensor(d, dtype=torch.float32).reshape(batch, self.action_dim)
         if hp.direction_scale == "group":
             d = scale_by_group(d, row_groups, num_groups)
@@ -378,16 +415,21 @@ class Trainer:
                 pairs.append((self.target_actor, self.actor))
             for target, online in pairs:
                 torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), hp.tau)
-        return {"actor_loss": float(loss.detach()), "lam": lam, "direction_norm": float(d.norm()),
-                "q1_mean": q1.mean(0).tolist()}
+        return {
+            "actor_loss": float(loss.detach()),
+            "lam": lam,
+            "direction_norm": float(d.norm()),
+            "q1_mean": q1.mean(0).tolist(),
+        }
 
     def update(self, gen: torch.Generator) -> dict[str, Any]:
         """One TD3 update from a replay batch: the critics, and every policy_delay-th time the actor."""
         hp = self.hp
         obs, actions, rewards, next_obs, terminated, stored_prefs = self.buffer.sample(hp.batch_size, gen)
         prefs, group_prefs, row_groups = self._batch_preferences(stored_prefs, gen)
-        stats: dict[str, Any] = {"critic_loss": self._critic_update(obs, actions, rewards, next_obs, terminated,
-                                                                     prefs, gen)}
+        stats: dict[str, Any] = {
+            "critic_loss": self._critic_update(obs, actions, rewards, next_obs, terminated, prefs, gen)
+        }
         self.total_updates += 1
         if self.total_updates % hp.policy_delay == 0:
             stats.update(self._actor_update(obs, prefs, group_prefs, row_groups, gen))
@@ -397,16 +439,18 @@ class Trainer:
 
     def _episode_preferences(self, r: int, episode: int, count: int) -> torch.Tensor:
         """``count`` preferences uniform on the simplex for the round's next episodes, rounded to float32."""
-        sampled = np.asarray(pcrl_core.sample_preferences(count, self.config.reward_dim,
-                                                          derive_seed(self.config.seed, r, 4, episode)))
+        sampled = np.asarray(
+            pcrl_core.sample_preferences(count, self.config.reward_dim, derive_seed(self.config.seed, r, 4, episode))
+        )
         return torch.as_tensor(sampled, dtype=torch.float32)
 
     def _explore(self, obs: torch.Tensor, prefs: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
         """The collection actions: uniform before start_steps, then mu + N(0, sigma^2) clipped (or a SAC sample)."""
         n = obs.shape[0]
         if self.total_steps < self.hp.start_steps:
-            return self.action_low + (self.action_high - self.action_low) * torch.rand(n, self.action_dim,
-                                                                                       generator=gen)
+            return self.action_low + (self.action_high - self.action_low) * torch.rand(
+                n, self.action_dim, generator=gen
+            )
         with torch.no_grad():
             if self.soft:
                 actions, _ = self.actor.sample(obs, prefs, gen)
@@ -436,8 +480,14 @@ class Trainer:
             term_np = np.asarray(term_np, dtype=bool)
             ended_np = term_np | np.asarray(trunc_np, dtype=bool)
             final = torch.as_tensor(final_observations(next_np, infos, ended_np), dtype=torch.float32)
-            self.buffer.add(obs, actions, torch.as_tensor(np.asarray(rewards_np, dtype=np.float32)), final,
-                            torch.as_tensor(term_np, dtype=torch.float32), prefs)
+            self.buffer.add(
+                obs,
+                actions,
+                torch.as_tensor(np.asarray(rewards_np, dtype=np.float32)),
+                final,
+                torch.as_tensor(term_np, dtype=torch.float32),
+                prefs,
+            )
             self.total_steps += n
             obs = torch.as_tensor(next_np, dtype=torch.float32)
             # Ended episodes: record their returns, start new ones with fresh preferences.
@@ -477,16 +527,24 @@ class Trainer:
         return record
 
 
-def build_networks(config: RunConfig, obs_dim: int, low: torch.Tensor, high: torch.Tensor
-                   ) -> tuple[torch.nn.Module, TwinCritic]:
+def build_networks(
+    config: RunConfig, obs_dim: int, low: torch.Tensor, high: torch.Tensor
+) -> tuple[torch.nn.Module, TwinCritic]:
     """The actor (deterministic, or Gaussian for capql-style) and the twin critics, initialized from the run seed."""
     hp: TD3Config = config.algo_config
     torch.manual_seed(config.seed)
     actor_cls = GaussianActor if get_method(config.method).augments_reward else DeterministicActor
-    actor = actor_cls(obs_dim, config.reward_dim, low, high, hp.hidden_layers, hp.hidden_units,
-                      obs_transform_for(config, obs_dim))
-    critic = TwinCritic(obs_dim, config.reward_dim, int(low.numel()), hp.hidden_layers, hp.hidden_units,
-                        obs_transform_for(config, obs_dim))
+    actor = actor_cls(
+        obs_dim, config.reward_dim, low, high, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
+    )
+    critic = TwinCritic(
+        obs_dim,
+        config.reward_dim,
+        int(low.numel()),
+        hp.hidden_layers,
+        hp.hidden_units,
+        obs_transform_for(config, obs_dim),
+    )
     return actor, critic
 
 
@@ -499,11 +557,18 @@ def load_agent(config: RunConfig, state: dict[str, Any]) -> ContinuousAgent:
     kinds = {"deterministic": DeterministicActor, "gaussian": GaussianActor}
     if state.get("actor_kind") not in kinds:
         raise ValueError(f"model: expected actor_kind deterministic or gaussian, got {state.get('actor_kind')!r}")
-    actor = kinds[state["actor_kind"]](obs_dim, config.reward_dim, low, high, hp.hidden_layers, hp.hidden_units,
-                                       obs_transform_for(config, obs_dim))
+    actor = kinds[state["actor_kind"]](
+        obs_dim, config.reward_dim, low, high, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
+    )
     actor.load_state_dict(state["actor"])
-    critic = TwinCritic(obs_dim, config.reward_dim, int(state["action_dim"]), hp.hidden_layers, hp.hidden_units,
-                        obs_transform_for(config, obs_dim))
+    critic = TwinCritic(
+        obs_dim,
+        config.reward_dim,
+        int(state["action_dim"]),
+        hp.hidden_layers,
+        hp.hidden_units,
+        obs_transform_for(config, obs_dim),
+    )
     critic.load_state_dict(state["critic"])
     return ContinuousAgent(config, actor.eval(), critic.eval(), hp.exploration_noise)
 

@@ -14,8 +14,15 @@ from pcrl.envs.native import NativeEnv, native_id, spaces_from_spec
 from pcrl.envs.registration import register_native
 from pcrl.envs.vector import NativeVectorEnv, make_vec
 
-__all__ = ["NativeEnv", "FruitTreeEnv", "NativeVectorEnv", "make_vec", "register_native", "native_id",
-           "spaces_from_spec"]
+__all__ = [
+    "NativeEnv",
+    "FruitTreeEnv",
+    "NativeVectorEnv",
+    "make_vec",
+    "register_native",
+    "native_id",
+    "spaces_from_spec",
+]
 
 
 register_native("fruit-tree-v0", "pcrl.envs.fruit_tree:FruitTreeEnv")

@@ -67,8 +67,14 @@ class MujocoNativeEnv(NativeEnv):
         render_mode: must be None (the native envs do not render).
     """
 
-    def __init__(self, env_id: str, *, max_episode_steps: int | None = None,
-                 model_path: str | os.PathLike | None = None, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        *,
+        max_episode_steps: int | None = None,
+        model_path: str | os.PathLike | None = None,
+        render_mode: str | None = None,
+    ) -> None:
         options: dict[str, Any] = {}
         if max_episode_steps is not None:
             options["max_episode_steps"] = max_episode_steps
@@ -113,8 +119,11 @@ class MujocoNativeEnv(NativeEnv):
 
     def _init_arguments(self) -> tuple[tuple[Any, ...], dict[str, Any]]:
         opts = self.options
-        return (self.native_id,), {"max_episode_steps": opts.get("max_episode_steps"),
-                                   "model_path": opts.get("model_path"), "render_mode": self.render_mode}
+        return (self.native_id,), {
+            "max_episode_steps": opts.get("max_episode_steps"),
+            "model_path": opts.get("model_path"),
+            "render_mode": self.render_mode,
+        }
 
 
 class MOReacherEnv(MujocoNativeEnv):
@@ -145,10 +154,15 @@ class MOReacherEnv(MujocoNativeEnv):
     - v5: pcrl's native port of MO-Gymnasium 1.3.2's ``mo-reacher-v5`` on MuJoCo 2.2.
     """
 
-    def __init__(self, max_episode_steps: int | None = None, model_path: str | os.PathLike | None = None,
-                 render_mode: str | None = None) -> None:
-        super().__init__("mo-reacher-v5", max_episode_steps=max_episode_steps, model_path=model_path,
-                         render_mode=render_mode)
+    def __init__(
+        self,
+        max_episode_steps: int | None = None,
+        model_path: str | os.PathLike | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__(
+            "mo-reacher-v5", max_episode_steps=max_episode_steps, model_path=model_path, render_mode=render_mode
+        )
 
     def _init_arguments(self) -> tuple[tuple[Any, ...], dict[str, Any]]:
         _, kwargs = super()._init_arguments()
@@ -184,11 +198,20 @@ class MOHopperEnv(MujocoNativeEnv):
     - v5: pcrl's native port of MO-Gymnasium 1.3.2's ``mo-hopper-v5`` / ``mo-hopper-2obj-v5``.
     """
 
-    def __init__(self, cost_objective: bool = True, max_episode_steps: int | None = None,
-                 model_path: str | os.PathLike | None = None, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        cost_objective: bool = True,
+        max_episode_steps: int | None = None,
+        model_path: str | os.PathLike | None = None,
+        render_mode: str | None = None,
+    ) -> None:
         self.cost_objective = bool(cost_objective)
-        super().__init__("mo-hopper-v5" if self.cost_objective else "mo-hopper-2obj-v5",
-                         max_episode_steps=max_episode_steps, model_path=model_path, render_mode=render_mode)
+        super().__init__(
+            "mo-hopper-v5" if self.cost_objective else "mo-hopper-2obj-v5",
+            max_episode_steps=max_episode_steps,
+            model_path=model_path,
+            render_mode=render_mode,
+        )
 
     def _init_arguments(self) -> tuple[tuple[Any, ...], dict[str, Any]]:
         _, kwargs = super()._init_arguments()
@@ -225,11 +248,20 @@ class MOAntEnv(MujocoNativeEnv):
     - v5: pcrl's native port of MO-Gymnasium 1.3.2's ``mo-ant-v5`` / ``mo-ant-2obj-v5``.
     """
 
-    def __init__(self, cost_objective: bool = True, max_episode_steps: int | None = None,
-                 model_path: str | os.PathLike | None = None, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        cost_objective: bool = True,
+        max_episode_steps: int | None = None,
+        model_path: str | os.PathLike | None = None,
+        render_mode: str | None = None,
+    ) -> None:
         self.cost_objective = bool(cost_objective)
-        super().__init__("mo-ant-v5" if self.cost_objective else "mo-ant-2obj-v5",
-                         max_episode_steps=max_episode_steps, model_path=model_path, render_mode=render_mode)
+        super().__init__(
+            "mo-ant-v5" if self.cost_objective else "mo-ant-2obj-v5",
+            max_episode_steps=max_episode_steps,
+            model_path=model_path,
+            render_mode=render_mode,
+        )
 
     def _init_arguments(self) -> tuple[tuple[Any, ...], dict[str, Any]]:
         _, kwargs = super()._init_arguments()
@@ -255,8 +287,8 @@ def register() -> None:
     """
     if MODEL_DIR.is_dir():
         pcrl_core.set_mujoco_model_dir(str(MODEL_DIR))
-    from pcrl.envs.registration import register_native
     from pcrl.envs.native import native_spec
+    from pcrl.envs.registration import register_native
 
     for env_id, (cls, arguments) in _ENVS.items():
         entry_point = functools.partial(cls, max_episode_steps=0, **arguments)

@@ -24,10 +24,10 @@ def native_id(env_id: str) -> str:
     """Returns the native registry id: ``"pcrl/fruit-tree-v0"`` -> ``"fruit-tree-v0"``."""
     if not isinstance(env_id, str):
         raise TypeError(f"env_id: expected a str, got {type(env_id).__name__}")
-    return env_id[len("pcrl/"):] if env_id.startswith("pcrl/") else env_id
+    return env_id[len("pcrl/") :] if env_id.startswith("pcrl/") else env_id
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _spec_of(env_id: str, options: tuple[tuple[str, Any], ...]) -> pcrl_core.EnvSpec:
     # Builds the env once to read its static spec (its defaults, bounds and time limit).
     return pcrl_core.make_env(env_id, **dict(options)).spec
@@ -43,22 +43,30 @@ def spaces_from_spec(spec: pcrl_core.EnvSpec) -> tuple[spaces.Box, spaces.Space,
     # Observation: int32 when the env says its observations are integers.
     if spec.obs_integer:
         observation_space = spaces.Box(
-            low=spec.obs_low.astype(np.int32), high=spec.obs_high.astype(np.int32),
-            shape=(spec.obs_dim,), dtype=np.int32)
+            low=spec.obs_low.astype(np.int32),
+            high=spec.obs_high.astype(np.int32),
+            shape=(spec.obs_dim,),
+            dtype=np.int32,
+        )
     else:
-        observation_space = spaces.Box(low=spec.obs_low, high=spec.obs_high,
-                                       shape=(spec.obs_dim,), dtype=np.float64)
+        observation_space = spaces.Box(low=spec.obs_low, high=spec.obs_high, shape=(spec.obs_dim,), dtype=np.float64)
     # Action: Discrete(n), or a float32 box for continuous envs.
     if spec.is_discrete:
         action_space: spaces.Space = spaces.Discrete(spec.num_actions)
     else:
-        action_space = spaces.Box(low=spec.action_low.astype(np.float32),
-                                  high=spec.action_high.astype(np.float32),
-                                  shape=(spec.action_dim,), dtype=np.float32)
+        action_space = spaces.Box(
+            low=spec.action_low.astype(np.float32),
+            high=spec.action_high.astype(np.float32),
+            shape=(spec.action_dim,),
+            dtype=np.float32,
+        )
     # Reward: the vector bounds the reference's reward_space states.
-    reward_space = spaces.Box(low=spec.reward_low.astype(np.float32),
-                              high=spec.reward_high.astype(np.float32),
-                              shape=(spec.reward_dim,), dtype=np.float32)
+    reward_space = spaces.Box(
+        low=spec.reward_low.astype(np.float32),
+        high=spec.reward_high.astype(np.float32),
+        shape=(spec.reward_dim,),
+        dtype=np.float32,
+    )
     return observation_space, action_space, reward_space
 
 

@@ -151,7 +151,7 @@ class FruitTreeProfile(EnvProfile):
 @functools.lru_cache(maxsize=32)
 def _fruit_tree_leaves(env_id: str, depth: int, reward_dim: int, gamma: float) -> np.ndarray:
     # Leaf i is reached by the binary digits of i, most significant first (0 = left).
-    n = 2 ** depth
+    n = 2**depth
     envs = make_vec(env_id, n, seed=0, threads=1, depth=depth, reward_dim=reward_dim)
     try:
         envs.reset()
@@ -160,7 +160,7 @@ def _fruit_tree_leaves(env_id: str, depth: int, reward_dim: int, gamma: float) -
         for t in range(depth):
             actions = (bits >> (depth - 1 - t)) & 1
             _, rewards, _, _, _ = envs.step(actions.astype(np.int64))
-            leaves += gamma ** t * np.asarray(rewards, dtype=np.float64)
+            leaves += gamma**t * np.asarray(rewards, dtype=np.float64)
     finally:
         envs.close()
     leaves.setflags(write=False)
@@ -176,7 +176,11 @@ class ReacherProfile(EnvProfile):
     """MO-Reacher: HV against the lowest possible return, and fingertip heatmaps."""
 
     heatmap_prefs: tuple[tuple[float, ...], ...] = (
-        (0.0, 1.0, 0.0, 0.0), (0.0, 0.67, 0.33, 0.0), (0.0, 0.33, 0.67, 0.0), (0.0, 0.0, 1.0, 0.0))
+        (0.0, 1.0, 0.0, 0.0),
+        (0.0, 0.67, 0.33, 0.0),
+        (0.0, 0.33, 0.67, 0.0),
+        (0.0, 0.0, 1.0, 0.0),
+    )
     landmarks: tuple[tuple[float, float], ...] = ((0.14, 0.0), (-0.14, 0.0), (0.0, 0.14), (0.0, -0.14))
     heatmap_extent: float = 0.22
 
@@ -186,7 +190,7 @@ class ReacherProfile(EnvProfile):
         -0.4 = 1 - 4 * 0.35 is the reward with the tip 0.21 m from the centre on the far side of
         a target 0.14 m out: a lower bound every return attains or exceeds.
         """
-        horizon = sum(config.eval_gamma ** t for t in range(self.time_limit(config)))
+        horizon = sum(config.eval_gamma**t for t in range(self.time_limit(config)))
         return np.full(self.reward_dim(config), REACHER_MIN_STEP_REWARD * horizon)
 
     def position_xy(self, obs: np.ndarray) -> np.ndarray:
@@ -220,8 +224,8 @@ class LocomotionProfile(EnvProfile):
         ref = np.zeros(self.reward_dim(config))
         if self.energy_objective:
             spec = self.spec(config)
-            horizon = sum(config.eval_gamma ** t for t in range(self.time_limit(config)))
-            bound = float(np.sum(np.maximum(spec.action_low ** 2, spec.action_high ** 2)))
+            horizon = sum(config.eval_gamma**t for t in range(self.time_limit(config)))
+            bound = float(np.sum(np.maximum(spec.action_low**2, spec.action_high**2)))
             ref[-1] = -bound * horizon
         return ref
 
@@ -229,37 +233,69 @@ class LocomotionProfile(EnvProfile):
 #: Every env profile, by short name.
 PROFILES: dict[str, EnvProfile] = {
     "fruit-tree": FruitTreeProfile(
-        name="fruit-tree", env_id="pcrl/fruit-tree-v0",
+        name="fruit-tree",
+        env_id="pcrl/fruit-tree-v0",
         description="Fruit-Tree (discrete, 3-6 nutrients, depth 5-7)",
         objectives=("Protein", "Carbs", "Fats", "Vitamins", "Minerals", "Water"),
-        reward_dims=(3, 4, 5, 6), default_reward_dim=6, action_family="discrete",
-        obs_features="fruit-tree-path", paper_preset="fruit-tree", stochastic_eval_episodes=10),
+        reward_dims=(3, 4, 5, 6),
+        default_reward_dim=6,
+        action_family="discrete",
+        obs_features="fruit-tree-path",
+        paper_preset="fruit-tree",
+        stochastic_eval_episodes=10,
+    ),
     "mo-reacher": ReacherProfile(
-        name="mo-reacher", env_id="pcrl/mo-reacher-v5",
+        name="mo-reacher",
+        env_id="pcrl/mo-reacher-v5",
         description="MO-Reacher (MuJoCo, Discrete(9), 4 targets)",
-        objectives=("target 1 (0.14, 0.0)", "target 2 (-0.14, 0.0)", "target 3 (0.0, 0.14)",
-                    "target 4 (0.0, -0.14)"),
-        reward_dims=(4,), default_reward_dim=4, action_family="discrete", paper_preset="mo-reacher"),
+        objectives=("target 1 (0.14, 0.0)", "target 2 (-0.14, 0.0)", "target 3 (0.0, 0.14)", "target 4 (0.0, -0.14)"),
+        reward_dims=(4,),
+        default_reward_dim=4,
+        action_family="discrete",
+        paper_preset="mo-reacher",
+    ),
     "mo-hopper": LocomotionProfile(
-        name="mo-hopper", env_id="pcrl/mo-hopper-v5",
+        name="mo-hopper",
+        env_id="pcrl/mo-hopper-v5",
         description="MO-Hopper (MuJoCo, continuous, forward / jump / energy)",
-        objectives=("forward velocity", "jump height", "energy"), reward_dims=(3,), default_reward_dim=3,
-        action_family="continuous", paper_preset="mo-hopper", energy_objective=True),
+        objectives=("forward velocity", "jump height", "energy"),
+        reward_dims=(3,),
+        default_reward_dim=3,
+        action_family="continuous",
+        paper_preset="mo-hopper",
+        energy_objective=True,
+    ),
     "mo-hopper-2obj": LocomotionProfile(
-        name="mo-hopper-2obj", env_id="pcrl/mo-hopper-2obj-v5",
+        name="mo-hopper-2obj",
+        env_id="pcrl/mo-hopper-2obj-v5",
         description="MO-Hopper, 2 objectives (MuJoCo, continuous, forward / jump)",
-        objectives=("forward velocity", "jump height"), reward_dims=(2,), default_reward_dim=2,
-        action_family="continuous", paper_preset="mo-hopper"),
+        objectives=("forward velocity", "jump height"),
+        reward_dims=(2,),
+        default_reward_dim=2,
+        action_family="continuous",
+        paper_preset="mo-hopper",
+    ),
     "mo-ant": LocomotionProfile(
-        name="mo-ant", env_id="pcrl/mo-ant-v5",
+        name="mo-ant",
+        env_id="pcrl/mo-ant-v5",
         description="MO-Ant (MuJoCo, continuous, x velocity / y velocity / energy)",
-        objectives=("x velocity", "y velocity", "energy"), reward_dims=(3,), default_reward_dim=3,
-        action_family="continuous", paper_preset="mo-ant", energy_objective=True),
+        objectives=("x velocity", "y velocity", "energy"),
+        reward_dims=(3,),
+        default_reward_dim=3,
+        action_family="continuous",
+        paper_preset="mo-ant",
+        energy_objective=True,
+    ),
     "mo-ant-2obj": LocomotionProfile(
-        name="mo-ant-2obj", env_id="pcrl/mo-ant-2obj-v5",
+        name="mo-ant-2obj",
+        env_id="pcrl/mo-ant-2obj-v5",
         description="MO-Ant, 2 objectives (MuJoCo, continuous, x velocity / y velocity)",
-        objectives=("x velocity", "y velocity"), reward_dims=(2,), default_reward_dim=2,
-        action_family="continuous", paper_preset="mo-ant"),
+        objectives=("x velocity", "y velocity"),
+        reward_dims=(2,),
+        default_reward_dim=2,
+        action_family="continuous",
+        paper_preset="mo-ant",
+    ),
 }
 
 
@@ -273,5 +309,13 @@ def get_profile(name: str) -> EnvProfile:
     return profile
 
 
-__all__ = ["ALGO_FOR_FAMILY", "EnvProfile", "FruitTreeProfile", "ReacherProfile", "LocomotionProfile",
-           "REACHER_MIN_STEP_REWARD", "PROFILES", "get_profile"]
+__all__ = [
+    "ALGO_FOR_FAMILY",
+    "EnvProfile",
+    "FruitTreeProfile",
+    "ReacherProfile",
+    "LocomotionProfile",
+    "REACHER_MIN_STEP_REWARD",
+    "PROFILES",
+    "get_profile",
+]

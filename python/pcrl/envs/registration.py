@@ -18,8 +18,7 @@ def _vector_entry_point(env_id: str):
     return make
 
 
-def register_native(env_id: str, entry_point: Any, *, max_episode_steps: int | None = None,
-                    **kwargs: Any) -> None:
+def register_native(env_id: str, entry_point: Any, *, max_episode_steps: int | None = None, **kwargs: Any) -> None:
     """Registers ``pcrl/<env_id>`` with Gymnasium (once), with the native vector entry point.
 
     The env checker is disabled, as MO-Gymnasium does for its envs: its passive checker
@@ -28,8 +27,14 @@ def register_native(env_id: str, entry_point: Any, *, max_episode_steps: int | N
     gym_id = f"pcrl/{native_id(env_id)}"
     if gym_id in gym.registry:
         return
-    gym.register(id=gym_id, entry_point=entry_point, vector_entry_point=_vector_entry_point(gym_id),
-                 max_episode_steps=max_episode_steps, disable_env_checker=True, kwargs=kwargs)
+    gym.register(
+        id=gym_id,
+        entry_point=entry_point,
+        vector_entry_point=_vector_entry_point(gym_id),
+        max_episode_steps=max_episode_steps,
+        disable_env_checker=True,
+        kwargs=kwargs,
+    )
 
 
 __all__ = ["register_native"]

@@ -11,7 +11,8 @@ ended. Env i is seeded ``seed + i``.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -47,9 +48,18 @@ class NativeVectorEnv(VectorEnv):
 
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, env_id: str, num_envs: int, seed: int = 0, *, threads: int | None = None,
-                 copy: bool = True, final_obs: str = "object", render_mode: str | None = None,
-                 **options: Any) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        num_envs: int,
+        seed: int = 0,
+        *,
+        threads: int | None = None,
+        copy: bool = True,
+        final_obs: str = "object",
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode: expected None (pcrl's native envs do not render), got {render_mode!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -174,9 +184,15 @@ class NativeVectorEnv(VectorEnv):
     # ---- pickling: the native batch pickles itself; the views are rebuilt ----
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"core": self._core, "id": self._native_id, "options": self._options, "copy": self._copy,
-                "final_obs": self._final_obs_format,
-                "np_random": getattr(self, "_np_random", None), "np_random_seed": getattr(self, "_np_random_seed", None)}
+        return {
+            "core": self._core,
+            "id": self._native_id,
+            "options": self._options,
+            "copy": self._copy,
+            "final_obs": self._final_obs_format,
+            "np_random": getattr(self, "_np_random", None),
+            "np_random_seed": getattr(self, "_np_random_seed", None),
+        }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self._core = state["core"]
