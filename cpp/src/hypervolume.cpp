@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <numeric>
 #include <utility>
@@ -995,11 +996,18 @@ double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int 
   if (m == 0) return 0.0;
   // One objective: the longest segment.
   if (d == 1) return x[m - 1];
-  // Up to four objectives (or a tiny set) the serial sweeps are fast enough.
-  if (d <= 4 || m <= 2) return detail::hv_sorted(x, m, d, ws);
-  // The threads of hv_top() make their own workspaces, so it gets its own copy of the set.
-  const std::vector<double> set(x, x + static_cast<std::size_t>(m) * d);
-  return detail::hv_top(set.data(), m, d, detail::resolve_threads(threads));
+  double volume = 0.0;
+  if (d <= 4 || m <= 2) {
+    // Up to four objectives (or a tiny set) the serial sweeps are fast enough.
+    volume = detail::hv_sorted(x, m, d, ws);
+  } else {
+    // The threads of hv_top() make their own workspaces, so it gets its own copy of the set.
+    const std::vector<double> set(x, x + static_cast<std::size_t>(m) * d);
+    volume = detail::hv_top(set.data(), m, d, detail::resolve_threads(threads));
+  }
+  // Finite coordinates whose boxes exceed double's range give +inf; a sweep that subtracted
+  // two overflowed terms would give NaN instead (found by tests/fuzz), so NaN is +inf too.
+  return std::isnan(volume) ? std::numeric_limits<double>::infinity() : volume;
 }
 
 void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, Eigen::Ref<Eigen::VectorXd> out,
@@ -1049,6 +1057,10 @@ void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, E
       out[inside[static_cast<std::size_t>(r)]] = value;
     }
   });
+  // As in hypervolume(): a contribution beyond double's range is +inf, never NaN.
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (std::isnan(out[i])) out[i] = std::numeric_limits<double>::infinity();
+  }
 }
 
 Eigen::VectorXd hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int threads) {

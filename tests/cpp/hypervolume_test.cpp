@@ -388,3 +388,27 @@ TEST_CASE("hypervolume: the finiteness check inside the preparation pass", "[hyp
   const VectorXd low = (VectorXd(2) << -big, 0.0).finished();
   CHECK(std::isinf(pcrl::hypervolume(rows({{big, 1.0}}), low)));
 }
+
+TEST_CASE("a volume beyond double's range is +inf, never NaN (found by tests/fuzz)", "[hv][errors]") {
+  // Points at the origin, ref at -5.6e102 in 3-D: one box is DBL_MAX, two overlapping ones made
+  // the sweep subtract overflowed terms (NaN); 10 % further the single box overflows too.
+  const double inf = std::numeric_limits<double>::infinity();
+  PointMatrix huge = PointMatrix::Zero(2, 3);
+  PointMatrix one = PointMatrix::Zero(1, 3);
+  const Eigen::Vector3d far_ref = Eigen::Vector3d::Constant(-5.64380309e102);
+  for (int threads : {1, 2}) {
+    CHECK(pcrl::hypervolume(huge, far_ref, threads) == inf);
+    CHECK(pcrl::hypervolume(one, 1.1 * far_ref, threads) == inf);
+    const VectorXd c = pcrl::hv_contributions(one, 1.1 * far_ref, threads);
+    CHECK(c[0] == inf);
+    const VectorXd c2 = pcrl::hv_contributions(huge, far_ref, threads);
+    CHECK_FALSE(c2.array().isNaN().any());
+  }
+  // 5-D (the threaded top level) too.
+  PointMatrix five = PointMatrix::Zero(3, 5);
+  five(1, 0) = 1.0;
+  for (int threads : {1, 2}) CHECK(pcrl::hypervolume(five, VectorXd::Constant(5, -1e62), threads) == inf);
+  // Inside the range the volume is finite.
+  CHECK(pcrl::hypervolume(one, Eigen::Vector3d::Constant(-5.0e102), 1) == Approx(1.25e308));
+  CHECK(pcrl::hypervolume(huge, Eigen::Vector3d::Constant(-4.0e102), 1) == Approx(6.4e307));
+}

@@ -55,6 +55,8 @@ def arrays(shape, elements=ANY):
         )
     )
 )
+# Found by this test: two points at the origin with ref = -5.6e102 gave NaN (now +inf).
+@example((np.zeros((2, 3)), np.full(3, -5.64380309e102)))
 def test_hypervolume_returns_or_rejects(case):
     """HV is thread independent, equal on the non-dominated subset, and >= 0; bad input is a ValueError."""
     points, ref = case
@@ -63,6 +65,7 @@ def test_hypervolume_returns_or_rejects(case):
     except ValueError:
         assert not (np.isfinite(points).all() and np.isfinite(ref).all()) or points.shape[1] == 0
         return
+    # Never NaN (a volume beyond double's range is +inf), and the same for any thread count.
     assert hv1 == pcrl_core.hypervolume(points, ref, threads=2)
     assert hv1 >= 0.0
     if np.abs(points).max(initial=0) < 1e6 and np.abs(ref).max(initial=0) < 1e6:
@@ -70,6 +73,7 @@ def test_hypervolume_returns_or_rejects(case):
         assert keep.dtype == np.int64 and (np.diff(keep) > 0).all()
         assert pcrl_core.hypervolume(points[keep], ref) == pytest.approx(hv1, rel=1e-9, abs=1e-12)
         contrib = pcrl_core.hv_contributions(points, ref, threads=1)
+        assert not np.isnan(contrib).any()
         assert np.array_equal(contrib, pcrl_core.hv_contributions(points, ref, threads=2))
         assert (contrib >= 0).all() and (contrib <= hv1 * (1 + 1e-9) + 1e-12).all()
 

@@ -18,9 +18,11 @@ namespace pcrl {
 
 /// Returns the exact hypervolume of the rows of `points` (n x d, maximized) with respect to
 /// the reference point `ref` (d entries). n = 0 gives 0; d = 1 gives max(points) - ref when
-/// positive. `threads` is the number of OpenMP threads, 0 meaning OpenMP's default.
-/// Throws std::invalid_argument on NaN or infinite entries, ref.size() != d, d < 1 or
-/// threads < 0.
+/// positive. `threads` is the number of threads of pcrl's pool, 0 meaning max_threads()
+/// (OpenMP's default count). Throws std::invalid_argument on NaN or infinite entries,
+/// ref.size() != d, d < 1 or threads < 0. Finite coordinates whose volume exceeds double's
+/// range (about 1.8e308; the sweeps' intermediate sums can overflow a few times below it)
+/// give +inf, never NaN; so do such contributions in hv_contributions().
 double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int threads = 0);
 
 /// Writes into out[i] the exclusive contribution of row i, HV(P) - HV(P without row i):
