@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,6 @@ import pcrl_core
 
 REPO = Path(__file__).resolve().parents[2]
 REFERENCE_SCRIPT = Path(__file__).resolve().with_name("mujoco_reference.py")
-
 
 
 def reference_python() -> str:
@@ -35,17 +33,29 @@ def reference_python() -> str:
     return python
 
 
+def reference_env() -> dict:
+    """The environment of a reference subprocess: without the sanitizer runtime that
+    scripts/sanitize preloads into pytest (the reference venv is not instrumented)."""
+    drop = ("LD_PRELOAD", "ASAN_OPTIONS", "LSAN_OPTIONS", "UBSAN_OPTIONS")
+    return {k: v for k, v in os.environ.items() if k not in drop}
+
+
 def reference_site_packages() -> Path:
     """Returns the site-packages directory of the reference interpreter."""
     out = subprocess.run(
         [reference_python(), "-c", "import gymnasium, os; print(os.path.dirname(os.path.dirname(gymnasium.__file__)))"],
-        capture_output=True, text=True, check=True, timeout=60,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+        env=reference_env(),
     )
     return Path(out.stdout.strip())
 
 
-def make_actions(kind: str, rng: np.random.Generator, episodes: int, horizon: int, nu: int,
-                 dtype: type = np.float32) -> np.ndarray:
+def make_actions(
+    kind: str, rng: np.random.Generator, episodes: int, horizon: int, nu: int, dtype: type = np.float32
+) -> np.ndarray:
     """Action sequences of several kinds: random, extreme, out of range, small, zero."""
     if kind == "discrete":
         return rng.integers(0, 9, size=(episodes, horizon)).astype(np.int64)
@@ -124,8 +134,16 @@ def post_reset_warmstarts(env, episodes: int) -> np.ndarray:
     return np.array(rows)
 
 
-def run_pcrl(pcrl_id: str, limit: int, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray,
-             set_at: np.ndarray, set_qpos: np.ndarray, set_qvel: np.ndarray) -> dict:
+def run_pcrl(
+    pcrl_id: str,
+    limit: int,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    actions: np.ndarray,
+    set_at: np.ndarray,
+    set_qpos: np.ndarray,
+    set_qvel: np.ndarray,
+) -> dict:
     """pcrl's rollouts of the reference's call sequence, in the layout mujoco_reference.py writes."""
     env = pcrl_core.make_env(pcrl_id, max_episode_steps=limit)
     episodes, horizon = actions.shape[:2]
@@ -179,10 +197,19 @@ def parity(tmp_path_factory):
         kind = "discrete" if env.spec.is_discrete else "continuous"
         actions = make_actions(kind, rng, episodes, horizon, env.spec.action_dim, dtype)
         set_at, set_qpos, set_qvel = state_changes(env, rng, episodes, horizon)
-        inputs.update({f"id_{k}": np.array(ref_id), f"max_steps_{k}": np.array(limit),
-                       f"warmstart_{k}": post_reset_warmstarts(env, episodes),
-                       f"qpos_{k}": qpos, f"qvel_{k}": qvel, f"actions_{k}": actions,
-                       f"set_at_{k}": set_at, f"set_qpos_{k}": set_qpos, f"set_qvel_{k}": set_qvel})
+        inputs.update(
+            {
+                f"id_{k}": np.array(ref_id),
+                f"max_steps_{k}": np.array(limit),
+                f"warmstart_{k}": post_reset_warmstarts(env, episodes),
+                f"qpos_{k}": qpos,
+                f"qvel_{k}": qvel,
+                f"actions_{k}": actions,
+                f"set_at_{k}": set_at,
+                f"set_qpos_{k}": set_qpos,
+                f"set_qvel_{k}": set_qvel,
+            }
+        )
         cases.append((pcrl_id, limit, qpos, qvel, actions, set_at, set_qpos, set_qvel))
     # Reset noise of each env, and the warm-start demonstration on the ant.
     inputs["noise_seeds"] = np.arange(NOISE_SEEDS)
@@ -190,12 +217,18 @@ def parity(tmp_path_factory):
     ant = pcrl_core.make_env("mo-ant-v5")
     ant.seed(5)
     ant.reset()
-    inputs.update({"warm_seeds": np.arange(8), "warm_qpos": ant.qpos, "warm_qvel": ant.qvel,
-                   "warm_action": np.full(8, 0.4)})
+    inputs.update(
+        {"warm_seeds": np.arange(8), "warm_qpos": ant.qpos, "warm_qvel": ant.qvel, "warm_action": np.full(8, 0.4)}
+    )
     tmp = tmp_path_factory.mktemp("mujoco_parity")
     np.savez(tmp / "in.npz", **inputs)
-    proc = subprocess.run([python, str(REFERENCE_SCRIPT), str(tmp / "in.npz"), str(tmp / "out.npz")],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [python, str(REFERENCE_SCRIPT), str(tmp / "in.npz"), str(tmp / "out.npz")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=reference_env(),
+    )
     assert proc.returncode == 0, f"reference run failed:\n{proc.stdout}\n{proc.stderr}"
     ref = np.load(tmp / "out.npz")
     ours = [run_pcrl(*case) for case in cases]
@@ -219,7 +252,8 @@ def test_reference_runs_the_pinned_mujoco(parity):
     version = str(ref["mujoco_version"])
     assert version == REFERENCE_MUJOCO, (
         f"the parity reference runs mujoco {version}, expected {REFERENCE_MUJOCO}: recreate .venv-ref with "
-        f"mujoco=={REFERENCE_MUJOCO} (other versions step hopper and ant differently)")
+        f"mujoco=={REFERENCE_MUJOCO} (other versions step hopper and ant differently)"
+    )
 
 
 @pytest.mark.parametrize("k", range(len(CASES)), ids=[case_id(c) for c in CASES])
@@ -240,7 +274,7 @@ def test_parity_covers_state_changes_and_both_action_precisions(parity):
     """Mid-episode set_state calls were applied, and float64 actions change the reward bits."""
     cases, ours, _ = parity
     applied = 0
-    for (pcrl_id, _, _, _, actions, set_at, _, _), o in zip(cases, ours):
+    for (_, _, _, _, _, set_at, _, _), o in zip(cases, ours):
         applied += int(((set_at >= 0) & (set_at < o["length"][:, None])).sum())
     assert applied > 40
     # The float64 case, replayed with the same actions as float32 arrays: other energy rewards
@@ -411,9 +445,13 @@ def test_action_dtype_picks_the_reward_precision():
     for _ in range(50):
         a = rng.uniform(-1, 1, 3)
         results = {}
-        for name, action in (("f64", a), ("list", list(a)), ("f32", a.astype(np.float32)),
-                             ("tensor", torch.tensor(a, dtype=torch.float32)),
-                             ("f32->f64", a.astype(np.float32).astype(np.float64))):
+        for name, action in (
+            ("f64", a),
+            ("list", list(a)),
+            ("f32", a.astype(np.float32)),
+            ("tensor", torch.tensor(a, dtype=torch.float32)),
+            ("f32->f64", a.astype(np.float32).astype(np.float64)),
+        ):
             env = pcrl_core.make_env("mo-hopper-v5")
             env.reset()
             results[name] = env.step(action)[1]
@@ -474,6 +512,7 @@ def test_make_vec_through_pcrl_envs():
 
 def test_determinism_and_seeds():
     """Equal seeds give equal episodes; different seeds different starts."""
+
     def run(seed):
         env = pcrl_core.make_env("mo-ant-v5")
         env.seed(seed)
