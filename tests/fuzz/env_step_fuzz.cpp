@@ -31,6 +31,17 @@ pcrl::env::Env& env_for(int k) {
   return *envs[static_cast<std::size_t>(k)];
 }
 
+// One 3-env batch per id (2 threads), built once.
+pcrl::env::VectorEnv& batch_for(int k) {
+  static std::vector<std::unique_ptr<pcrl::env::VectorEnv>> batches = [] {
+    std::vector<std::unique_ptr<pcrl::env::VectorEnv>> out;
+    for (const char* id : kIds)
+      out.push_back(std::make_unique<pcrl::env::VectorEnv>(id, 3, 0, pcrl::env::EnvOptions{}, 2));
+    return out;
+  }();
+  return *batches[static_cast<std::size_t>(k)];
+}
+
 // An action: mostly valid values of the env's kind, sometimes anything.
 std::vector<double> action_for(pcrl::fuzz::Input& in, const pcrl::env::EnvSpec& s) {
   std::vector<double> a(static_cast<std::size_t>(s.action_dim));
@@ -101,8 +112,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           break;
         }
         default: {
-          // A small batch with arbitrary action rows.
-          pcrl::env::VectorEnv batch(kIds[k], 3, in.byte(), {}, in.integer(1, 2));
+          // A small batch with arbitrary action rows, 1 or 2 threads.
+          pcrl::env::VectorEnv& batch = batch_for(k);
+          batch.set_threads(in.integer(1, 2));
           pcrl::env::BatchMatrixXd actions(3, s.action_dim);
           for (int i = 0; i < 3; ++i) {
             const std::vector<double> a = action_for(in, s);
