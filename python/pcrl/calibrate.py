@@ -32,7 +32,15 @@ import numpy as np
 import pcrl_core
 from pcrl import io as pio
 from pcrl.calibration import CalibrationModel, SolverSettings, calibration_file, file_sha256, write_calibration
-from pcrl.evaluate import EvalResult, compute_metrics, eval_stem, evaluate_agent, evaluate_run, rollout_values
+from pcrl.evaluate import (
+    EvalResult,
+    compute_metrics,
+    eval_stem,
+    evaluate_agent,
+    evaluate_run,
+    rollout_values,
+    write_eval,
+)
 from pcrl.seeding import derive_seed
 
 #: The round key of calibration's random streams (4: the sampled preferences, 5: the envs).
@@ -206,10 +214,10 @@ def evaluate_calibrated(run_dir: str | os.PathLike, *, episodes: int | None = No
 
 def uncalibrated_counterpart(run_dir: str | os.PathLike, result: EvalResult, stem: str, *, which: str = "final"
                              ) -> tuple[EvalResult, bool]:
-    """The uncalibrated evaluation under the same protocol: read from its file, else run (and the bool says so).
+    """The uncalibrated evaluation under the same protocol: read from its file, else run and written (the bool says so).
 
     Its file is the calibrated stem without ``-calibrated`` (``eval.json`` for the run's own
-    protocol); a file for another test grid is not used.
+    protocol), as ``pcrl eval`` would write it; a file for another test grid is not used.
     """
     run_dir = Path(run_dir)
     plain = stem.replace("eval-calibrated", "eval", 1)
@@ -226,6 +234,7 @@ def uncalibrated_counterpart(run_dir: str | os.PathLike, result: EvalResult, ste
     resolution = _grid_resolution(result.prefs)
     plain_result, _ = evaluate_run(run_dir, episodes=episodes, stochastic=stochastic, resolution=resolution,
                                    which=which)
+    write_eval(run_dir, plain_result, plain)
     return plain_result, True
 
 
@@ -387,11 +396,12 @@ def plot_calibration_front(before: EvalResult, after: EvalResult, names: list[st
 
 
 def plot_comparison(run_dir: str | os.PathLike, before: EvalResult, after: EvalResult, stem: str, config: Any) -> Path:
-    """Draws ``plot_calibration_front`` into RUN/figures (``calibration_front.png``, or named after the stem)."""
+    """Draws ``plot_calibration_front`` into RUN/figures: calibration_front.png, best-calibration_front.png for the
+    best agent, calibration_front-<protocol>.png for another protocol (after the stem)."""
     from pcrl.plots import objective_names
 
     run_dir = Path(run_dir)
-    name = "calibration_front.png" if stem == "eval-calibrated" else f"{stem}_front.png"
+    name = stem.replace("eval-calibrated", "calibration_front", 1) + ".png"
     return plot_calibration_front(before, after, objective_names(config.env, config.reward_dim),
                                   run_dir / pio.FIGURES_DIR / name,
                                   title=f"{run_dir.name}: reached values before and after calibration (Fig. 16)")

@@ -128,9 +128,9 @@ def _prior_kernel() -> Any:
 
 
 def _output_scale(y: np.ndarray) -> float:
-    """The standard deviation normalize_y divides by (1 for a constant objective, as scikit-learn does)."""
+    """The standard deviation normalize_y divides by: np.std, or 1 below 10 eps (scikit-learn's rule)."""
     std = float(np.std(y))
-    return std if std > 10.0 * np.finfo(np.float64).eps * max(1.0, float(np.max(np.abs(y)))) else 1.0
+    return std if std >= 10.0 * np.finfo(np.float64).eps else 1.0
 
 
 def psi_batch(p: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -442,7 +442,10 @@ class CalibrationModel:
         mean = np.empty((x.shape[0], self.m))
         std = np.empty((x.shape[0], self.m))
         for j, gp in enumerate(self.gps):
-            mu, s = gp.predict(x, return_std=True)
+            # A variance that rounds below 0 is set to 0 by scikit-learn (with a warning) and clipped here.
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="Predicted variances smaller than 0")
+                mu, s = gp.predict(x, return_std=True)
             mean[:, j] = mu
             latent = s * s - self._noise[j] * self._scales[j] ** 2
             std[:, j] = np.sqrt(np.maximum(latent, 0.0))

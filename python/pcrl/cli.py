@@ -331,7 +331,8 @@ def _calibration_comparison(run: str, result: Any, stem: str, config: Any, which
 
     before, evaluated = uncalibrated_counterpart(run, result, stem, which=which)
     if evaluated:
-        print(f"  (evaluated {run} without calibration too, for the comparison)")
+        plain = stem.replace("eval-calibrated", "eval", 1)
+        print(f"wrote {Path(run) / (plain + '.json')} (the evaluation without calibration, for the comparison)")
     print("\n".join(comparison_lines(before, result)))
     print(f"wrote {plot_comparison(run, before, result, stem, config)}")
 

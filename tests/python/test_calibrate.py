@@ -305,3 +305,19 @@ def test_calibration_of_another_model_or_protocol_is_refused(tiny_run, capsys):
         cli.main(["calibrate", str(tiny_run), "--samples", "0"])
     assert cli.main(["calibrate", str(tiny_run / "missing")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_comparison_evaluates_the_uncalibrated_agent_when_its_file_is_missing(tiny_run, tmp_path, capsys):
+    import shutil
+
+    if not (tiny_run / "calibration.json").exists():
+        assert cli.main(["calibrate", str(tiny_run), "--samples", "12", "--no-plots"]) == 0
+    run = tmp_path / "copy"
+    shutil.copytree(tiny_run, run)
+    (run / "eval.json").unlink()
+    capsys.readouterr()
+    assert cli.main(["eval", "--calibrated", str(run)]) == 0
+    assert "(the evaluation without calibration, for the comparison)" in capsys.readouterr().out
+    plain = json.loads((run / "eval.json").read_text())
+    assert plain["prefs"] == json.loads((run / "eval-calibrated.json").read_text())["prefs"]
+    assert "eval/calibrated" not in plain
