@@ -43,9 +43,28 @@ from pcrl.run import CheckpointFallbackWarning, train
 FAULT_SEED = int(os.environ.get("PCRL_FAULT_SEED", "18"))
 
 #: The subprocess runs' settings: 16 rounds of 2 envs x 2 episodes, a checkpoint after every round.
-RUN_ARGS = ["--seed", "3", "--reward-dim", "3", "--num-preference-samples", "32", "--episodes-per-preference", "2",
-            "--num-envs", "2", "--timesteps-per-update", "8", "--hidden-units", "32", "--checkpoint-every", "1",
-            "--eval-resolution", "0.25", "--no-progress", "--no-plots"]
+RUN_ARGS = [
+    "--seed",
+    "3",
+    "--reward-dim",
+    "3",
+    "--num-preference-samples",
+    "32",
+    "--episodes-per-preference",
+    "2",
+    "--num-envs",
+    "2",
+    "--timesteps-per-update",
+    "8",
+    "--hidden-units",
+    "32",
+    "--checkpoint-every",
+    "1",
+    "--eval-resolution",
+    "0.25",
+    "--no-progress",
+    "--no-plots",
+]
 ROUNDS = 16
 #: Best-agent selection every 4 rounds (it writes best.pt, best.json and best-eval.* between checkpoints).
 SELECT = ["--select-every", "4"]
@@ -178,8 +197,9 @@ def test_kill_9_at_ten_random_moments_then_resume_repeats_the_run(reference, tmp
     fractions = [float(f) for f in rng.random(10)]
     run = tmp_path / "killed"
     for i, (target, fraction) in enumerate(zip(targets, fractions)):
-        context = (f"PCRL_FAULT_SEED={FAULT_SEED}, kill {i + 1} of 10 ({fraction:.2f} of a round after round "
-                   f"record {target})")
+        context = (
+            f"PCRL_FAULT_SEED={FAULT_SEED}, kill {i + 1} of 10 ({fraction:.2f} of a round after round record {target})"
+        )
         log = open(tmp_path / f"stderr-{i}.txt", "w")
         cmd = _train_cmd(run, *SELECT) if i == 0 else _resume_cmd(run)
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, env=_env())
@@ -214,16 +234,23 @@ def _snapshot(run_dir: Path) -> dict[str, bytes]:
 def test_a_second_trainer_is_refused_and_overwrites_nothing(reference, tmp_path):
     """While one `pcrl train` holds the run directory, train, --overwrite and --resume into it are all refused."""
     run = tmp_path / "shared"
-    first = subprocess.Popen(_train_cmd(run, *SELECT), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                             env=_env())
+    first = subprocess.Popen(
+        _train_cmd(run, *SELECT), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env()
+    )
     try:
         _wait_for(lambda: _round_count(run) >= 2, first, 240, "two rounds of the first trainer")
         # Paused, the first trainer keeps its lock and writes nothing: any change is the others' doing.
         first.send_signal(signal.SIGSTOP)
         before = _snapshot(run)
-        others = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
-                  for cmd in (_train_cmd(run, *SELECT), _train_cmd(run, *SELECT, "--overwrite"), _resume_cmd(run),
-                              _train_cmd(run, "--seed", "4"))]
+        others = [
+            subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+            for cmd in (
+                _train_cmd(run, *SELECT),
+                _train_cmd(run, *SELECT, "--overwrite"),
+                _resume_cmd(run),
+                _train_cmd(run, "--seed", "4"),
+            )
+        ]
         for proc in others:
             _, err = proc.communicate(timeout=240)
             assert proc.returncode == 2, (proc.args, err)
@@ -257,11 +284,14 @@ def _mount_prefix(probe_dir: Path) -> list[str] | None:
     if shutil.which("unshare") is None:
         return None
     probe_dir.mkdir(exist_ok=True)
-    for prefix in (["unshare", "--mount", "--propagation", "private"], ["unshare", "--user", "--map-root-user",
-                                                                        "--mount"]):
+    for prefix in (
+        ["unshare", "--mount", "--propagation", "private"],
+        ["unshare", "--user", "--map-root-user", "--mount"],
+    ):
         try:
-            out = subprocess.run([*prefix, "sh", "-c", f"mount -t tmpfs -o size=1m tmpfs '{probe_dir}'"],
-                                 capture_output=True, timeout=30)
+            out = subprocess.run(
+                [*prefix, "sh", "-c", f"mount -t tmpfs -o size=1m tmpfs '{probe_dir}'"], capture_output=True, timeout=30
+            )
         except (OSError, subprocess.TimeoutExpired):
             continue
         if out.returncode == 0:
@@ -277,13 +307,17 @@ def _fill_during_a_checkpoint(run_dir: Path, out_json: Path, mode: str) -> None:
     machines where no tmpfs can be mounted. Then the space comes back and the run is resumed.
     """
     report: dict = {}
-    proc = subprocess.Popen(_train_cmd(run_dir), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            env=_env())
+    proc = subprocess.Popen(
+        _train_cmd(run_dir), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env()
+    )
     try:
         _wait_for(lambda: (run_dir / pio.CHECKPOINT_FILE).exists(), proc, 240, "the first checkpoint")
         proc.send_signal(signal.SIGSTOP)
-        newest = max(int(pio.load_torch(run_dir / name)["run"]["next_round"])
-                     for name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE) if (run_dir / name).exists())
+        newest = max(
+            int(pio.load_torch(run_dir / name)["run"]["next_round"])
+            for name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE)
+            if (run_dir / name).exists()
+        )
         report["round_before"] = newest
         filler = run_dir.parent / "filler"
         if mode == "tmpfs":
@@ -325,10 +359,12 @@ def test_a_full_disk_during_a_checkpoint_write_keeps_the_last_checkpoint(referen
         # The tmpfs lives in the namespace of one child; the run is copied out before it ends.
         disk, kept = tmp_path / "disk", tmp_path / "kept"
         disk.mkdir()
-        code = (f"import shutil, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
-                f"from pathlib import Path; import test_faults as t; "
-                f"t._fill_during_a_checkpoint(Path({str(disk / 'run')!r}), Path({str(report_path)!r}), 'tmpfs'); "
-                f"shutil.copytree({str(disk / 'run')!r}, {str(kept)!r})")
+        code = (
+            f"import shutil, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+            f"from pathlib import Path; import test_faults as t; "
+            f"t._fill_during_a_checkpoint(Path({str(disk / 'run')!r}), Path({str(report_path)!r}), 'tmpfs'); "
+            f"shutil.copytree({str(disk / 'run')!r}, {str(kept)!r})"
+        )
         script = f"mount -t tmpfs -o size=4m tmpfs '{disk}' && exec '{sys.executable}' -c \"{code}\""
         out = subprocess.run([*prefix, "sh", "-c", script], capture_output=True, text=True, env=_env(), timeout=600)
         assert out.returncode == 0, out.stderr
@@ -337,14 +373,19 @@ def test_a_full_disk_during_a_checkpoint_write_keeps_the_last_checkpoint(referen
         run = tmp_path / "run"
         _fill_during_a_checkpoint(run, report_path, "fsize")
     report = json.loads(report_path.read_text())
-    words = {"tmpfs": "no space left on device while writing it (ENOSPC)",
-             "fsize": "file too large (a file-size limit is reached) while writing it (EFBIG)"}[mode]
+    words = {
+        "tmpfs": "no space left on device while writing it (ENOSPC)",
+        "fsize": "file too large (a file-size limit is reached) while writing it (EFBIG)",
+    }[mode]
     assert report["free_bytes"] < 94 * 1024, report
     # One line naming the checkpoint and what happened, exit code 2 (no traceback).
     assert report["exit"] == 2, report["stderr"]
     assert "Traceback" not in report["stderr"], report["stderr"]
-    assert re.search(rf"pcrl train: error: \S+/checkpoint\.pt: {re.escape(words)}; the file on disk is unchanged; "
-                     r"resume the run with `pcrl train --resume \S+` once there is room", report["stderr"]), report
+    assert re.search(
+        rf"pcrl train: error: \S+/checkpoint\.pt: {re.escape(words)}; the file on disk is unchanged; "
+        r"resume the run with `pcrl train --resume \S+` once there is room",
+        report["stderr"],
+    ), report
     # The checkpoint before the failed write survived (none was lost, none is half-written), no temporary is left.
     assert report["round_after"] >= report["round_before"] >= 1, report
     assert report["temporaries"] == [], report
@@ -358,9 +399,20 @@ def test_a_full_disk_during_a_checkpoint_write_keeps_the_last_checkpoint(referen
 
 def _small_config(**extra):
     """8 rounds of 2 envs x 2 episodes, a checkpoint after every round."""
-    return make_config(env="fruit-tree", reward_dim=3, seed=5, num_preference_samples=16, episodes_per_preference=2,
-                       num_envs=2, timesteps_per_update=8, hidden_units=16, checkpoint_every=1, eval_resolution=0.5,
-                       progress=False, **extra)
+    return make_config(
+        env="fruit-tree",
+        reward_dim=3,
+        seed=5,
+        num_preference_samples=16,
+        episodes_per_preference=2,
+        num_envs=2,
+        timesteps_per_update=8,
+        hidden_units=16,
+        checkpoint_every=1,
+        eval_resolution=0.5,
+        progress=False,
+        **extra,
+    )
 
 
 class _Crash(RuntimeError):
@@ -438,8 +490,11 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_one(damage, crashed, st
         message = r"checkpoint\.pt: corrupt, its part 'archive/data/\d+' does not match its checksum"
     with pytest.raises(pio.RunFileError, match=message):
         pio.load_torch(path)
-    with pytest.warns(CheckpointFallbackWarning, match=message + r".*; resuming from \S+checkpoint\.prev\.pt instead "
-                                                                 r"\(round 4\)"):
+    with pytest.warns(
+        CheckpointFallbackWarning,
+        match=message + r".*; resuming from \S+checkpoint\.prev\.pt instead "
+        r"\(round 4\)",
+    ):
         result = _resume(crashed)
     assert result.resumed
     _assert_resumed_equals(crashed, straight)
@@ -448,9 +503,12 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_one(damage, crashed, st
 def test_no_good_checkpoint_is_an_error_naming_each_file(crashed):
     for name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE):
         (crashed / name).write_bytes((crashed / name).read_bytes()[:1000])
-    with pytest.raises(pio.RunFileError, match=r"no good checkpoint to resume from: \S+/checkpoint\.pt: truncated or "
-                                               r"corrupt.*; \S+/checkpoint\.prev\.pt: truncated or corrupt.* "
-                                               r"\(--overwrite starts the run again\)"):
+    with pytest.raises(
+        pio.RunFileError,
+        match=r"no good checkpoint to resume from: \S+/checkpoint\.pt: truncated or "
+        r"corrupt.*; \S+/checkpoint\.prev\.pt: truncated or corrupt.* "
+        r"\(--overwrite starts the run again\)",
+    ):
         _resume(crashed)
 
 
@@ -468,8 +526,10 @@ def test_a_kill_between_the_checkpoint_renames_resumes_and_clears_temporaries(cr
 
 
 def _offsets(run: Path) -> tuple[int, int]:
-    return tuple(int(pio.load_torch(run / name)["run"]["metrics_offset"])
-                 for name in (pio.CHECKPOINT_PREV_FILE, pio.CHECKPOINT_FILE))
+    return tuple(
+        int(pio.load_torch(run / name)["run"]["metrics_offset"])
+        for name in (pio.CHECKPOINT_PREV_FILE, pio.CHECKPOINT_FILE)
+    )
 
 
 def test_a_truncated_metrics_log_falls_back_to_the_checkpoint_it_still_covers(crashed, straight):
@@ -477,9 +537,12 @@ def test_a_truncated_metrics_log_falls_back_to_the_checkpoint_it_still_covers(cr
     metrics = crashed / pio.METRICS_FILE
     # Cut inside the records that only checkpoint.pt continues.
     metrics.write_bytes(metrics.read_bytes()[: (prev_offset + offset) // 2])
-    with pytest.warns(CheckpointFallbackWarning, match=rf"metrics\.jsonl: truncated or missing, checkpoint\.pt "
-                                                       rf"continues its first {offset} bytes; resuming from "
-                                                       r"\S+checkpoint\.prev\.pt instead \(round 4\)"):
+    with pytest.warns(
+        CheckpointFallbackWarning,
+        match=rf"metrics\.jsonl: truncated or missing, checkpoint\.pt "
+        rf"continues its first {offset} bytes; resuming from "
+        r"\S+checkpoint\.prev\.pt instead \(round 4\)",
+    ):
         _resume(crashed)
     _assert_resumed_equals(crashed, straight)
 
@@ -487,11 +550,10 @@ def test_a_truncated_metrics_log_falls_back_to_the_checkpoint_it_still_covers(cr
 def _change_a_digit(data: bytes, before: int) -> bytes:
     # The last digit before ``before`` changed: the line stays valid JSON, its value is wrong.
     i = max(k for k in range(before) if chr(data[k]).isdigit())
-    return data[:i] + str((int(chr(data[i])) + 1) % 10).encode() + data[i + 1:]
+    return data[:i] + str((int(chr(data[i])) + 1) % 10).encode() + data[i + 1 :]
 
 
-@pytest.mark.parametrize("damage", ["cut before both checkpoints' records", "a digit changed in a record",
-                                    "deleted"])
+@pytest.mark.parametrize("damage", ["cut before both checkpoints' records", "a digit changed in a record", "deleted"])
 def test_a_metrics_log_neither_checkpoint_continues_is_an_error_naming_it(damage, crashed):
     prev_offset, _ = _offsets(crashed)
     metrics = crashed / pio.METRICS_FILE
@@ -518,8 +580,11 @@ def test_a_metrics_log_is_never_padded_to_the_checkpoint_offset(tmp_path):
     assert digest == hashlib.sha256((tmp_path / pio.METRICS_FILE).read_bytes()).hexdigest()
     assert pio.metrics_digest(tmp_path, offset) == digest
     (tmp_path / pio.METRICS_FILE).write_bytes(b'{"ro')
-    with pytest.raises(pio.RunFileError, match=rf"metrics\.jsonl: truncated, 4 bytes where the checkpoint expects "
-                                               rf"{offset}"):
+    with pytest.raises(
+        pio.RunFileError,
+        match=rf"metrics\.jsonl: truncated, 4 bytes where the checkpoint expects "
+        rf"{offset}",
+    ):
         pio.MetricsLog(tmp_path, offset=offset)
     # Truncating to a larger size would have padded the file with NUL bytes.
     assert (tmp_path / pio.METRICS_FILE).read_bytes() == b'{"ro'
@@ -543,8 +608,11 @@ def test_an_edited_config_json_is_caught_against_the_checkpoint(crashed, capsys)
     config.write_text(json.dumps(data))
     assert cli.main(["train", "--resume", str(crashed), "--no-plots"]) == 2
     err = capsys.readouterr().err
-    assert re.search(r"pcrl train: error: \S+/config\.json: differs from the settings checkpoint\.pt was written "
-                     r"with \(edited or corrupt\): ppo\.lr \(0\.0003 in checkpoint\.pt, 0\.001 in config\.json\)", err)
+    assert re.search(
+        r"pcrl train: error: \S+/config\.json: differs from the settings checkpoint\.pt was written "
+        r"with \(edited or corrupt\): ppo\.lr \(0\.0003 in checkpoint\.pt, 0\.001 in config\.json\)",
+        err,
+    )
     assert not (crashed / pio.EVAL_JSON).exists()
 
 
@@ -611,8 +679,11 @@ def test_a_write_that_finds_the_disk_full_keeps_both_versions(tmp_path, monkeypa
 
     # The disk fills while the data is flushed: the error names the file, both versions stay.
     monkeypatch.setattr(os, "fsync", fail(errno.ENOSPC))
-    with pytest.raises(pio.RunWriteError, match=r"checkpoint\.pt: no space left on device while writing it "
-                                                r"\(ENOSPC\); the file on disk is unchanged") as info:
+    with pytest.raises(
+        pio.RunWriteError,
+        match=r"checkpoint\.pt: no space left on device while writing it "
+        r"\(ENOSPC\); the file on disk is unchanged",
+    ) as info:
         pio.atomic_write_bytes(path, b"three", previous=prev)
     assert info.value.errno == errno.ENOSPC and isinstance(info.value, OSError)
     assert (path.read_bytes(), prev.read_bytes()) == (b"two", b"one")
