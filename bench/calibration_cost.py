@@ -61,8 +61,9 @@ def model_costs(repeats: int) -> list[dict]:
             row[f"solve_{candidates}_s"] = round(solve - reload, 3)
             row[f"cs_after_{candidates}"] = round(cs, 5)
         row["reload_s"] = round(reload, 3)
-        row["cs_before"] = round(float(np.mean([pcrl_core.cosine_similarity(p, v)
-                                                 for p, v in zip(grid, _squared_direction(grid))])), 5)
+        row["cs_before"] = round(
+            float(np.mean([pcrl_core.cosine_similarity(p, v) for p, v in zip(grid, _squared_direction(grid))])), 5
+        )
         rows.append(row)
         print(json.dumps(row), flush=True)
     return rows
@@ -95,12 +96,17 @@ def act_costs(run: str, repeats: int) -> dict:
     plain = statistics.median(per_act(lambda i: base.act(obs, p)) for _ in range(repeats))
     cached = statistics.median(per_act(lambda i: agent.act(obs, p)) for _ in range(repeats))
     lookup = statistics.median(per_act(lambda i: agent.calibrated_preference(p)) for _ in range(repeats))
-    fresh = statistics.median(per_act(lambda i, k=k: agent.act(obs, new_prefs[k * 200 + i]))
-                              for k in range(repeats))
-    row = {"run": run, "m": m, "candidates": agent.model.solver.candidates, "samples": int(agent.model.prefs.shape[0]),
-           "plain_act_us": round(plain * 1e6, 1), "cached_calibrated_act_us": round(cached * 1e6, 1),
-           "cached_lookup_us": round(lookup * 1e6, 1),
-           "new_p_calibrated_act_ms": round(fresh * 1e3, 2)}
+    fresh = statistics.median(per_act(lambda i, k=k: agent.act(obs, new_prefs[k * 200 + i])) for k in range(repeats))
+    row = {
+        "run": run,
+        "m": m,
+        "candidates": agent.model.solver.candidates,
+        "samples": int(agent.model.prefs.shape[0]),
+        "plain_act_us": round(plain * 1e6, 1),
+        "cached_calibrated_act_us": round(cached * 1e6, 1),
+        "cached_lookup_us": round(lookup * 1e6, 1),
+        "new_p_calibrated_act_ms": round(fresh * 1e3, 2),
+    }
     print(json.dumps(row), flush=True)
     return row
 

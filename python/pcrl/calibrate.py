@@ -71,10 +71,20 @@ class CalibrateResult:
     """Figures drawn."""
 
 
-def calibrate_run(run_dir: str | os.PathLike, *, samples: int | None = None, episodes: int | None = None,
-                  seed: int | None = None, which: str = "final", stochastic: bool | None = None,
-                  similarity: str = "cosine", candidates: str = "auto", restarts: int = 3, mc_samples: int = 128,
-                  plots: bool = True) -> CalibrateResult:
+def calibrate_run(
+    run_dir: str | os.PathLike,
+    *,
+    samples: int | None = None,
+    episodes: int | None = None,
+    seed: int | None = None,
+    which: str = "final",
+    stochastic: bool | None = None,
+    similarity: str = "cosine",
+    candidates: str = "auto",
+    restarts: int = 3,
+    mc_samples: int = 128,
+    plots: bool = True,
+) -> CalibrateResult:
     """Samples (p, v(p)) from a run's agent, fits the GP and stores it with the run (see the module doc).
 
     ``samples``: uniform preferences besides the m corners (default 50 m). ``episodes``: per
@@ -86,12 +96,18 @@ def calibrate_run(run_dir: str | os.PathLike, *, samples: int | None = None, epi
     from pcrl.loading import load, model_path
 
     run_dir = Path(run_dir)
-    for name, value, low in (("samples", samples, 1), ("episodes", episodes, 1), ("seed", seed, 0),
-                             ("restarts", restarts, 0), ("mc_samples", mc_samples, 2)):
+    for name, value, low in (
+        ("samples", samples, 1),
+        ("episodes", episodes, 1),
+        ("seed", seed, 0),
+        ("restarts", restarts, 0),
+        ("mc_samples", mc_samples, 2),
+    ):
         if value is not None and (not isinstance(value, (int, np.integer)) or value < low):
             raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
-    solver = SolverSettings(similarity=similarity, candidates=candidates, mc_samples=mc_samples,
-                            seed=0 if seed is None else int(seed))
+    solver = SolverSettings(
+        similarity=similarity, candidates=candidates, mc_samples=mc_samples, seed=0 if seed is None else int(seed)
+    )
     solver.validate()
     agent = load(run_dir, which=which)
     config = agent.config
@@ -101,31 +117,57 @@ def calibrate_run(run_dir: str | os.PathLike, *, samples: int | None = None, epi
     sample = config.eval_stochastic if stochastic is None else bool(stochastic)
     episodes = _episodes(config, sample, episodes)
     # The corners, then the uniform samples, each rolled out under the evaluation's protocol.
-    prefs = np.concatenate([np.eye(m), np.asarray(pcrl_core.sample_preferences(samples, m,
-                                                                              derive_seed(seed, CALIBRATE_KEY, 4)))])
+    prefs = np.concatenate(
+        [np.eye(m), np.asarray(pcrl_core.sample_preferences(samples, m, derive_seed(seed, CALIBRATE_KEY, 4)))]
+    )
     env_seed = derive_seed(seed, CALIBRATE_KEY, 5)
     profile = config.profile
     start = time.perf_counter()
-    values = rollout_values(agent.policy_fn(deterministic=not sample, seed=seed),
-                            lambda n: profile.make_vec(config, n, env_seed), prefs, episodes, config.eval_gamma,
-                            config.eval_envs)
+    values = rollout_values(
+        agent.policy_fn(deterministic=not sample, seed=seed),
+        lambda n: profile.make_vec(config, n, env_seed),
+        prefs,
+        episodes,
+        config.eval_gamma,
+        config.eval_envs,
+    )
     rollout_seconds = time.perf_counter() - start
     source = model_path(run_dir, which)
-    meta = {"which": which, "model_file": source.name, "model_sha256": file_sha256(source), "stochastic": sample,
-            "episodes": episodes, "samples": samples, "corners": m, "calibration_seed": seed, "env_seed": env_seed,
-            "rollout_seconds": rollout_seconds, "env": config.env, "reward_dim": m, "method": config.method}
-    model = CalibrationModel.fit(prefs, values, restarts=restarts, seed=seed, solver=replace(solver, seed=seed),
-                                 meta=meta)
+    meta = {
+        "which": which,
+        "model_file": source.name,
+        "model_sha256": file_sha256(source),
+        "stochastic": sample,
+        "episodes": episodes,
+        "samples": samples,
+        "corners": m,
+        "calibration_seed": seed,
+        "env_seed": env_seed,
+        "rollout_seconds": rollout_seconds,
+        "env": config.env,
+        "reward_dim": m,
+        "method": config.method,
+    }
+    model = CalibrationModel.fit(
+        prefs, values, restarts=restarts, seed=seed, solver=replace(solver, seed=seed), meta=meta
+    )
     path = run_dir / calibration_file(which)
     write_calibration(path, model)
-    result = CalibrateResult(path=path, model=model, rollout_seconds=rollout_seconds,
-                             sample_cs=float(np.mean(_cosines(prefs, values))))
+    result = CalibrateResult(
+        path=path, model=model, rollout_seconds=rollout_seconds, sample_cs=float(np.mean(_cosines(prefs, values)))
+    )
     if plots:
         from pcrl.plots import objective_names
 
         figure = run_dir / pio.FIGURES_DIR / _figure_name("calibration_gp.png", which)
-        result.figures.append(plot_gp_fit(model, objective_names(config.env, m), figure,
-                                          title=f"{run_dir.name}: GP fit of the calibration (App. H, Fig. 15)"))
+        result.figures.append(
+            plot_gp_fit(
+                model,
+                objective_names(config.env, m),
+                figure,
+                title=f"{run_dir.name}: GP fit of the calibration (App. H, Fig. 15)",
+            )
+        )
     return result
 
 
@@ -135,22 +177,35 @@ def summary_lines(result: CalibrateResult, config: Any) -> list[str]:
     meta = model.meta
     protocol = "sampled actions" if meta["stochastic"] else "the policy's mode"
     episodes = f"{meta['episodes']} episode{'s' if meta['episodes'] != 1 else ''}"
-    lines = [f"calibrated {result.path.parent}: {model.prefs.shape[0]} samples ({meta['corners']} corners + "
-             f"{meta['samples']} uniform on the simplex), {episodes} each with {protocol}; rollouts "
-             f"{result.rollout_seconds:.1f} s, GP fit {model.fit_seconds:.1f} s"]
-    fitted = "; ".join(f"v{j}: amplitude {o['constant']:.3g}, length scale {o['length_scale']:.3g}, noise "
-                       f"{o['noise_level']:.2g}" for j, o in enumerate(model.summary()["objectives"]))
+    lines = [
+        f"calibrated {result.path.parent}: {model.prefs.shape[0]} samples ({meta['corners']} corners + "
+        f"{meta['samples']} uniform on the simplex), {episodes} each with {protocol}; rollouts "
+        f"{result.rollout_seconds:.1f} s, GP fit {model.fit_seconds:.1f} s"
+    ]
+    fitted = "; ".join(
+        f"v{j}: amplitude {o['constant']:.3g}, length scale {o['length_scale']:.3g}, noise {o['noise_level']:.2g}"
+        for j, o in enumerate(model.summary()["objectives"])
+    )
     lines.append(f"  GP per objective (ConstantKernel * Matern(nu=2.5) + WhiteKernel on normalized values): {fitted}")
     distinct = int(np.unique(np.round(model.values, 6), axis=0).shape[0])
-    lines.append(f"  eq. 42: E[{model.solver.similarity}(p, phi(p'))] by Monte Carlo ({model.solver.mc_samples} "
-                 f"draws), over the {model.solver.candidates} candidates ({distinct} distinct sampled values)")
+    lines.append(
+        f"  eq. 42: E[{model.solver.similarity}(p, phi(p'))] by Monte Carlo ({model.solver.mc_samples} "
+        f"draws), over the {model.solver.candidates} candidates ({distinct} distinct sampled values)"
+    )
     forecast = predicted_metrics(model, config)
-    lines.append(f"  the samples' CS (the agent as it is): {result.sample_cs:.4f}; the model's forecast on the test "
-                 f"grid: CS {forecast['cs_before']:.4f} -> {forecast['cs_after']:.4f}")
+    lines.append(
+        f"  the samples' CS (the agent as it is): {result.sample_cs:.4f}; the model's forecast on the test "
+        f"grid: CS {forecast['cs_before']:.4f} -> {forecast['cs_after']:.4f}"
+    )
     if model.fit_warnings:
-        lines.append(f"  scikit-learn said: {model.fit_warnings[0]}" + (f" (and {len(model.fit_warnings) - 1} more, in "
-                                                                         f"{result.path.name})"
-                                                                         if len(model.fit_warnings) > 1 else ""))
+        lines.append(
+            f"  scikit-learn said: {model.fit_warnings[0]}"
+            + (
+                f" (and {len(model.fit_warnings) - 1} more, in {result.path.name})"
+                if len(model.fit_warnings) > 1
+                else ""
+            )
+        )
     lines.append(f"wrote {result.path}" + "".join(f", {path}" for path in result.figures))
     agent = " --agent best" if meta["which"] == "best" else ""
     lines.append(f"next: pcrl eval --calibrated{agent} {result.path.parent} (CS and HV before and after)")
@@ -179,8 +234,14 @@ def calibrated_stem(stem: str) -> str:
     return f"{head}eval-calibrated{tail}"
 
 
-def evaluate_calibrated(run_dir: str | os.PathLike, *, episodes: int | None = None, stochastic: bool | None = None,
-                        resolution: float | None = None, which: str = "final") -> tuple[EvalResult, str]:
+def evaluate_calibrated(
+    run_dir: str | os.PathLike,
+    *,
+    episodes: int | None = None,
+    stochastic: bool | None = None,
+    resolution: float | None = None,
+    which: str = "final",
+) -> tuple[EvalResult, str]:
     """Evaluates a run's calibrated agent on the test grid; returns the result and its file stem.
 
     The agent solves eq. 42 for the whole grid in one batch first (its time is
@@ -196,8 +257,10 @@ def evaluate_calibrated(run_dir: str | os.PathLike, *, episodes: int | None = No
     fitted = bool(agent.model.meta.get("stochastic", config.eval_stochastic))
     if sample != fitted:
         words = {True: "sampled actions", False: "the policy's mode"}
-        raise ValueError(f"stochastic: the calibration was fitted with {words[fitted]}, got an evaluation with "
-                         f"{words[sample]} (rerun pcrl calibrate{' --stochastic' if sample else ''})")
+        raise ValueError(
+            f"stochastic: the calibration was fitted with {words[fitted]}, got an evaluation with "
+            f"{words[sample]} (rerun pcrl calibrate{' --stochastic' if sample else ''})"
+        )
     grid = np.asarray(pcrl_core.preference_grid(config.reward_dim, resolution or config.eval_resolution))
     start = time.perf_counter()
     agent.prepare(grid)
@@ -207,13 +270,15 @@ def evaluate_calibrated(run_dir: str | os.PathLike, *, episodes: int | None = No
     result.metrics["calibrate/solve_seconds"] = solve_seconds
     result.metrics["calibrate/samples"] = int(agent.model.prefs.shape[0])
     result.metrics["calibrate/inputs"] = agent.calibrated_preference(result.prefs).tolist()
-    stem = eval_stem(config, result.metrics["eval/stochastic"], int(result.metrics["eval/episodes_per_preference"]),
-                     resolution)
+    stem = eval_stem(
+        config, result.metrics["eval/stochastic"], int(result.metrics["eval/episodes_per_preference"]), resolution
+    )
     return result, calibrated_stem(("best-" if which == "best" else "") + stem)
 
 
-def uncalibrated_counterpart(run_dir: str | os.PathLike, result: EvalResult, stem: str, *, which: str = "final"
-                             ) -> tuple[EvalResult, bool]:
+def uncalibrated_counterpart(
+    run_dir: str | os.PathLike, result: EvalResult, stem: str, *, which: str = "final"
+) -> tuple[EvalResult, bool]:
     """The uncalibrated evaluation under the same protocol: read from its file, else run and written (the bool says so).
 
     Its file is the calibrated stem without ``-calibrated`` (``eval.json`` for the run's own
@@ -227,13 +292,15 @@ def uncalibrated_counterpart(run_dir: str | os.PathLike, result: EvalResult, ste
         prefs = np.asarray(payload.get("prefs", []), dtype=np.float64)
         if prefs.shape == result.prefs.shape and np.array_equal(prefs, result.prefs):
             metrics = {k: v for k, v in payload.items() if k not in ("prefs", "values")}
-            return EvalResult(prefs=prefs, values=np.asarray(payload["values"], dtype=np.float64),
-                              metrics=metrics), False
+            return EvalResult(
+                prefs=prefs, values=np.asarray(payload["values"], dtype=np.float64), metrics=metrics
+            ), False
     episodes = int(result.metrics["eval/episodes_per_preference"])
     stochastic = bool(result.metrics["eval/stochastic"])
     resolution = _grid_resolution(result.prefs)
-    plain_result, _ = evaluate_run(run_dir, episodes=episodes, stochastic=stochastic, resolution=resolution,
-                                   which=which)
+    plain_result, _ = evaluate_run(
+        run_dir, episodes=episodes, stochastic=stochastic, resolution=resolution, which=which
+    )
     write_eval(run_dir, plain_result, plain)
     return plain_result, True
 
@@ -254,10 +321,12 @@ def comparison_lines(before: EvalResult, after: EvalResult) -> list[str]:
     cs0, cs1 = float(before.metrics["eval/cosine_similarity"]), float(after.metrics["eval/cosine_similarity"])
     d0, d1 = int(before.metrics["eval/distinct_values"]), int(after.metrics["eval/distinct_values"])
     change = f"{100 * (hv1 - hv0) / abs(hv0):+.1f} %" if hv0 else "n/a"
-    return [f"  calibration: CS {cs0:.4f} -> {cs1:.4f} ({cs1 - cs0:+.4f}), HV {hv0:.6g} -> {hv1:.6g} ({change}), "
-            f"distinct values {d0} -> {d1}",
-            f"  per test preference: cosine higher for {better}, lower for {worse}, equal for "
-            f"{len(cos_after) - better - worse} of {len(cos_after)}"]
+    return [
+        f"  calibration: CS {cs0:.4f} -> {cs1:.4f} ({cs1 - cs0:+.4f}), HV {hv0:.6g} -> {hv1:.6g} ({change}), "
+        f"distinct values {d0} -> {d1}",
+        f"  per test preference: cosine higher for {better}, lower for {worse}, equal for "
+        f"{len(cos_after) - better - worse} of {len(cos_after)}",
+    ]
 
 
 def _cosines(prefs: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -313,11 +382,24 @@ def plot_gp_fit(model: CalibrationModel, names: list[str], path: str | os.PathLi
         prefs, t = gp_slice(model, j)
         mean, std = model.predict(prefs)
         axis = 0 if m == 2 else j
-        ax.fill_between(t, mean[:, j] - 1.96 * std[:, j], mean[:, j] + 1.96 * std[:, j], color="tab:blue", alpha=0.2,
-                        label="95 % band of phi")
+        ax.fill_between(
+            t,
+            mean[:, j] - 1.96 * std[:, j],
+            mean[:, j] + 1.96 * std[:, j],
+            color="tab:blue",
+            alpha=0.2,
+            label="95 % band of phi",
+        )
         ax.plot(t, mean[:, j], color="tab:blue", lw=1.5, label="GP mean")
-        ax.scatter(model.prefs[:, axis], model.values[:, j], marker="x", color="red", s=18, lw=0.9,
-                   label="samples (p, v(p))" if m == 2 else "all samples, against their p_j")
+        ax.scatter(
+            model.prefs[:, axis],
+            model.values[:, j],
+            marker="x",
+            color="red",
+            s=18,
+            lw=0.9,
+            label="samples (p, v(p))" if m == 2 else "all samples, against their p_j",
+        )
         ax.set_xlabel(f"p_{axis} ({names[axis]})")
         ax.set_ylabel(f"v_{j} ({names[j]})")
         if m > 2:
@@ -343,8 +425,9 @@ def _ray_subset(prefs: np.ndarray, limit: int = 12) -> np.ndarray:
     return np.arange(0, len(prefs), step)
 
 
-def plot_calibration_front(before: EvalResult, after: EvalResult, names: list[str], path: str | os.PathLike, *,
-                           title: str = "") -> Path:
+def plot_calibration_front(
+    before: EvalResult, after: EvalResult, names: list[str], path: str | os.PathLike, *, title: str = ""
+) -> Path:
     """Fig. 16: reached values before and after calibration with the preference rays; and cosines after vs before.
 
     m = 2 and 3 get the two value panels (a ray and its value in one colour, for a spread of the
@@ -402,9 +485,13 @@ def plot_comparison(run_dir: str | os.PathLike, before: EvalResult, after: EvalR
 
     run_dir = Path(run_dir)
     name = stem.replace("eval-calibrated", "calibration_front", 1) + ".png"
-    return plot_calibration_front(before, after, objective_names(config.env, config.reward_dim),
-                                  run_dir / pio.FIGURES_DIR / name,
-                                  title=f"{run_dir.name}: reached values before and after calibration (Fig. 16)")
+    return plot_calibration_front(
+        before,
+        after,
+        objective_names(config.env, config.reward_dim),
+        run_dir / pio.FIGURES_DIR / name,
+        title=f"{run_dir.name}: reached values before and after calibration (Fig. 16)",
+    )
 
 
 def predicted_metrics(model: CalibrationModel, config: Any, resolution: float | None = None) -> dict[str, float]:
@@ -414,8 +501,12 @@ def predicted_metrics(model: CalibrationModel, config: Any, resolution: float | 
     ref = config.profile.reference_point(config)
     before = compute_metrics(grid, model.predict_mean(grid), ref)
     after = compute_metrics(grid, model.predict_mean(solution.inputs), ref)
-    return {"cs_before": before["eval/cosine_similarity"], "cs_after": after["eval/cosine_similarity"],
-            "hv_before": before["eval/hypervolume"], "hv_after": after["eval/hypervolume"]}
+    return {
+        "cs_before": before["eval/cosine_similarity"],
+        "cs_after": after["eval/cosine_similarity"],
+        "hv_before": before["eval/hypervolume"],
+        "hv_after": after["eval/hypervolume"],
+    }
 
 
 __all__ = [

@@ -101,8 +101,9 @@ def _sklearn() -> Any:
     try:
         import sklearn.gaussian_process as gp
     except ImportError:
-        raise ImportError("calibration needs scikit-learn: pip install 'pcrl[calibrate]' "
-                          "(or pip install 'scikit-learn>=1.3')") from None
+        raise ImportError(
+            "calibration needs scikit-learn: pip install 'pcrl[calibrate]' (or pip install 'scikit-learn>=1.3')"
+        ) from None
     return gp
 
 
@@ -122,9 +123,9 @@ def _prior_kernel() -> Any:
     """The kernel before fitting: ConstantKernel * Matern(nu=2.5) + WhiteKernel, with its bounds."""
     gp = _sklearn()
     kernels = gp.kernels
-    return (kernels.ConstantKernel(1.0, (1e-2, 1e2))
-            * kernels.Matern(length_scale=0.3, length_scale_bounds=(1e-2, 1e1), nu=MATERN_NU)
-            + kernels.WhiteKernel(noise_level=1e-2, noise_level_bounds=(1e-8, 1.0)))
+    return kernels.ConstantKernel(1.0, (1e-2, 1e2)) * kernels.Matern(
+        length_scale=0.3, length_scale_bounds=(1e-2, 1e1), nu=MATERN_NU
+    ) + kernels.WhiteKernel(noise_level=1e-2, noise_level_bounds=(1e-8, 1.0))
 
 
 def _output_scale(y: np.ndarray) -> float:
@@ -222,10 +223,14 @@ class SolverSettings:
             raise ValueError(f"similarity: expected one of {', '.join(SIMILARITIES)}, got {self.similarity!r}")
         if self.candidates not in CANDIDATE_SETS:
             raise ValueError(f"candidates: expected one of {', '.join(CANDIDATE_SETS)}, got {self.candidates!r}")
-        checks = [("mc_samples", self.mc_samples >= 2 and self.mc_samples % 2 == 0, "an even number >= 2"),
-                  ("max_candidates", self.max_candidates >= 1, ">= 1"), ("top_k", self.top_k >= 1, ">= 1"),
-                  ("refine_iterations", self.refine_iterations >= 0, ">= 0"),
-                  ("refine_halvings", self.refine_halvings >= 0, ">= 0"), ("seed", self.seed >= 0, ">= 0")]
+        checks = [
+            ("mc_samples", self.mc_samples >= 2 and self.mc_samples % 2 == 0, "an even number >= 2"),
+            ("max_candidates", self.max_candidates >= 1, ">= 1"),
+            ("top_k", self.top_k >= 1, ">= 1"),
+            ("refine_iterations", self.refine_iterations >= 0, ">= 0"),
+            ("refine_halvings", self.refine_halvings >= 0, ">= 0"),
+            ("seed", self.seed >= 0, ">= 0"),
+        ]
         for name, ok, expected in checks:
             if not ok:
                 raise ValueError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
@@ -252,9 +257,19 @@ class CalibrationModel:
     (a stored calibration; refits with the stored hyper-parameters, optimizer off).
     """
 
-    def __init__(self, prefs: np.ndarray, values: np.ndarray, gps: list[Any], *, restarts: int, seed: int,
-                 solver: SolverSettings, fit_seconds: float = 0.0, fit_warnings: list[str] | None = None,
-                 meta: dict[str, Any] | None = None):
+    def __init__(
+        self,
+        prefs: np.ndarray,
+        values: np.ndarray,
+        gps: list[Any],
+        *,
+        restarts: int,
+        seed: int,
+        solver: SolverSettings,
+        fit_seconds: float = 0.0,
+        fit_warnings: list[str] | None = None,
+        meta: dict[str, Any] | None = None,
+    ):
         self.prefs = prefs
         self.values = values
         self.gps = gps
@@ -284,8 +299,9 @@ class CalibrationModel:
         m = prefs_arr.shape[1]
         check_preferences(prefs_arr, m)
         if values_arr.shape != prefs_arr.shape:
-            raise ValueError(f"values: expected shape {prefs_arr.shape} (one value vector per preference), "
-                             f"got {values_arr.shape}")
+            raise ValueError(
+                f"values: expected shape {prefs_arr.shape} (one value vector per preference), got {values_arr.shape}"
+            )
         if not np.all(np.isfinite(values_arr)):
             raise ValueError("values: expected finite entries, got NaN or infinity")
         if prefs_arr.shape[0] < 2:
@@ -293,8 +309,16 @@ class CalibrationModel:
         return np.ascontiguousarray(prefs_arr), np.ascontiguousarray(values_arr)
 
     @classmethod
-    def fit(cls, prefs: Any, values: Any, *, restarts: int = 3, seed: int = 0,
-            solver: SolverSettings | None = None, meta: dict[str, Any] | None = None) -> CalibrationModel:
+    def fit(
+        cls,
+        prefs: Any,
+        values: Any,
+        *,
+        restarts: int = 3,
+        seed: int = 0,
+        solver: SolverSettings | None = None,
+        meta: dict[str, Any] | None = None,
+    ) -> CalibrationModel:
         """Fits one GP per objective to the samples (p, v(p)) by maximum marginal likelihood.
 
         ``restarts`` extra optimizer starts per objective are drawn from ``seed`` (objective j uses
@@ -313,16 +337,26 @@ class CalibrationModel:
         # One GP per objective, each with its own hyper-parameters.
         with _one_blas_thread():
             for j in range(prefs_arr.shape[1]):
-                gp = gp_module.GaussianProcessRegressor(kernel=_prior_kernel(), normalize_y=True,
-                                                        n_restarts_optimizer=restarts, random_state=seed + j)
+                gp = gp_module.GaussianProcessRegressor(
+                    kernel=_prior_kernel(), normalize_y=True, n_restarts_optimizer=restarts, random_state=seed + j
+                )
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
                     gp.fit(prefs_arr, values_arr[:, j])
                 messages.extend(f"objective {j}: {w.message}" for w in caught)
                 gps.append(gp)
             elapsed = time.perf_counter() - start
-            return cls(prefs_arr, values_arr, gps, restarts=restarts, seed=seed, solver=solver, fit_seconds=elapsed,
-                       fit_warnings=sorted(set(messages)), meta=meta)
+            return cls(
+                prefs_arr,
+                values_arr,
+                gps,
+                restarts=restarts,
+                seed=seed,
+                solver=solver,
+                fit_seconds=elapsed,
+                fit_warnings=sorted(set(messages)),
+                meta=meta,
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """The calibration as plain JSON data: samples, exact hyper-parameters, solver, a prediction check."""
@@ -331,13 +365,15 @@ class CalibrationModel:
         objectives = []
         for gp in self.gps:
             kernel = gp.kernel_
-            objectives.append({
-                "theta": [float(x) for x in kernel.theta],
-                "constant": float(kernel.k1.k1.constant_value),
-                "length_scale": float(kernel.k1.k2.length_scale),
-                "noise_level": float(kernel.k2.noise_level),
-                "log_marginal_likelihood": float(gp.log_marginal_likelihood_value_),
-            })
+            objectives.append(
+                {
+                    "theta": [float(x) for x in kernel.theta],
+                    "constant": float(kernel.k1.k1.constant_value),
+                    "length_scale": float(kernel.k1.k2.length_scale),
+                    "noise_level": float(kernel.k2.noise_level),
+                    "log_marginal_likelihood": float(gp.log_marginal_likelihood_value_),
+                }
+            )
         check_rows = self.prefs[: min(8, self.prefs.shape[0])]
         mean, std = self.predict(check_rows)
         return {
@@ -374,8 +410,10 @@ class CalibrationModel:
             got = data.get("format") if isinstance(data, dict) else type(data).__name__
             raise ValueError(f"{source}: expected a {CALIBRATION_FORMAT!r} file, got format {got!r}")
         if data.get("version") != CALIBRATION_VERSION:
-            raise ValueError(f"{source}: expected calibration version {CALIBRATION_VERSION}, got "
-                             f"{data.get('version')!r} (rerun pcrl calibrate)")
+            raise ValueError(
+                f"{source}: expected calibration version {CALIBRATION_VERSION}, got "
+                f"{data.get('version')!r} (rerun pcrl calibrate)"
+            )
         try:
             prefs, values = cls.check_samples(data["prefs"], data["values"])
             gp_info = data["gp"]
@@ -386,8 +424,9 @@ class CalibrationModel:
             raise ValueError(f"{source}: a malformed calibration ({type(error).__name__}: {error})") from None
         solver.validate()
         if len(objectives) != prefs.shape[1]:
-            raise ValueError(f"{source}: expected {prefs.shape[1]} fitted GPs (one per objective), got "
-                             f"{len(objectives)}")
+            raise ValueError(
+                f"{source}: expected {prefs.shape[1]} fitted GPs (one per objective), got {len(objectives)}"
+            )
         gps = []
         # Each GP with its fitted theta and no optimizer: the same K, Cholesky factor and weights.
         with _one_blas_thread():
@@ -395,16 +434,30 @@ class CalibrationModel:
                 prior = _prior_kernel()
                 theta = np.asarray(info["theta"], dtype=np.float64)
                 if theta.shape != prior.theta.shape or not np.all(np.isfinite(theta)):
-                    raise ValueError(f"{source}: objective {j}: expected {prior.theta.size} finite kernel "
-                                     f"parameters, got {info['theta']!r}")
-                gp = gp_module.GaussianProcessRegressor(kernel=prior.clone_with_theta(theta), normalize_y=True,
-                                                        optimizer=None, alpha=float(gp_info.get("alpha", 1e-10)))
+                    raise ValueError(
+                        f"{source}: objective {j}: expected {prior.theta.size} finite kernel "
+                        f"parameters, got {info['theta']!r}"
+                    )
+                gp = gp_module.GaussianProcessRegressor(
+                    kernel=prior.clone_with_theta(theta),
+                    normalize_y=True,
+                    optimizer=None,
+                    alpha=float(gp_info.get("alpha", 1e-10)),
+                )
                 gp.fit(prefs, values[:, j])
                 gps.append(gp)
         meta = {k: v for k, v in data.items() if k not in _MODEL_KEYS}
-        model = cls(prefs, values, gps, restarts=restarts, seed=seed, solver=solver,
-                    fit_seconds=float(data.get("fit_seconds", 0.0)), fit_warnings=data.get("fit_warnings"),
-                    meta=meta)
+        model = cls(
+            prefs,
+            values,
+            gps,
+            restarts=restarts,
+            seed=seed,
+            solver=solver,
+            fit_seconds=float(data.get("fit_seconds", 0.0)),
+            fit_warnings=data.get("fit_warnings"),
+            meta=meta,
+        )
         model._check_reload(data.get("check"), source)
         return model
 
@@ -417,8 +470,10 @@ class CalibrationModel:
             want = np.asarray(want, dtype=np.float64)
             scale = np.maximum(np.abs(want), 1.0)
             if got.shape != want.shape or np.any(np.abs(got - want) > RELOAD_TOLERANCE * scale):
-                raise ValueError(f"{source}: the refit GP does not reproduce the stored predictions ({name}); "
-                                 f"was it written by another scikit-learn version? Rerun pcrl calibrate")
+                raise ValueError(
+                    f"{source}: the refit GP does not reproduce the stored predictions ({name}); "
+                    f"was it written by another scikit-learn version? Rerun pcrl calibrate"
+                )
 
     # --- prediction ---------------------------------------------------------------------------
 
@@ -493,13 +548,17 @@ class CalibrationModel:
         """``solve`` for validated preferences, in chunks."""
         # Bound the temporaries per desired p (screening, rescoring, one search step) to about 8 M doubles a chunk.
         draws = self.solver.mc_samples * self.m
-        per_row = max(self.candidates().shape[0] * self.m, (self.solver.top_k + 1) * draws,
-                      self.m * (self.m - 1) * draws)
+        per_row = max(
+            self.candidates().shape[0] * self.m, (self.solver.top_k + 1) * draws, self.m * (self.m - 1) * draws
+        )
         chunk = max(1, min(4096, 8_000_000 // per_row))
-        parts = [self._solve_chunk(p[i:i + chunk]) for i in range(0, p.shape[0], chunk)]
-        return Solution(desired=p, inputs=np.concatenate([s.inputs for s in parts]),
-                        expected_similarity=np.concatenate([s.expected_similarity for s in parts]),
-                        identity_similarity=np.concatenate([s.identity_similarity for s in parts]))
+        parts = [self._solve_chunk(p[i : i + chunk]) for i in range(0, p.shape[0], chunk)]
+        return Solution(
+            desired=p,
+            inputs=np.concatenate([s.inputs for s in parts]),
+            expected_similarity=np.concatenate([s.expected_similarity for s in parts]),
+            identity_similarity=np.concatenate([s.identity_similarity for s in parts]),
+        )
 
     def _solve_chunk(self, p: np.ndarray) -> Solution:
         """eq. 42 for one chunk of desired preferences (B, m)."""
@@ -521,8 +580,9 @@ class CalibrationModel:
         best = np.argmax(scores, axis=1)
         inputs = options[np.arange(b), best]
         inputs = np.stack([np.asarray(pcrl_core.project_simplex(row)) for row in inputs])
-        return Solution(desired=p, inputs=inputs, expected_similarity=scores[np.arange(b), best],
-                        identity_similarity=scores[:, 0])
+        return Solution(
+            desired=p, inputs=inputs, expected_similarity=scores[np.arange(b), best], identity_similarity=scores[:, 0]
+        )
 
     def _candidate_posterior(self) -> tuple[np.ndarray, np.ndarray]:
         """The GP posterior at the candidates, computed once."""
@@ -579,17 +639,23 @@ class CalibrationModel:
         return {
             "samples": int(self.prefs.shape[0]),
             "fit_seconds": self.fit_seconds,
-            "objectives": [{"constant": float(gp.kernel_.k1.k1.constant_value),
-                            "length_scale": float(gp.kernel_.k1.k2.length_scale),
-                            "noise_level": float(gp.kernel_.k2.noise_level),
-                            "log_marginal_likelihood": float(gp.log_marginal_likelihood_value_)} for gp in self.gps],
+            "objectives": [
+                {
+                    "constant": float(gp.kernel_.k1.k1.constant_value),
+                    "length_scale": float(gp.kernel_.k1.k2.length_scale),
+                    "noise_level": float(gp.kernel_.k2.noise_level),
+                    "log_marginal_likelihood": float(gp.log_marginal_likelihood_value_),
+                }
+                for gp in self.gps
+            ],
             "fit_warnings": self.fit_warnings,
         }
 
 
 #: Keys of a calibration file that the model itself reads (the rest is kept as ``meta``).
-_MODEL_KEYS = frozenset({"format", "version", "gp", "solver", "prefs", "values", "fit_seconds", "fit_warnings",
-                         "check"})
+_MODEL_KEYS = frozenset(
+    {"format", "version", "gp", "solver", "prefs", "values", "fit_seconds", "fit_warnings", "check"}
+)
 
 
 def write_calibration(path: str | os.PathLike, model: CalibrationModel) -> None:
@@ -615,15 +681,18 @@ def open_calibration(run_dir: str | os.PathLike, which: str, model_file: str | o
     path = run_dir / calibration_file(which)
     if not path.exists():
         agent = " --agent best" if which == "best" else ""
-        raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has no {path.name} (run pcrl calibrate{agent} "
-                                f"{run_dir} first)")
+        raise FileNotFoundError(
+            f"run_dir: {str(run_dir)!r} has no {path.name} (run pcrl calibrate{agent} {run_dir} first)"
+        )
     model = read_calibration(path)
     expected = model.meta.get("model_sha256")
     got = file_sha256(model_file)
     if expected != got:
-        raise ValueError(f"calibration: {path} was fitted for another {model.meta.get('model_file', 'model')} "
-                         f"(SHA-256 {str(expected)[:12]}...), got {Path(model_file).name} with {got[:12]}... "
-                         f"(the run changed since; rerun pcrl calibrate {run_dir})")
+        raise ValueError(
+            f"calibration: {path} was fitted for another {model.meta.get('model_file', 'model')} "
+            f"(SHA-256 {str(expected)[:12]}...), got {Path(model_file).name} with {got[:12]}... "
+            f"(the run changed since; rerun pcrl calibrate {run_dir})"
+        )
     return model
 
 
