@@ -58,6 +58,7 @@ def soak(name: str, iterations: int, body, max_growth: float, rows: list) -> boo
         body(i)
     after, threads_after = rss_mib(), thread_count()
     ok = after - before <= max_growth and threads_after == threads_before
+    print(f"  {name}: {iterations} iterations, RSS {before:.1f} -> {after:.1f} MiB", flush=True)
     rows.append(
         (
             name,

@@ -10,9 +10,10 @@
 /// the calling thread needs, and a region waits for a descheduled partner: the vector env
 /// ran 3-14x slower with 2 threads than with 1 (bench/RESULTS.md, "Threads on a busy
 /// machine"). pcrl's pool instead
-///  - spins only briefly (kDefaultSpinMicroseconds, measured) and then blocks on a
-///    condition variable, both while idle between regions and while the caller waits for the
-///    last worker;
+///  - spins only briefly (kDefaultSpinMicroseconds = 10 us, chosen by measurement among 0, 10,
+///    50 and 300 us: 50 and 300 lost up to 2x with two busy processes, 0 and 10 were within
+///    noise of each other) and then blocks on a condition variable, both while idle between
+///    regions and while the caller waits for the last worker;
 ///  - hands tasks out dynamically from a shared counter, so a worker that has not woken up
 ///    yet leaves its tasks to the threads that run: the calling thread never waits for a
 ///    worker that has not started.
@@ -43,7 +44,7 @@ namespace detail {
 
 /// The spin time, in microseconds, of an idle worker (and of a caller waiting for its
 /// workers) before it blocks.
-constexpr int kDefaultSpinMicroseconds = 50;
+constexpr int kDefaultSpinMicroseconds = 10;
 
 /// Runs body(worker) for worker = 0 .. threads - 1 concurrently, the calling thread being
 /// worker 0, and returns when every body has returned. The first exception a body throws is
