@@ -1,7 +1,8 @@
 """Calibration of a trained run (App. H): ``pcrl calibrate RUN`` and ``pcrl eval --calibrated RUN``.
 
 ``calibrate_run(run_dir)`` rolls the run's agent out on the simplex corners and ``samples``
-preferences drawn uniformly on the simplex (``pcrl.evaluate.rollout_values`` with the run's env
+preferences drawn uniformly on the simplex (``faces=True``: also on its faces, as often as the test
+grid has points there; ``sample_preferences``) (``pcrl.evaluate.rollout_values`` with the run's env
 profile and evaluation protocol: the policy's mode or samples, ``episodes`` episodes each, the
 evaluation's discount), fits the GP p -> v of ``pcrl.calibration`` to those (p, v(p)) and stores it
 beside the model as ``calibration.json`` (``best-calibration.json`` for the best agent). The
@@ -21,6 +22,7 @@ rays (Fig. 16; m = 2 and 3), and each test preference's cosine before against af
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -55,6 +57,38 @@ def default_samples(m: int) -> int:
     return SAMPLES_PER_OBJECTIVE * m
 
 
+def sample_preferences(m: int, n: int, seed: int, resolution: float, *, faces: bool = False) -> np.ndarray:
+    """n preferences for the calibration's rollouts: uniform on the simplex and, with ``faces``, on its faces.
+
+    ``faces=False`` (the default): Dirichlet(1) on the open simplex (``pcrl_core.sample_preferences``),
+    App. H's choice. ``faces=True``: a sample has k >= 2 non-zero entries as often as
+    the test grid of step ``resolution`` has such points (C(m, k) C(K - 1, k - 1) of them, K =
+    1 / resolution), its support is drawn uniformly among the C(m, k) faces and its weights are
+    uniform on that face. The test grid puts most of its points on faces (96 % for m = 6, 45 %
+    for m = 3), where an agent may reach outcomes that interior samples never show; eq. 42 can
+    only steer towards outcomes the samples contain. Measured (bench/RESULTS.md), neither choice
+    was better on every Fruit-Tree run: which outcomes a given sample happens to contain mattered more.
+    """
+    if not faces or m == 2:
+        return np.asarray(pcrl_core.sample_preferences(n, m, seed))
+    steps = int(round(1.0 / resolution))
+    sizes = np.arange(2, m + 1)
+    weights = np.array([math.comb(m, k) * math.comb(steps - 1, k - 1) for k in sizes], dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    counts = rng.multinomial(n, weights / weights.sum())
+    rows = []
+    # Per support size: random faces, uniform weights on each.
+    for k, count in zip(sizes, counts):
+        if count == 0:
+            continue
+        weights_on_face = np.asarray(pcrl_core.sample_preferences(int(count), int(k), int(rng.integers(0, 2**31))))
+        block = np.zeros((count, m))
+        for row, w in zip(block, weights_on_face):
+            row[np.sort(rng.choice(m, size=k, replace=False))] = w
+        rows.append(block)
+    return np.concatenate(rows)
+
+
 @dataclass
 class CalibrateResult:
     """What ``calibrate_run`` did."""
@@ -79,6 +113,7 @@ def calibrate_run(
     seed: int | None = None,
     which: str = "final",
     stochastic: bool | None = None,
+    faces: bool = False,
     similarity: str = "cosine",
     candidates: str = "auto",
     restarts: int = 3,
@@ -87,7 +122,8 @@ def calibrate_run(
 ) -> CalibrateResult:
     """Samples (p, v(p)) from a run's agent, fits the GP and stores it with the run (see the module doc).
 
-    ``samples``: uniform preferences besides the m corners (default 50 m). ``episodes``: per
+    ``samples``: sampled preferences besides the m corners (default 50 m), uniform on the simplex
+    (``faces=True``: also on its faces; ``sample_preferences``). ``episodes``: per
     preference (default: the run's evaluation protocol's). ``seed``: of the preferences, the envs,
     the GP's optimizer restarts and eq. 42's Monte Carlo draws (default: the run's seed).
     ``stochastic``: calibrate the sampling policy instead of its mode (default: the run's protocol).
@@ -118,7 +154,10 @@ def calibrate_run(
     episodes = _episodes(config, sample, episodes)
     # The corners, then the uniform samples, each rolled out under the evaluation's protocol.
     prefs = np.concatenate(
-        [np.eye(m), np.asarray(pcrl_core.sample_preferences(samples, m, derive_seed(seed, CALIBRATE_KEY, 4)))]
+        [
+            np.eye(m),
+            sample_preferences(m, samples, derive_seed(seed, CALIBRATE_KEY, 4), config.eval_resolution, faces=faces),
+        ]
     )
     env_seed = derive_seed(seed, CALIBRATE_KEY, 5)
     profile = config.profile
@@ -140,6 +179,7 @@ def calibrate_run(
         "stochastic": sample,
         "episodes": episodes,
         "samples": samples,
+        "faces": faces,
         "corners": m,
         "calibration_seed": seed,
         "env_seed": env_seed,
@@ -177,9 +217,10 @@ def summary_lines(result: CalibrateResult, config: Any) -> list[str]:
     meta = model.meta
     protocol = "sampled actions" if meta["stochastic"] else "the policy's mode"
     episodes = f"{meta['episodes']} episode{'s' if meta['episodes'] != 1 else ''}"
+    where = "the simplex and its faces" if meta.get("faces") else "the open simplex"
     lines = [
         f"calibrated {result.path.parent}: {model.prefs.shape[0]} samples ({meta['corners']} corners + "
-        f"{meta['samples']} uniform on the simplex), {episodes} each with {protocol}; rollouts "
+        f"{meta['samples']} uniform on {where}), {episodes} each with {protocol}; rollouts "
         f"{result.rollout_seconds:.1f} s, GP fit {model.fit_seconds:.1f} s"
     ]
     fitted = "; ".join(
@@ -490,7 +531,12 @@ def plot_comparison(run_dir: str | os.PathLike, before: EvalResult, after: EvalR
         after,
         objective_names(config.env, config.reward_dim),
         run_dir / pio.FIGURES_DIR / name,
-        title=f"{run_dir.name}: reached values before and after calibration (Fig. 16)",
+        title=f"{run_dir.name}: "
+        + (
+            "reached values before and after calibration (Fig. 16)"
+            if config.reward_dim in (2, 3)
+            else "each test preference's cosine before and after calibration (App. H)"
+        ),
     )
 
 
@@ -523,5 +569,6 @@ __all__ = [
     "plot_comparison",
     "plot_gp_fit",
     "predicted_metrics",
+    "sample_preferences",
     "uncalibrated_counterpart",
 ]

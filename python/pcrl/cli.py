@@ -100,14 +100,20 @@ def _parser() -> argparse.ArgumentParser:
     cal = sub.add_parser(
         "calibrate",
         help="learn which preferences the agent reaches and steer it there (App. H)",
-        description="Roll the agent out on the simplex corners and N uniform preferences, fit a "
+        description="Roll the agent out on the simplex corners and N preferences uniform on the simplex, fit a "
         "Gaussian process p -> v (scikit-learn; pip install 'pcrl[calibrate]') and store "
         "it with the run (calibration.json). pcrl.load(RUN, calibrated=True) and "
         "`pcrl eval --calibrated RUN` then give the agent, for a desired p, the input p' "
         "that maximizes the expected similarity of eq. 42.",
     )
     cal.add_argument("run", metavar="RUN", help="run directory")
-    cal.add_argument("--samples", type=_positive_int, help="uniform preferences besides the m corners (default 50 m)")
+    cal.add_argument("--samples", type=_positive_int, help="sampled preferences besides the m corners (default 50 m)")
+    cal.add_argument(
+        "--faces",
+        action="store_true",
+        help="sample the simplex's faces too, as often as the test grid's preferences lie on them (default: the "
+        "open simplex, App. H's choice)",
+    )
     cal.add_argument("--episodes", type=_positive_int, help="episodes per preference (default: the run's evaluation's)")
     cal.add_argument(
         "--seed",
@@ -315,6 +321,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             seed=args.seed,
             which=args.agent,
             stochastic=args.stochastic or None,
+            faces=args.faces,
             similarity=args.similarity,
             candidates=args.candidates,
             plots=not args.no_plots,

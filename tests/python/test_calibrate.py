@@ -321,3 +321,19 @@ def test_comparison_evaluates_the_uncalibrated_agent_when_its_file_is_missing(ti
     plain = json.loads((run / "eval.json").read_text())
     assert plain["prefs"] == json.loads((run / "eval-calibrated.json").read_text())["prefs"]
     assert "eval/calibrated" not in plain
+
+
+def test_face_samples_follow_the_test_grids_zero_patterns():
+    from pcrl.calibrate import sample_preferences
+
+    prefs = sample_preferences(6, 3000, 4, 0.1, faces=True)
+    assert prefs.shape == (3000, 6) and np.all(prefs >= 0) and np.allclose(prefs.sum(axis=1), 1.0)
+    grid = np.asarray(pcrl_core.preference_grid(6, 0.1))
+    grid = grid[(grid > 0).sum(axis=1) >= 2]
+    # The share of samples with k non-zero entries is the grid's (non-corner) share, within sampling error.
+    for k in range(2, 7):
+        want = np.mean((grid > 0).sum(axis=1) == k)
+        assert abs(np.mean((prefs > 0).sum(axis=1) == k) - want) < 0.03, k
+    interior = sample_preferences(6, 50, 4, 0.1)
+    assert np.all(interior > 0)
+    np.testing.assert_array_equal(interior, pcrl_core.sample_preferences(50, 6, 4))
