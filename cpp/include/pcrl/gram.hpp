@@ -6,7 +6,7 @@
 /// so one fused pass over J (all m(m+1)/2 products of a column block at once, the block
 /// kept in cache) gives everything the tiny m x m problem needs. float32 Jacobians are
 /// accumulated in float64 (each product is formed in double), so G is float64 for both.
-/// OpenMP splits the columns across threads only when m * B is large enough to pay for
+/// pcrl's thread pool splits the columns across threads only when m * B is large enough to pay for
 /// the fork (kGramParallelMinElements): fixed chunks of columns handed out dynamically, with
 /// partial sums per chunk added in chunk order, so G depends on J only, not on the thread
 /// count. The kernels are built twice, for AVX2 and for the baseline target, and picked at
@@ -18,7 +18,7 @@
 
 namespace pcrl {
 
-/// m * B from which gram, the direction passes and group_directions use OpenMP threads
+/// m * B from which gram, the direction passes and group_directions use threads
 /// (2^23 entries, e.g. B >= 1.4e6 for m = 6: below it a fork costs more than it saves on a
 /// loaded machine, where waking the worker threads can take milliseconds).
 constexpr Eigen::Index kGramParallelMinElements = Eigen::Index(1) << 23;

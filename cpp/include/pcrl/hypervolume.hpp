@@ -7,7 +7,7 @@
 /// any other point adds nothing. Duplicates and dominated points are allowed and change
 /// nothing, so HV(P) = HV(non_dominated(P)). The algorithm is WFG (While, Bradstreet and
 /// Barone 2012) with exact sweeps for two, three and four objectives as its base cases. The
-/// top-level terms run in parallel with OpenMP and are summed in a fixed order, so the result
+/// top-level terms run in parallel on pcrl's thread pool and are summed in a fixed order, so the result
 /// does not depend on the number of threads, bit for bit.
 
 #include <Eigen/Core>

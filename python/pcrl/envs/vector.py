@@ -1,6 +1,6 @@
 """Gymnasium VectorEnv over pcrl's native batch (``pcrl_core.VectorEnv``).
 
-All N envs step inside one C++ call (OpenMP across envs when that pays), so a training
+All N envs step inside one C++ call (pcrl's thread pool across envs when that pays), so a training
 loop pays the Python overhead once per batch, not once per env step. Autoreset is
 Gymnasium's ``AutoresetMode.SAME_STEP``: an env whose episode ends is reset within the
 same step; the returned observation is the reset one, and ``info["final_obs"]`` (an
@@ -31,7 +31,8 @@ class NativeVectorEnv(VectorEnv):
         env_id: a registered id, with or without the ``pcrl/`` prefix.
         num_envs: N, the number of copies.
         seed: env i is seeded ``seed + i``.
-        threads: OpenMP threads per step; ``None`` picks a count that pays for the env.
+        threads: threads per step (pcrl's pool, no environment variable needed on a busy machine);
+            ``None`` picks a count that pays for the env.
         copy: return fresh arrays from ``reset``/``step`` (default). With ``copy=False`` the
             observations, rewards and flags are read-only views of the native buffers that
             the next step overwrites.
@@ -154,7 +155,7 @@ class NativeVectorEnv(VectorEnv):
 
     @property
     def threads(self) -> int:
-        """OpenMP threads per step (assign None for automatic)."""
+        """Threads per step (assign None for automatic)."""
         return int(self._core.threads)
 
     @threads.setter

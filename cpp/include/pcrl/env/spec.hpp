@@ -49,7 +49,7 @@ struct EnvSpec {
   std::vector<double> reward_low, reward_high;
   /// Steps after which an episode is truncated; 0 means no limit.
   int max_episode_steps = 0;
-  /// How many envs one OpenMP thread should step at least for threading to pay off: a
+  /// How many envs one thread should step at least for threading to pay off: a
   /// hint for VectorEnv's automatic thread count (1 for costly envs such as MuJoCo ones,
   /// thousands for envs whose step takes nanoseconds).
   int min_envs_per_thread = 1;

@@ -1,6 +1,6 @@
 #pragma once
 /// \file vector_env.hpp
-/// A batch of N copies of one native env, stepped in one call (OpenMP across envs when the
+/// A batch of N copies of one native env, stepped in one call (pcrl's thread pool across envs when the
 /// work is worth a thread), writing into preallocated row-major buffers.
 ///
 /// Autoreset follows Gymnasium 1.x's AutoresetMode.SAME_STEP: an env whose episode ends in
@@ -30,7 +30,7 @@ class VectorEnv {
  public:
   /// Builds `num_envs` envs of the registered `id` with `options`, seeds env i with
   /// seed + i and resets them. `threads` <= 0 picks a count from the spec's
-  /// min_envs_per_thread and the OpenMP maximum; 1 steps serially.
+  /// min_envs_per_thread and max_threads(); 1 steps serially.
   VectorEnv(const std::string& id, int num_envs, std::uint64_t seed, const EnvOptions& options = {}, int threads = 0);
 
   /// Returns the spec shared by every env of the batch.
@@ -41,7 +41,7 @@ class VectorEnv {
   const EnvOptions& options() const { return options_; }
   /// Returns N.
   int num_envs() const { return static_cast<int>(envs_.size()); }
-  /// Returns the number of OpenMP threads a step uses.
+  /// Returns the number of threads a step uses.
   int threads() const { return threads_; }
   /// Sets the thread count (<= 0: automatic, as in the constructor).
   void set_threads(int threads);
