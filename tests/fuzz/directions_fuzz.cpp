@@ -75,6 +75,13 @@ void fuzz_direction(pcrl::fuzz::Input& in, int m, bool raw) {
   }
   const Eigen::VectorXd expect = J.template cast<double>().transpose() * c;
   for (int b = 0; b < B; ++b) {
+    // A float32 d is J^T c rounded to float32: beyond its range, +-inf (documented).
+    if (sizeof(typename Matrix::Scalar) == sizeof(float) && std::fabs(expect[b]) > 3.0e38) {
+      if (!(std::isinf(static_cast<double>(d[b])) || std::fabs(static_cast<double>(d[b])) > 3.0e38)) {
+        fail("float32 d beyond float32's range is not +-inf", static_cast<double>(d[b]), expect[b]);
+      }
+      continue;
+    }
     const double tol = 1e-4 * (1.0 + std::fabs(expect[b])) * (1.0 + c.cwiseAbs().sum());
     if (!std::isfinite(static_cast<double>(d[b])) || std::fabs(static_cast<double>(d[b]) - expect[b]) > tol) {
       fail("d != J^T c", static_cast<double>(d[b]), expect[b]);
