@@ -109,6 +109,17 @@ def test_min_norm_on_gram_matrices(case):
 )
 # Found by this test: a float32 d beyond float32's range is +-inf (documented), c stays finite.
 @example("preco", (np.full((2, 5), 3.0), np.array([0.0, 1.0]), np.array([1.13427452e38, 1.13427452e38])), True)
+# Found by this test: entries of J near 5e12 cancel to 2e-4 in J^T c, which the core sums in another
+# order (0.0); the tolerance was relative to |c| alone.
+@example(
+    "preco",
+    (
+        np.array([[-5.26181672e12] + [4.39804651e12] * 4, [4.39804651e12] * 5]),
+        np.array([1.0, 1.0]),
+        np.array([0.0, 0.0]),
+    ),
+    False,
+)
 def test_every_direction_returns_or_rejects(method, case, as_float32):
     """direction(method, J, p, v): d = J^T c with finite c, or a ValueError for bad input."""
     J, p, v = case
@@ -128,7 +139,12 @@ def test_every_direction_returns_or_rejects(method, case, as_float32):
         # A float32 d rounds J^T c to float32: beyond its range that is +-inf (documented).
         with np.errstate(over="ignore"):
             expect = expect.astype(np.float32).astype(np.float64)
-    assert np.allclose(np.asarray(d, dtype=np.float64), expect, rtol=1e-4, atol=1e-4 * (1 + np.abs(c).sum()))
+    # J^T c is a sum of m products: its rounding error scales with |J|^T |c| (cancellation can leave an
+    # entry far below that bound, and then any order of summation is as right as another).
+    scale = np.abs(J.astype(np.float64)).T @ np.abs(c)
+    eps = np.finfo(np.float32 if as_float32 else np.float64).eps
+    atol = 1e-4 * (1 + np.abs(c).sum()) + 8 * (J.shape[0] + 1) * eps * scale
+    assert np.allclose(np.asarray(d, dtype=np.float64), expect, rtol=1e-4, atol=atol)
 
 
 @given(
