@@ -1,0 +1,217 @@
+"""Training throughput against its FLOP floor: PCRL-PPO and PCRL-TD3 runs, wall / floor (issues 20 and 13).
+
+For a trainer config the bench trains the run (the trainer's own ``run_round`` loop, no
+evaluation, no run directory) several times and reports its time against a floor:
+
+- Counting pass (untimed). The run is trained once under a torch dispatch mode that records every
+  matrix product torch executes (``mm``, ``addmm``, ``bmm``, ``baddbmm``: the forward layers,
+  autograd's backward products and the hand-written passes of ``TwinCritic``) with its shapes, so
+  the FLOPs are those of the actual layer shapes: 2 per weight per sample forward, and 2x that
+  backward where a backward pass computes both the weight and the input gradient. Products are
+  split by phase: the updates (``Trainer._update`` of PPO, ``Trainer.update`` of TD3) and the
+  rest (PPO's rollout forwards, TD3's exploration forwards).
+- Rate. Each recorded shape is timed on its own in the same process (random float32 operands,
+  one thread), between the timed repeats, so the floor is the time this core needs for exactly
+  those products: floor = sum over shapes of (count x seconds per product), the median rate.
+- Timed repeats. The run is trained ``--repeats`` times from scratch (same seed: the same work
+  each time); the CPU time of the process (``time.process_time``) and the wall time of the whole
+  run and of its updates are recorded, and their medians are reported. On a busy machine the CPU
+  time is the one to read (wall time includes the time other processes hold the core).
+
+The ratio wall / floor (here: CPU time / floor) is 1 for a run that does nothing but its
+network products at the rate the core reaches on them; the rest is element-wise ops, the
+optimizer, autograd's bookkeeping, Python, the env steps and the MOO core.
+
+Cases (``--quick`` shrinks each to a few seconds for a check):
+    fruit-tree     PPO, ``pcrl train fruit-tree --preset quick`` (1000 preferences; quick: 100)
+    mo-reacher     PPO, MO-Reacher Table 12 networks, 40 preferences x 2 episodes x 250 steps (quick: 4 x 1)
+    hopper-td3     TD3, ``pcrl train mo-hopper-2obj --preset quick`` with 3000 steps: 2000 updates (quick: 300)
+
+Usage:
+    python bench/train_floor.py [--case fruit-tree mo-reacher hopper-td3] [--repeats 3] [--threads 1] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import statistics
+import time
+from typing import Any
+
+import torch
+from torch.utils._python_dispatch import TorchDispatchMode
+
+from pcrl.algos import algo_module
+from pcrl.config import build_config
+
+#: The matrix products recorded, by aten overload packet.
+_MATMULS = {
+    torch.ops.aten.mm: "mm",
+    torch.ops.aten.addmm: "mm",
+    torch.ops.aten.bmm: "bmm",
+    torch.ops.aten.baddbmm: "bmm",
+}
+
+#: Case name -> (env, preset, settings, quick settings).
+CASES: dict[str, tuple[str, str, dict[str, Any], dict[str, Any]]] = {
+    "fruit-tree": ("fruit-tree", "quick", {}, {"num_preference_samples": 100}),
+    "mo-reacher": (
+        "mo-reacher",
+        "quick",
+        {"num_preference_samples": 40, "episodes_per_preference": 2},
+        {"num_preference_samples": 10, "episodes_per_preference": 1, "max_episode_steps": 100},
+    ),
+    "hopper-td3": ("mo-hopper-2obj", "quick", {"total_steps": 3000}, {"total_steps": 1300}),
+}
+
+
+class MatmulRecorder(TorchDispatchMode):
+    """Counts the matrix products torch executes, keyed by (phase, kind, batch, M, K, N)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.counts: collections.Counter = collections.Counter()
+        self.phase = "other"
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        # Record the shapes of a product, then run the op unchanged.
+        kind = _MATMULS.get(func._overloadpacket)
+        if kind is not None:
+            a, b = (args[0], args[1]) if func._overloadpacket in (torch.ops.aten.mm, torch.ops.aten.bmm) else args[1:3]
+            if kind == "mm":
+                key = (self.phase, "mm", 1, a.shape[0], a.shape[1], b.shape[1])
+            else:
+                key = (self.phase, "bmm", a.shape[0], a.shape[1], a.shape[2], b.shape[2])
+            self.counts[key] += 1
+        return func(*args, **(kwargs or {}))
+
+
+def make_trainer(case: str, quick: bool, seed: int = 0) -> Any:
+    """The case's trainer, built from its config as ``pcrl train`` would."""
+    env, preset, settings, quick_settings = CASES[case]
+    overrides = {"seed": seed, "progress": False, **settings, **(quick_settings if quick else {})}
+    config = build_config(env, preset, overrides)
+    return algo_module(config.algo).Trainer(config)
+
+
+def update_method(trainer: Any) -> str:
+    """The name of the trainer's update method (the phase timed as "update")."""
+    return "_update" if trainer.config.algo == "ppo" else "update"
+
+
+def train(trainer: Any, recorder: MatmulRecorder | None = None) -> dict[str, float]:
+    """Trains every round; returns the CPU and wall seconds of the run and of its updates."""
+    name = update_method(trainer)
+    inner = getattr(trainer, name)
+    spent = {"update_cpu": 0.0, "update_wall": 0.0}
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        # The update, timed, and labelled for the recorder.
+        if recorder is not None:
+            recorder.phase = "update"
+        cpu, wall = time.process_time(), time.perf_counter()
+        try:
+            return inner(*args, **kwargs)
+        finally:
+            spent["update_cpu"] += time.process_time() - cpu
+            spent["update_wall"] += time.perf_counter() - wall
+            if recorder is not None:
+                recorder.phase = "other"
+
+    setattr(trainer, name, timed)
+    cpu, wall = time.process_time(), time.perf_counter()
+    for r in range(trainer.num_rounds):
+        trainer.run_round(r)
+    spent["cpu"] = time.process_time() - cpu
+    spent["wall"] = time.perf_counter() - wall
+    trainer.close()
+    return spent
+
+
+def product_seconds(key: tuple, target: float = 0.02) -> float:
+    """CPU seconds of one product of the key's shapes (random float32 operands, mean of a block)."""
+    _, kind, batch, m, k, n = key
+    if kind == "mm":
+        a, b, out = torch.randn(m, k), torch.randn(k, n), torch.empty(m, n)
+        op = lambda: torch.mm(a, b, out=out)  # noqa: E731
+    else:
+        a, b, out = torch.randn(batch, m, k), torch.randn(batch, k, n), torch.empty(batch, m, n)
+        op = lambda: torch.bmm(a, b, out=out)  # noqa: E731
+    for _ in range(3):
+        op()
+    # Enough calls for the block to take about `target` seconds.
+    start = time.process_time()
+    op()
+    one = max(time.process_time() - start, 1e-7)
+    calls = max(5, min(20000, int(target / one)))
+    start = time.process_time()
+    for _ in range(calls):
+        op()
+    return (time.process_time() - start) / calls
+
+
+def flops_of(key: tuple) -> int:
+    """FLOPs of one product (2 per multiply-add)."""
+    _, _, batch, m, k, n = key
+    return 2 * batch * m * k * n
+
+
+def floors(counts: collections.Counter) -> dict[str, tuple[float, float]]:
+    """Per phase and in all: (FLOPs, floor seconds) of the recorded products, each shape timed now."""
+    out: dict[str, list[float]] = {"update": [0.0, 0.0], "other": [0.0, 0.0], "all": [0.0, 0.0]}
+    for key, count in counts.items():
+        seconds = product_seconds(key)
+        for phase in (key[0], "all"):
+            out[phase][0] += count * flops_of(key)
+            out[phase][1] += count * seconds
+    return {phase: (v[0], v[1]) for phase, v in out.items()}
+
+
+def run_case(case: str, repeats: int, quick: bool) -> dict[str, Any]:
+    """Counts the case's products, then times its repeats with a floor measurement after each."""
+    recorder = MatmulRecorder()
+    with recorder:
+        train(make_trainer(case, quick), recorder)
+    times: list[dict[str, float]] = []
+    floor_runs: list[dict[str, tuple[float, float]]] = []
+    for _ in range(repeats):
+        times.append(train(make_trainer(case, quick)))
+        floor_runs.append(floors(recorder.counts))
+    med = {k: statistics.median(t[k] for t in times) for k in times[0]}
+    floor = {p: statistics.median(f[p][1] for f in floor_runs) for p in ("update", "other", "all")}
+    flops = {p: floor_runs[0][p][0] for p in ("update", "other", "all")}
+    return {"case": case, "times": med, "floor": floor, "flops": flops, "shapes": len(recorder.counts)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", nargs="+", default=list(CASES), choices=list(CASES), help="cases to run")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per case (medians reported)")
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    parser.add_argument("--quick", action="store_true", help="small budgets (a check, seconds per case)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.use_deterministic_algorithms(True)
+    load = os.getloadavg()[0]
+    print(f"torch {torch.__version__}, {args.threads} thread(s), load {load:.2f}, repeats {args.repeats}")
+    print(
+        "case         GFLOP  floor s  rate GF/s |  cpu s  wall s  cpu/floor wall/floor | "
+        "upd floor  upd cpu  upd wall  cpu/floor wall/floor"
+    )
+    for case in args.case:
+        res = run_case(case, args.repeats, args.quick)
+        t, f, fl = res["times"], res["floor"], res["flops"]
+        print(
+            f"{case:11s} {fl['all'] / 1e9:6.1f}  {f['all']:7.2f}  {fl['all'] / f['all'] / 1e9:9.1f} | "
+            f"{t['cpu']:6.2f}  {t['wall']:6.2f}  {t['cpu'] / f['all']:9.2f} {t['wall'] / f['all']:10.2f} | "
+            f"{f['update']:9.2f}  {t['update_cpu']:7.2f}  {t['update_wall']:8.2f}  "
+            f"{t['update_cpu'] / f['update']:9.2f} {t['update_wall'] / f['update']:10.2f}",
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
