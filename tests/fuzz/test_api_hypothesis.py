@@ -120,28 +120,35 @@ def test_min_norm_on_gram_matrices(case):
     ),
     False,
 )
+# Found by this test: p = (1, 1e-308) gives c near 9e307 (finite); J^T c is then near the float64 limit.
+@example("preco", (np.array([[2.0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]), np.array([1.0, 1.11253693e-308]), np.ones(2)), False)
 def test_every_direction_returns_or_rejects(method, case, as_float32):
     """direction(method, J, p, v): d = J^T c with finite c, or a ValueError for bad input."""
     J, p, v = case
     if as_float32:
         with np.errstate(over="ignore", invalid="ignore"):
             J = J.astype(np.float32)
-    if np.isfinite(p).all() and p.sum() > 0 and (p >= 0).all():
-        p = p / p.sum()
+    # A sum of huge finite entries overflows to inf (p / inf is then 0: the core rejects it).
+    with np.errstate(over="ignore"):
+        if np.isfinite(p).all() and p.sum() > 0 and (p >= 0).all():
+            p = p / p.sum()
     try:
         d, c = pcrl_core.direction(method, J, p, v, return_coeffs=True)
     except ValueError:
         return
     c = np.asarray(c)
     assert np.isfinite(c).all()
-    expect = J.astype(np.float64).T @ c
+    # c can be near the float64 limit (PreCo's Psi term scales like 1 / p_i for a p_i near 1e-308).
+    with np.errstate(over="ignore", invalid="ignore"):
+        expect = J.astype(np.float64).T @ c
     if as_float32:
         # A float32 d rounds J^T c to float32: beyond its range that is +-inf (documented).
         with np.errstate(over="ignore"):
             expect = expect.astype(np.float32).astype(np.float64)
     # J^T c is a sum of m products: its rounding error scales with |J|^T |c| (cancellation can leave an
     # entry far below that bound, and then any order of summation is as right as another).
-    scale = np.abs(J.astype(np.float64)).T @ np.abs(c)
+    with np.errstate(over="ignore", invalid="ignore"):
+        scale = np.abs(J.astype(np.float64)).T @ np.abs(c)
     eps = np.finfo(np.float32 if as_float32 else np.float64).eps
     atol = 1e-4 * (1 + np.abs(c).sum()) + 8 * (J.shape[0] + 1) * eps * scale
     assert np.allclose(np.asarray(d, dtype=np.float64), expect, rtol=1e-4, atol=atol)
@@ -158,11 +165,14 @@ def test_every_direction_returns_or_rejects(method, case, as_float32):
 @example((np.array([0.5, 0.5]), np.array([1.34078079e154, 0.0])), 0.5)
 @example((np.array([0.5, 0.5]), np.array([2.22507386e-311, 0.0])), 0.5)
 @example((np.array([0.5, 0.5]), np.array([1e160, 1e160])), 0.5)
+@example((np.full(3, 5.99231045e307), np.zeros(3)), 0.0)
 def test_psi_and_gradients_return_or_reject(case, eta):
     """Psi, its gradients and the cosine are finite (psi_prime_grad on the simplex), or a ValueError."""
     p, v = case
-    if np.isfinite(p).all() and p.sum() > 0 and (p >= 0).all():
-        p = p / p.sum()
+    # A sum of huge finite entries overflows to inf (p / inf is then 0: the core rejects it).
+    with np.errstate(over="ignore"):
+        if np.isfinite(p).all() and p.sum() > 0 and (p >= 0).all():
+            p = p / p.sum()
     try:
         values = [pcrl_core.psi(p, v), pcrl_core.cosine_similarity(p, v)]
         grads = [pcrl_core.psi_grad(p, v), pcrl_core.psi_exact_grad(p, v), pcrl_core.cosine_similarity_grad(p, v)]
