@@ -2,7 +2,8 @@
 //
 // The floor of a direction is two reads of J plus one write of d, measured in the same run on
 // J's own memory with the same OpenMP threading as the kernels. Every figure is a median over
-// repetitions; run with `moo_bench [--quick]`.
+// repetitions; run with `moo_bench [--quick]`. `moo_bench --kernels` instead times the AVX-512 Gram and
+// combine kernels against the AVX2 build on the same data, call by call.
 #include <omp.h>
 
 #include <algorithm>
@@ -135,10 +136,65 @@ void bench_case(Eigen::Index m, Eigen::Index B, bool quick) {
   std::fflush(stdout);
 }
 
+// The AVX-512 register kernels (level best on an AVX-512 CPU) against the AVX2 build (the
+// kernels before issue 20) on the same J, alternating call by call: gram and combine_rows times
+// and the median of the per-pair ratios, so load drifting between calls cancels.
+template <typename T>
+void bench_levels(Eigen::Index m, Eigen::Index B, int reps) {
+  using pcrl::detail::KernelLevel;
+  std::mt19937_64 rng(static_cast<std::uint64_t>(m * 7 + B));
+  std::normal_distribution<T> n(0, 1);
+  RowMatrix<T> J(m, B);
+  for (Eigen::Index i = 0; i < m; ++i)
+    for (Eigen::Index b = 0; b < B; ++b) J(i, b) = n(rng);
+  pcrl::RowMatrixXd G(m, m), G2(m, m);
+  Vector<T> d(B), d2(B);
+  const Eigen::VectorXd c = Eigen::VectorXd::LinSpaced(m, -1.0, 1.5);
+  std::vector<double> tg[2], tc[2], rg, rc;
+  for (int r = 0; r <= reps; ++r) {
+    double g[2], k[2];
+    for (int which = 0; which < 2; ++which) {
+      pcrl::detail::set_kernel_level(which == 0 ? KernelLevel::avx2 : KernelLevel::best);
+      g[which] = median_time([&] { pcrl::gram(J, which == 0 ? G : G2); }, 1, 1);
+      k[which] = median_time([&] { pcrl::combine_rows(J, c, which == 0 ? d : d2); }, 1, 1);
+    }
+    // The first round warms both up.
+    if (r == 0) continue;
+    for (int which = 0; which < 2; ++which) {
+      tg[which].push_back(g[which]);
+      tc[which].push_back(k[which]);
+    }
+    rg.push_back(g[0] / g[1]);
+    rc.push_back(k[0] / k[1]);
+  }
+  pcrl::detail::set_kernel_level(KernelLevel::best);
+  const bool same = G == G2 && d == d2;
+  std::printf("%-7s %2ld %9ld  %9.1f %9.1f %6.2f  %9.1f %9.1f %6.2f  %s\n", sizeof(T) == 4 ? "float32" : "float64",
+              static_cast<long>(m), static_cast<long>(B), median(tg[0]) * 1e6, median(tg[1]) * 1e6, median(rg),
+              median(tc[0]) * 1e6, median(tc[1]) * 1e6, median(rc), same ? "yes" : "NO");
+  std::fflush(stdout);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  if (argc > 1 && std::strcmp(argv[1], "--kernels") == 0) {
+    // Only the kernel-build comparison (issue 20 item 4).
+    std::printf("# kernel level in use: %d (0 baseline, 1 avx2, 2 avx512); threads %d, threaded from m*B >= %ld\n",
+                static_cast<int>(pcrl::detail::kernel_level()), omp_get_max_threads(),
+                static_cast<long>(pcrl::kGramParallelMinElements));
+    std::printf("%-7s %2s %9s  %9s %9s %6s  %9s %9s %6s  %s\n", "dtype", "m", "B", "gram_avx2", "gram_new", "ratio",
+                "comb_avx2", "comb_new", "ratio", "same bits");
+    for (Eigen::Index m : {2, 4, 6}) {
+      for (Eigen::Index B : {10000, 1000000}) {
+        const int reps = B >= 1000000 ? 31 : 301;
+        bench_levels<float>(m, B, reps);
+        bench_levels<double>(m, B, reps);
+      }
+    }
+    return 0;
+  }
   std::printf("# OpenMP threads: %d; threaded kernels from m*B >= %ld\n", omp_get_max_threads(),
               static_cast<long>(pcrl::kGramParallelMinElements));
   std::printf(

@@ -7,12 +7,23 @@ as far as Frank-Wolfe's inexactness allows: d is the min-norm point of a convex 
 numpy point ||d_np - d||^2 <= ||d_np||^2 - ||d||^2 must hold, and pcrl's norm must not be larger.
 
     python bench/moo_compare.py [--quick]
+    python bench/moo_compare.py --torch [--repeats 21]
+
+--torch runs only the float32 comparison at large B (issue 20 item 4): pcrl's mgda_direction and
+preco_direction on a float32 J (m, B = 1e6) against a plain torch ``G = J @ J.T`` plus ``d = w @ J``
+(float32 GEMM/GEMV), each thread count in its own process (OMP_NUM_THREADS sets both pcrl's and
+torch's threads), the two interleaved call by call; and the error of G and d of both against a
+long-double reference.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -74,7 +85,14 @@ def inner_for(f, target):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions and no B = 1e6")
+    ap.add_argument("--torch", action="store_true", help="only the float32 comparison with torch at large B")
+    ap.add_argument("--repeats", type=int, default=21, help="timed calls per case of --torch (median)")
+    ap.add_argument("--torch-worker", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.torch_worker:
+        return torch_worker(args.repeats)
+    if args.torch:
+        return torch_float32(args.repeats)
     sizes = [256, 10_000] if args.quick else [256, 10_000, 1_000_000]
     reps, target = (5, 0.02) if args.quick else (9, 0.1)
     print(
@@ -141,6 +159,105 @@ def grouped(reps, target, quick):
         t_f = median_time(fused, reps, inner_for(fused, target))
         t_l = median_time(loop, reps, inner_for(loop, target))
         print(f"{m:2d} {ng:4d} {B:8d}  {t_f * 1e6:10.1f}  {t_l * 1e6:10.1f}  {t_l / t_f:7.1f}", flush=True)
+
+
+TORCH_CASES = [(2, 1_000_000), (4, 1_000_000), (6, 1_000_000), (4, 10_000_000)]
+
+
+def reference(J, c):
+    """G = J J^T and d = J^T c in long double (80-bit on x86: exact products, 64-bit sums)."""
+    Jl = J.astype(np.longdouble)
+    G = Jl @ Jl.T
+    d = c.astype(np.longdouble) @ Jl
+    return G, d
+
+
+def rel_err(x, ref):
+    """max |x - ref| / max |ref|, in long double."""
+    ref = np.asarray(ref, dtype=np.longdouble)
+    return float(np.max(np.abs(np.asarray(x, dtype=np.longdouble) - ref)) / np.max(np.abs(ref)))
+
+
+def interleaved(fns, repeats):
+    """Median seconds per call of each function, called round-robin (one warm-up call each)."""
+    for f in fns:
+        f()
+    times = [[] for _ in fns]
+    for _ in range(repeats):
+        for k, f in enumerate(fns):
+            t0 = time.perf_counter()
+            f()
+            times[k].append(time.perf_counter() - t0)
+    return [statistics.median(t) for t in times]
+
+
+def torch_worker(repeats):
+    """One thread count (OMP_NUM_THREADS): times and errors of pcrl and torch, as JSON lines."""
+    import torch
+
+    for m, B in TORCH_CASES:
+        rng = np.random.default_rng(m * 7 + B)
+        J = (rng.normal(size=(m, B)) + rng.normal(size=(1, B))).astype(np.float32)
+        Jt = torch.from_numpy(J)
+        p = rng.dirichlet(np.ones(m))
+        v = rng.normal(1.0, 1.0, m)
+        # The weights both sides combine with: pcrl's MGDA coefficients (torch skips the solve).
+        _, c = pc.mgda_direction(J, return_coeffs=True)
+        wt = torch.from_numpy(c.astype(np.float32))
+
+        def torch_direction():
+            G = Jt @ Jt.T
+            return G, wt @ Jt
+
+        f_mgda = lambda: pc.mgda_direction(J)
+        f_preco = lambda: pc.preco_direction(J, p, 1.0, v)
+        f_gram = lambda: pc.gram(J)
+        f_tgram = lambda: Jt @ Jt.T
+        t = interleaved([f_mgda, f_preco, torch_direction, f_gram, f_tgram], repeats)
+        # Errors against long double: G, and d = J^T c with the same c on both sides.
+        G_ref, d_ref = reference(J, c)
+        G_t, d_t = torch_direction()
+        row = {
+            "m": m,
+            "B": B,
+            "threads": torch.get_num_threads(),
+            "mgda_ms": t[0] * 1e3,
+            "preco_ms": t[1] * 1e3,
+            "torch_ms": t[2] * 1e3,
+            "gram_ms": t[3] * 1e3,
+            "torch_gram_ms": t[4] * 1e3,
+            "G_err_pcrl": rel_err(pc.gram(J), G_ref),
+            "G_err_torch": rel_err(G_t.double().numpy(), G_ref),
+            "d_err_pcrl": rel_err(pc.mgda_direction(J), d_ref),
+            "d_err_torch": rel_err(d_t.double().numpy(), d_ref),
+        }
+        print(json.dumps(row), flush=True)
+    return 0
+
+
+def torch_float32(repeats):
+    """Runs torch_worker with 1 and 2 threads and prints one table."""
+    print(f"# load average {os.getloadavg()}")
+    print(
+        f"{'thr':>3s} {'m':>2s} {'B':>8s}  {'mgda_ms':>8s} {'preco_ms':>8s} {'torch_ms':>8s} {'torch/mgda':>10s}  "
+        f"{'gram_ms':>8s} {'tgram_ms':>8s}  {'G_err pcrl':>10s} {'G_err torch':>11s}  {'d_err pcrl':>10s} "
+        f"{'d_err torch':>11s}"
+    )
+    for threads in (1, 2):
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
+        cmd = [sys.executable, __file__, "--torch-worker", str(threads), "--repeats", str(repeats)]
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+        for line in out.splitlines():
+            r = json.loads(line)
+            print(
+                f"{r['threads']:3d} {r['m']:2d} {r['B']:8d}  {r['mgda_ms']:8.3f} {r['preco_ms']:8.3f} "
+                f"{r['torch_ms']:8.3f} {r['torch_ms'] / r['mgda_ms']:10.2f}  {r['gram_ms']:8.3f} "
+                f"{r['torch_gram_ms']:8.3f}  {r['G_err_pcrl']:10.1e} {r['G_err_torch']:11.1e}  "
+                f"{r['d_err_pcrl']:10.1e} {r['d_err_torch']:11.1e}",
+                flush=True,
+            )
+    print(f"# load average {os.getloadavg()}")
+    return 0
 
 
 if __name__ == "__main__":

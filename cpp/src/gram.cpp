@@ -1,7 +1,10 @@
 // The Gram matrix G = J J^T in one fused pass, and the combine pass d = J^T c.
 #include "pcrl/gram.hpp"
 
+#include <immintrin.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <vector>
 
@@ -48,12 +51,22 @@ PCRL_INLINE void pairs_accumulate(const double* rows, Eigen::Index stride, Eigen
   }
 }
 
+// Columns per block of the Gram pass for m rows of T (the block sums, and so the bits, depend on it).
+template <typename T>
+constexpr Eigen::Index block_width(Eigen::Index m) {
+  if constexpr (sizeof(T) == sizeof(double)) {
+    return std::max<Eigen::Index>(kLanes,
+                                  std::min<Eigen::Index>(kBlockColumns, kBlockBytes / (8 * m)) / kLanes * kLanes);
+  } else {
+    return (kWideBuffer / m) / kLanes * kLanes;
+  }
+}
+
 // The fused Gram pass over columns [begin, end): blocks of columns, all m(m+1)/2 products of a
 // block while it is in cache.
 PCRL_INLINE void gram_body(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
                            double* acc) {
-  const Eigen::Index width =
-      std::max<Eigen::Index>(kLanes, std::min<Eigen::Index>(kBlockColumns, kBlockBytes / (8 * m)) / kLanes * kLanes);
+  const Eigen::Index width = block_width<double>(m);
   for (Eigen::Index b = begin; b < end; b += width) {
     const Eigen::Index n = std::min(width, end - b);
     pairs_accumulate(J + b, stride, m, n, acc);
@@ -63,7 +76,7 @@ PCRL_INLINE void gram_body(const double* J, Eigen::Index stride, Eigen::Index m,
 // The float32 pass: each block is widened to double once, then every pair is formed from the copy.
 PCRL_INLINE void gram_body(const float* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
                            double* acc) {
-  const Eigen::Index width = (kWideBuffer / m) / kLanes * kLanes;
+  const Eigen::Index width = block_width<float>(m);
   if (width < kLanes) {
     // Very many objectives: widen on the fly, pair by pair.
     for (Eigen::Index i = 0; i < m; ++i) {
@@ -142,26 +155,155 @@ void combine_f_base(const float* J, Eigen::Index s, Eigen::Index m, const double
   combine_body<float>(J, s, m, c, b, e, d);
 }
 
-// Whether the running CPU has AVX2 (asked once).
-bool has_avx2() {
-  static const bool yes = __builtin_cpu_supports("avx2");
-  return yes;
+// ---- AVX-512 kernels: the same sums in the same order, with the accumulators in registers ----
+// The kernels above form one pair (i, j) at a time, so a column block is loaded (and, for
+// float32, widened into a buffer) once per pair: m(m+1)/2 loads per entry, which made the
+// float32 pass compute-bound at m = 4. These load 8 columns of every row once, widen them in
+// registers and update all pairs' 8 lanes. Lane l of pair (i, j) still sums J[i, t + l] J[j, t + l]
+// over t = 0, 8, 16, ... of the block, the lanes are reduced in dot_lanes' order, the tail and
+// the block sum are added as there, and nothing is contracted into FMA: the bits are those of
+// the kernels above (tested against the baseline build).
+
+// GCC 12 warns that _mm512_cvtps_pd's internal _mm512_undefined_pd() "may be used uninitialized"
+// (a false positive in its own header): silenced for these kernels only.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+// The AVX-512 target brings FMA, and GCC contracts a * b + c (intrinsics included: they are plain
+// vector arithmetic to it) by default: fp-contract=off keeps every product rounded before its sum.
+// Clang contracts only within one expression; STDC FP_CONTRACT OFF stops that for this file.
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#define PCRL_AVX512 __attribute__((target("avx512f")))
+#else
+#define PCRL_AVX512 __attribute__((target("avx512f"), optimize("fp-contract=off")))
+#endif
+
+// Objectives up to which the pairs' accumulators stay in the 32 zmm registers (21 pairs + 6 rows).
+constexpr int kRegisterMaxM = 6;
+
+// 8 entries of a row, widened to double.
+PCRL_AVX512 inline __m512d load8(const float* p) { return _mm512_cvtps_pd(_mm256_loadu_ps(p)); }
+PCRL_AVX512 inline __m512d load8(const double* p) { return _mm512_loadu_pd(p); }
+
+// 8 doubles stored in J's type (float32: rounded to nearest, as static_cast<float> does).
+PCRL_AVX512 inline void store8(float* p, __m512d x) { _mm256_storeu_ps(p, _mm512_cvtpd_ps(x)); }
+PCRL_AVX512 inline void store8(double* p, __m512d x) { _mm512_storeu_pd(p, x); }
+
+// Adds the upper triangle of one block's products (n columns from J) into acc, M rows.
+template <int M, typename T>
+PCRL_AVX512 void pairs_block_avx512(const T* J, Eigen::Index stride, Eigen::Index n, double* acc) {
+  constexpr int kPairs = M * (M + 1) / 2;
+  __m512d lane[kPairs];
+  for (int p = 0; p < kPairs; ++p) lane[p] = _mm512_setzero_pd();
+  Eigen::Index t = 0;
+  for (; t + kLanes <= n; t += kLanes) {
+    // Every row's 8 columns once, then every pair.
+    __m512d x[M];
+    for (int i = 0; i < M; ++i) x[i] = load8(J + i * stride + t);
+    int p = 0;
+    for (int i = 0; i < M; ++i)
+      for (int j = i; j < M; ++j, ++p) lane[p] = _mm512_add_pd(lane[p], _mm512_mul_pd(x[i], x[j]));
+  }
+  // Each pair's lanes reduced as dot_lanes reduces them, then its tail, then into acc.
+  int p = 0;
+  for (int i = 0; i < M; ++i) {
+    for (int j = i; j < M; ++j, ++p) {
+      alignas(64) double l[kLanes];
+      _mm512_store_pd(l, lane[p]);
+      double s = ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7]));
+      for (Eigen::Index u = t; u < n; ++u)
+        s += static_cast<double>(J[i * stride + u]) * static_cast<double>(J[j * stride + u]);
+      acc[i * M + j] += s;
+    }
+  }
+}
+
+// The Gram pass over [begin, end) in the blocks of gram_body (same widths, so the same sums).
+template <int M, typename T>
+PCRL_AVX512 void gram_blocks_avx512(const T* J, Eigen::Index stride, Eigen::Index begin, Eigen::Index end,
+                                    double* acc) {
+  const Eigen::Index width = block_width<T>(M);
+  for (Eigen::Index b = begin; b < end; b += width)
+    pairs_block_avx512<M, T>(J + b, stride, std::min(width, end - b), acc);
+}
+
+// The AVX-512 Gram pass for 2 <= m <= kRegisterMaxM; returns false for other m.
+template <typename T>
+PCRL_AVX512 bool gram_avx512(const T* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
+  switch (m) {
+    case 2: gram_blocks_avx512<2, T>(J, s, b, e, acc); return true;
+    case 3: gram_blocks_avx512<3, T>(J, s, b, e, acc); return true;
+    case 4: gram_blocks_avx512<4, T>(J, s, b, e, acc); return true;
+    case 5: gram_blocks_avx512<5, T>(J, s, b, e, acc); return true;
+    case 6: gram_blocks_avx512<6, T>(J, s, b, e, acc); return true;
+    default: return false;
+  }
+}
+
+// d[b] = sum_i c_i J[i, b] over [begin, end), 8 columns at a time: c_0 J[0, b], then + c_i J[i, b]
+// in row order, as combine_body sums, without its buffer round trips.
+template <typename T>
+PCRL_AVX512 void combine_avx512(const T* J, Eigen::Index stride, Eigen::Index m, const double* c, Eigen::Index begin,
+                                Eigen::Index end, T* d) {
+  Eigen::Index b = begin;
+  for (; b + kLanes <= end; b += kLanes) {
+    __m512d s = _mm512_mul_pd(_mm512_set1_pd(c[0]), load8(J + b));
+    for (Eigen::Index i = 1; i < m; ++i)
+      s = _mm512_add_pd(s, _mm512_mul_pd(_mm512_set1_pd(c[i]), load8(J + i * stride + b)));
+    store8(d + b, s);
+  }
+  for (; b < end; ++b) {
+    double s = c[0] * static_cast<double>(J[b]);
+    for (Eigen::Index i = 1; i < m; ++i) s += c[i] * static_cast<double>(J[i * stride + b]);
+    d[b] = static_cast<T>(s);
+  }
+}
+
+// Rows up to which the AVX-512 combine reads all rows per 8 columns (beyond, the row-wise
+// buffered pass keeps fewer streams open).
+constexpr Eigen::Index kCombineMaxRowsAvx512 = 16;
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+
+// The kernel build forced by set_kernel_level (tests), or best.
+std::atomic<int> g_kernel_level{static_cast<int>(KernelLevel::best)};
+
+// The best build this CPU runs (asked once), capped by set_kernel_level.
+KernelLevel level() {
+  static const KernelLevel cpu = __builtin_cpu_supports("avx512f") ? KernelLevel::avx512
+                                 : __builtin_cpu_supports("avx2")  ? KernelLevel::avx2
+                                                                   : KernelLevel::baseline;
+  const auto forced = static_cast<KernelLevel>(g_kernel_level.load(std::memory_order_relaxed));
+  return forced == KernelLevel::best ? cpu : std::min(forced, cpu);
 }
 
 // Dispatch of one kernel call to the best build for this CPU.
-void gram_range(const double* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
-  has_avx2() ? gram_d_avx2(J, s, m, b, e, acc) : gram_d_base(J, s, m, b, e, acc);
+template <typename T>
+void gram_range(const T* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
+  const KernelLevel l = level();
+  if (l == KernelLevel::avx512 && gram_avx512<T>(J, s, m, b, e, acc)) return;
+  if constexpr (sizeof(T) == sizeof(double)) {
+    l >= KernelLevel::avx2 ? gram_d_avx2(J, s, m, b, e, acc) : gram_d_base(J, s, m, b, e, acc);
+  } else {
+    l >= KernelLevel::avx2 ? gram_f_avx2(J, s, m, b, e, acc) : gram_f_base(J, s, m, b, e, acc);
+  }
 }
-void gram_range(const float* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
-  has_avx2() ? gram_f_avx2(J, s, m, b, e, acc) : gram_f_base(J, s, m, b, e, acc);
-}
-void combine_block_range(const double* J, Eigen::Index s, Eigen::Index m, const double* c, Eigen::Index b,
-                         Eigen::Index e, double* d) {
-  has_avx2() ? combine_d_avx2(J, s, m, c, b, e, d) : combine_d_base(J, s, m, c, b, e, d);
-}
-void combine_block_range(const float* J, Eigen::Index s, Eigen::Index m, const double* c, Eigen::Index b,
-                         Eigen::Index e, float* d) {
-  has_avx2() ? combine_f_avx2(J, s, m, c, b, e, d) : combine_f_base(J, s, m, c, b, e, d);
+template <typename T>
+void combine_block_range(const T* J, Eigen::Index s, Eigen::Index m, const double* c, Eigen::Index b, Eigen::Index e,
+                         T* d) {
+  const KernelLevel l = level();
+  if (l == KernelLevel::avx512 && m <= kCombineMaxRowsAvx512) {
+    combine_avx512<T>(J, s, m, c, b, e, d);
+  } else if constexpr (sizeof(T) == sizeof(double)) {
+    l >= KernelLevel::avx2 ? combine_d_avx2(J, s, m, c, b, e, d) : combine_d_base(J, s, m, c, b, e, d);
+  } else {
+    l >= KernelLevel::avx2 ? combine_f_avx2(J, s, m, c, b, e, d) : combine_f_base(J, s, m, c, b, e, d);
+  }
 }
 
 // Full G: serial for small batches, OpenMP with per-thread partial sums otherwise.
@@ -246,6 +388,10 @@ void combine_impl(const T* J, Eigen::Index stride, Eigen::Index m, Eigen::Index 
 }
 
 }  // namespace
+
+void set_kernel_level(KernelLevel level) { g_kernel_level.store(static_cast<int>(level), std::memory_order_relaxed); }
+
+KernelLevel kernel_level() { return level(); }
 
 void gram_accumulate(const double* J, Eigen::Index stride, Eigen::Index m, Eigen::Index begin, Eigen::Index end,
                      double* acc) {

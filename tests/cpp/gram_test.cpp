@@ -8,6 +8,7 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "pcrl/gram.hpp"
 
@@ -86,6 +87,45 @@ TEST_CASE("gram and combine_rows: the threaded path agrees with Eigen", "[gram]"
   CHECK((d - J.transpose() * c).cwiseAbs().maxCoeff() < 1e-13);
   // Chunked partial sums added in chunk order: the same bits on every call, whatever the scheduling.
   for (int t = 0; t < 3; ++t) CHECK(pcrl::gram(J) == G);
+}
+
+TEST_CASE("gram and combine_rows: the AVX-512, AVX2 and baseline kernels give the same bits", "[gram]") {
+  using pcrl::detail::KernelLevel;
+  INFO("kernel level on this CPU: " << static_cast<int>(pcrl::detail::kernel_level()));
+  // Every m the register kernels take (2-6) and one beyond; widths around the block and lane edges;
+  // strided rows (a block of a wider matrix) so the row stride differs from B.
+  std::uint64_t seed = 500;
+  for (Eigen::Index m : {2, 3, 4, 5, 6, 7}) {
+    for (Eigen::Index B : {1, 7, 8, 9, 335, 337, 511, 512, 513, 1025, 4099, 30011}) {
+      ++seed;
+      CAPTURE(m, B);
+      const pcrl::RowMatrixXd wide = random_jacobian(m, B + 3, seed) * 1e3;
+      const Eigen::Ref<const pcrl::RowMatrixXd> J = wide.block(0, 1, m, B);
+      const pcrl::RowMatrixXf widef = wide.cast<float>();
+      const Eigen::Ref<const pcrl::RowMatrixXf> Jf = widef.block(0, 1, m, B);
+      const Eigen::VectorXd c = Eigen::VectorXd::LinSpaced(m, -1.3, 2.1);
+      std::vector<pcrl::RowMatrixXd> Gs, Gfs;
+      std::vector<Eigen::VectorXd> ds;
+      std::vector<Eigen::VectorXf> dfs;
+      for (KernelLevel level : {KernelLevel::best, KernelLevel::avx2, KernelLevel::baseline}) {
+        pcrl::detail::set_kernel_level(level);
+        Gs.push_back(pcrl::gram(J));
+        Gfs.push_back(pcrl::gram(Jf));
+        ds.emplace_back(B);
+        pcrl::combine_rows(J, c, ds.back());
+        dfs.emplace_back(B);
+        pcrl::combine_rows(Jf, c, dfs.back());
+      }
+      pcrl::detail::set_kernel_level(KernelLevel::best);
+      for (std::size_t k = 1; k < Gs.size(); ++k) {
+        CAPTURE(k);
+        CHECK(Gs[k] == Gs[0]);
+        CHECK(Gfs[k] == Gfs[0]);
+        CHECK(ds[k] == ds[0]);
+        CHECK(dfs[k] == dfs[0]);
+      }
+    }
+  }
 }
 
 TEST_CASE("gram: strided rows (a block of a larger matrix) and an output block", "[gram]") {

@@ -9,8 +9,9 @@
 /// pcrl's thread pool splits the columns across threads only when m * B is large enough to pay for
 /// the fork (kGramParallelMinElements): fixed chunks of columns handed out dynamically, with
 /// partial sums per chunk added in chunk order, so G depends on J only, not on the thread
-/// count. The kernels are built twice, for AVX2 and for the baseline target, and picked at
-/// run time; neither contracts products into FMA, so both give the same bits.
+/// count. The kernels are built for AVX-512 (all pairs of 8 columns per register load, 2 <= m <= 6),
+/// AVX2 and the baseline target, and picked at run time; they sum in the same order and none
+/// contracts products into FMA, so all give the same bits.
 
 #include <Eigen/Core>
 
@@ -47,6 +48,18 @@ void combine_rows(const Eigen::Ref<const RowMatrixXf>& J, const Eigen::Ref<const
                   Eigen::Ref<Eigen::VectorXf> d);
 
 namespace detail {
+
+/// The builds of the Gram and combine kernels, from the most portable up. They give the same
+/// bits; best (the default) picks the highest this CPU runs.
+enum class KernelLevel { baseline, avx2, avx512, best };
+
+/// Caps the kernel build used from now on, in every thread (best restores the automatic choice);
+/// the tests use it to compare the builds bit for bit. A level the CPU lacks falls back to the
+/// highest one it has.
+void set_kernel_level(KernelLevel level);
+
+/// Returns the kernel build the Gram and combine passes use now.
+KernelLevel kernel_level();
 
 /// Adds the upper triangle (i <= j) of J[:, begin:end] J[:, begin:end]^T into the row-major
 /// m x m array acc; J is row-major with `stride` elements between rows. No allocation.
