@@ -5,9 +5,15 @@ preferences drawn uniformly on the simplex (``faces=True``: also on its faces, a
 grid has points there; ``sample_preferences``) (``pcrl.evaluate.rollout_values`` with the run's env
 profile and evaluation protocol: the policy's mode or samples, ``episodes`` episodes each, the
 evaluation's discount), fits the GP p -> v of ``pcrl.calibration`` to those (p, v(p)) and stores it
-beside the model as ``calibration.json`` (``best-calibration.json`` for the best agent). The
-rollouts draw their env seeds and preferences from streams of their own (round key
-``CALIBRATE_KEY``), so the calibrated evaluation is measured on other episodes than the fit saw.
+beside the model as ``calibration.json`` (``best-calibration.json`` for the best agent). When the
+sampled values are a few discrete outcomes (eq. 42 over the observed inputs, "samples" candidates),
+it also rolls out ``candidate_samples`` further preferences (default 1000 m) spread over the simplex
+and its faces as the test grid's preferences are (``sample_preferences(..., faces=True)``): the
+calibrated agent can only be steered to outcomes some observed input shows, and most of the test
+grid's outcomes lie on faces. They are candidates only; the GP is fitted to the first samples (an
+exact GP's fit is O(N^3)). The rollouts draw their env seeds and preferences from streams of their
+own (round key ``CALIBRATE_KEY``), so the calibrated evaluation is measured on other episodes than
+the fit saw.
 
 ``pcrl.load(run, calibrated=True)`` then gives an agent that acts on eq. 42's p' instead of p, and
 ``evaluate_calibrated(run_dir)`` scores it on the test grid like ``pcrl eval`` (its files:
@@ -45,16 +51,25 @@ from pcrl.evaluate import (
 )
 from pcrl.seeding import derive_seed
 
-#: The round key of calibration's random streams (4: the sampled preferences, 5: the envs).
+#: The round key of calibration's random streams (4: the sampled preferences, 5: the envs, 6: the
+#: candidate preferences, 7: their envs).
 CALIBRATE_KEY = 1 << 22
 
 #: Sampled preferences per objective when ``samples`` is not given (plus the m corners).
 SAMPLES_PER_OBJECTIVE = 50
 
+#: Observed candidate preferences per objective for an agent with discrete outcomes (``candidate_samples``).
+CANDIDATE_SAMPLES_PER_OBJECTIVE = 1000
+
 
 def default_samples(m: int) -> int:
     """The number of uniformly sampled preferences ``pcrl calibrate`` uses for m objectives: 50 m."""
     return SAMPLES_PER_OBJECTIVE * m
+
+
+def default_candidate_samples(m: int) -> int:
+    """The observed candidates ``pcrl calibrate`` adds for an agent with discrete outcomes: 1000 m."""
+    return CANDIDATE_SAMPLES_PER_OBJECTIVE * m
 
 
 def sample_preferences(m: int, n: int, seed: int, resolution: float, *, faces: bool = False) -> np.ndarray:
@@ -98,7 +113,7 @@ class CalibrateResult:
     model: CalibrationModel
     """The fitted model."""
     rollout_seconds: float
-    """Wall time of the sample rollouts."""
+    """Wall time of the sample rollouts (the GP's samples and the observed candidates)."""
     sample_cs: float
     """Mean cos(p, v(p)) over the sampled preferences (the agent as it is)."""
     figures: list[Path] = field(default_factory=list)
@@ -118,6 +133,7 @@ def calibrate_run(
     candidates: str = "auto",
     restarts: int = 3,
     mc_samples: int = 128,
+    candidate_samples: int | None = None,
     plots: bool = True,
 ) -> CalibrateResult:
     """Samples (p, v(p)) from a run's agent, fits the GP and stores it with the run (see the module doc).
@@ -128,6 +144,8 @@ def calibrate_run(
     the GP's optimizer restarts and eq. 42's Monte Carlo draws (default: the run's seed).
     ``stochastic``: calibrate the sampling policy instead of its mode (default: the run's protocol).
     ``similarity`` and ``candidates``: how eq. 42 is solved (``pcrl.calibration.SolverSettings``).
+    ``candidate_samples``: observed candidates rolled out besides the samples when eq. 42 is
+    solved over observed inputs (default 1000 m; 0 for none; ignored for grid candidates).
     """
     from pcrl.loading import load, model_path
 
@@ -138,6 +156,7 @@ def calibrate_run(
         ("seed", seed, 0),
         ("restarts", restarts, 0),
         ("mc_samples", mc_samples, 2),
+        ("candidate_samples", candidate_samples, 0),
     ):
         if value is not None and (not isinstance(value, (int, np.integer)) or value < low):
             raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
@@ -161,15 +180,20 @@ def calibrate_run(
     )
     env_seed = derive_seed(seed, CALIBRATE_KEY, 5)
     profile = config.profile
+
+    def rollouts(points: np.ndarray, envs_seed: int, policy_seed: int) -> np.ndarray:
+        """Mean returns at ``points`` under the evaluation's protocol."""
+        return rollout_values(
+            agent.policy_fn(deterministic=not sample, seed=policy_seed),
+            lambda n: profile.make_vec(config, n, envs_seed),
+            points,
+            episodes,
+            config.eval_gamma,
+            config.eval_envs,
+        )
+
     start = time.perf_counter()
-    values = rollout_values(
-        agent.policy_fn(deterministic=not sample, seed=seed),
-        lambda n: profile.make_vec(config, n, env_seed),
-        prefs,
-        episodes,
-        config.eval_gamma,
-        config.eval_envs,
-    )
+    values = rollouts(prefs, env_seed, seed)
     rollout_seconds = time.perf_counter() - start
     source = model_path(run_dir, which)
     meta = {
@@ -191,6 +215,17 @@ def calibrate_run(
     model = CalibrationModel.fit(
         prefs, values, restarts=restarts, seed=seed, solver=replace(solver, seed=seed), meta=meta
     )
+    # Observed candidates for eq. 42 over observed inputs, spread as the test grid's preferences are.
+    extra = 0
+    if model.solver.candidates == "samples":
+        extra = default_candidate_samples(m) if candidate_samples is None else int(candidate_samples)
+    if extra:
+        start = time.perf_counter()
+        points = sample_preferences(m, extra, derive_seed(seed, CALIBRATE_KEY, 6), config.eval_resolution, faces=True)
+        model.add_observed(points, rollouts(points, derive_seed(seed, CALIBRATE_KEY, 7), seed + 1))
+        rollout_seconds += time.perf_counter() - start
+    model.meta["candidate_samples"] = extra
+    model.meta["rollout_seconds"] = rollout_seconds
     path = run_dir / calibration_file(which)
     write_calibration(path, model)
     result = CalibrateResult(
@@ -218,10 +253,13 @@ def summary_lines(result: CalibrateResult, config: Any) -> list[str]:
     protocol = "sampled actions" if meta["stochastic"] else "the policy's mode"
     episodes = f"{meta['episodes']} episode{'s' if meta['episodes'] != 1 else ''}"
     where = "the simplex and its faces" if meta.get("faces") else "the open simplex"
+    extra = int(meta.get("candidate_samples", 0))
     lines = [
         f"calibrated {result.path.parent}: {model.prefs.shape[0]} samples ({meta['corners']} corners + "
-        f"{meta['samples']} uniform on {where}), {episodes} each with {protocol}; rollouts "
-        f"{result.rollout_seconds:.1f} s, GP fit {model.fit_seconds:.1f} s"
+        f"{meta['samples']} uniform on {where})"
+        + (f" and {extra} observed candidates (on the simplex and its faces)" if extra else "")
+        + f", {episodes} each with {protocol}; rollouts {result.rollout_seconds:.1f} s, GP fit "
+        f"{model.fit_seconds:.1f} s"
     ]
     fitted = "; ".join(
         f"v{j}: amplitude {o['constant']:.3g}, length scale {o['length_scale']:.3g}, noise {o['noise_level']:.2g}"
@@ -229,10 +267,18 @@ def summary_lines(result: CalibrateResult, config: Any) -> list[str]:
     )
     lines.append(f"  GP per objective (ConstantKernel * Matern(nu=2.5) + WhiteKernel on normalized values): {fitted}")
     distinct = int(np.unique(np.round(model.values, 6), axis=0).shape[0])
-    lines.append(
-        f"  eq. 42: E[{model.solver.similarity}(p, phi(p'))] by Monte Carlo ({model.solver.mc_samples} "
-        f"draws), over the {model.solver.candidates} candidates ({distinct} distinct sampled values)"
-    )
+    if model.solver.candidates == "grid":
+        how = (
+            f"E[{model.solver.similarity}(p, phi(p'))] by Monte Carlo ({model.solver.mc_samples} draws), over "
+            f"the grid candidates ({distinct} distinct sampled values)"
+        )
+    else:
+        seen = int(np.unique(np.round(model.candidate_values(), 6), axis=0).shape[0])
+        how = (
+            f"{model.solver.similarity}(p, v(p')) over the {model.candidates().shape[0]} observed inputs "
+            f"({seen} distinct values), against p's own E[{model.solver.similarity}] by Monte Carlo"
+        )
+    lines.append(f"  eq. 42: {how}")
     forecast = predicted_metrics(model, config)
     lines.append(
         f"  the samples' CS (the agent as it is): {result.sample_cs:.4f}; the model's forecast on the test "
@@ -546,7 +592,7 @@ def predicted_metrics(model: CalibrationModel, config: Any, resolution: float | 
     solution = model.solve(grid)
     ref = config.profile.reference_point(config)
     before = compute_metrics(grid, model.predict_mean(grid), ref)
-    after = compute_metrics(grid, model.predict_mean(solution.inputs), ref)
+    after = compute_metrics(grid, model.forecast(solution.inputs), ref)
     return {
         "cs_before": before["eval/cosine_similarity"],
         "cs_after": after["eval/cosine_similarity"],
@@ -562,6 +608,7 @@ __all__ = [
     "calibrated_stem",
     "summary_lines",
     "comparison_lines",
+    "default_candidate_samples",
     "default_samples",
     "evaluate_calibrated",
     "gp_slice",

@@ -36,19 +36,38 @@ function of p'.
 
 The maximization respects the simplex. Candidates (``candidates``): "grid" is the finest
 ``pcrl_core.preference_grid`` of at most ``max_candidates`` points plus the sampled preferences;
-"samples" the sampled preferences only (where the agent's value was observed); "auto" picks
-"samples" when the sampled values are a few discrete outcomes (a greedy Fruit-Tree agent's leaves:
-the GP's smooth mean between two leaves is a blend no input reaches) and "grid" otherwise. Every
-candidate is screened by the similarity at the GP mean; on the grid the best one is refined by a
-pattern search whose moves p' + delta (e_i - e_j) stay on the simplex (delta halved when no move
-improves); then p itself, the ``top_k`` screened candidates and the refined point are rescored by
-Monte Carlo and the best is p'. Because p is among them, p' never scores below p under the model.
-Everything is vectorized over a batch of desired preferences and deterministic for a seed.
+"samples" the observed inputs only (the GP's samples and any further observed rollouts,
+``add_observed``); "auto" picks "samples" when the sampled values are a few discrete outcomes (a
+greedy Fruit-Tree agent's leaves: the GP's smooth mean between two leaves is a blend no input
+reaches) and "grid" otherwise.
+
+On the grid, every candidate is screened by the similarity at the GP mean, the best one is refined
+by a pattern search whose moves p' + delta (e_i - e_j) stay on the simplex (delta halved when no
+move improves), then p itself, the ``top_k`` screened candidates and the refined point are rescored
+by Monte Carlo and the best is p'.
+
+Over the observed inputs ("samples"), the value each candidate reaches is known: it is the rolled
+out value itself, not the GP mean there (for a piecewise-constant map the mean at a sample near a
+boundary between outcomes is pulled towards its neighbours' outcomes, and eq. 42 then chose inputs
+whose real outcome differed from the forecast). The only unknown outcome is p's own. So p' is the
+observed input with the highest similarity, and p keeps itself unless that similarity beats
+E[sim(p, v(p))] under the GP's predictive distribution of the outcome at p (latent variance plus
+the fitted WhiteKernel noise, which is how the GP represents the jumps between outcomes). The
+observed inputs must then show the outcomes that p itself reaches: an outcome the agent reaches on
+a face of the simplex but that no observed input shows is lost when p moves (bench/RESULTS.md: for
+6-objective Fruit-Tree, 96 % of the test grid lies on faces; with 306 interior samples the
+calibrated agent lost 8 of 35 outcomes and 7.8 % HV). ``pcrl.calibrate`` therefore adds 1000 m
+rollouts spread over the faces as the test grid's preferences are; then the calibrated agent
+reached as many or more outcomes and no less HV on every Fruit-Tree run measured.
+
+In both modes p is among the options, so p' never scores below p under the model. Everything is
+vectorized over a batch of desired preferences and deterministic for a seed.
 
 Storage: ``calibration.json`` beside the run's model, written atomically; it holds the samples, the
-fitted hyper-parameters (as the kernel's log-space ``theta``, exactly) and the solver's settings, no
-pickle. Loading refits each GP with the optimizer off, which reproduces the fitted GP's predictions
-bit for bit, and checks them against predictions stored at fit time.
+further observed inputs and their values, the fitted hyper-parameters (as the kernel's log-space
+``theta``, exactly) and the solver's settings, no pickle. Loading refits each GP with the optimizer
+off, which reproduces the fitted GP's predictions bit for bit, and checks them against predictions
+stored at fit time.
 """
 
 from __future__ import annotations
@@ -71,7 +90,7 @@ from pcrl.agent import check_preferences
 
 #: The ``format`` field of a calibration file, and the version this code writes and reads.
 CALIBRATION_FORMAT = "pcrl-calibration"
-CALIBRATION_VERSION = 1
+CALIBRATION_VERSION = 2
 
 #: Matern smoothness of the GP kernel (twice differentiable sample paths).
 MATERN_NU = 2.5
@@ -202,8 +221,8 @@ class SolverSettings:
     """The similarity whose expectation eq. 42 maximizes: "cosine" (the CS metric's) or "psi" (eq. 8)."""
     candidates: str = "auto"
     """"grid": a fine grid, the sampled preferences and p, refined by pattern search; "samples": only the
-    sampled preferences and p (where the agent's value was observed), no refinement; "auto": "samples"
-    when the sampled values are few discrete outcomes (at most half of them distinct), else "grid"."""
+    observed inputs (with their observed values) and p, no refinement; "auto": "samples" when the
+    sampled values are few discrete outcomes (at most half of them distinct), else "grid"."""
     mc_samples: int = 128
     """Monte Carlo draws of the GP posterior per (p, p') pair (antithetic pairs; even)."""
     seed: int = 0
@@ -248,6 +267,8 @@ class Solution:
     """(B,) the model's expected similarity E[sim(p, phi(p'))]."""
     identity_similarity: np.ndarray
     """(B,) the model's E[sim(p, phi(p))]: what p itself was expected to reach."""
+    moved: np.ndarray
+    """(B,) whether p' differs from p (the model expected another input to do better)."""
 
 
 class CalibrationModel:
@@ -272,6 +293,8 @@ class CalibrationModel:
     ):
         self.prefs = prefs
         self.values = values
+        self.observed_prefs = np.zeros((0, prefs.shape[1]))
+        self.observed_values = np.zeros((0, prefs.shape[1]))
         self.gps = gps
         self.restarts = restarts
         self.seed = seed
@@ -289,23 +312,39 @@ class CalibrationModel:
 
     # --- fitting and storage ------------------------------------------------------------------
 
+    def add_observed(self, prefs: Any, values: Any) -> None:
+        """Adds rolled-out inputs and their values to the "samples" candidates (the GP is not refitted).
+
+        An exact GP costs O(N^3) to fit; observed candidates cost one similarity each. So an agent
+        whose rollouts are cheap can be steered over many more observed inputs than the GP was
+        fitted to. ValueError for prefs off the simplex or values of another shape.
+        """
+        prefs_arr, values_arr = self.check_samples(prefs, values, minimum=0)
+        if prefs_arr.shape[1] != self.m:
+            raise ValueError(f"prefs: expected {self.m} entries per preference, got {prefs_arr.shape[1]}")
+        self.observed_prefs = np.concatenate([self.observed_prefs, prefs_arr])
+        self.observed_values = np.concatenate([self.observed_values, values_arr])
+        self._candidates = None
+        self._cand_posterior = None
+
     @staticmethod
-    def check_samples(prefs: Any, values: Any) -> tuple[np.ndarray, np.ndarray]:
-        """prefs (N, m) on the simplex and finite values (N, m) as float64; ValueError otherwise."""
+    def check_samples(prefs: Any, values: Any, minimum: int = 2) -> tuple[np.ndarray, np.ndarray]:
+        """prefs (N, m) on the simplex and finite values (N, m) as float64, N >= ``minimum``; ValueError otherwise."""
         prefs_arr = np.asarray(prefs, dtype=np.float64)
         values_arr = np.asarray(values, dtype=np.float64)
         if prefs_arr.ndim != 2 or prefs_arr.shape[1] < 2:
             raise ValueError(f"prefs: expected an (N, m) array with m >= 2, got shape {prefs_arr.shape}")
         m = prefs_arr.shape[1]
-        check_preferences(prefs_arr, m)
+        if prefs_arr.shape[0]:
+            check_preferences(prefs_arr, m)
         if values_arr.shape != prefs_arr.shape:
             raise ValueError(
                 f"values: expected shape {prefs_arr.shape} (one value vector per preference), got {values_arr.shape}"
             )
         if not np.all(np.isfinite(values_arr)):
             raise ValueError("values: expected finite entries, got NaN or infinity")
-        if prefs_arr.shape[0] < 2:
-            raise ValueError(f"prefs: expected at least 2 samples, got {prefs_arr.shape[0]}")
+        if prefs_arr.shape[0] < minimum:
+            raise ValueError(f"prefs: expected at least {minimum} samples, got {prefs_arr.shape[0]}")
         return np.ascontiguousarray(prefs_arr), np.ascontiguousarray(values_arr)
 
     @classmethod
@@ -392,6 +431,8 @@ class CalibrationModel:
             "solver": {name: getattr(self.solver, name) for name in SolverSettings.__dataclass_fields__},
             "prefs": self.prefs.tolist(),
             "values": self.values.tolist(),
+            "observed_prefs": self.observed_prefs.tolist(),
+            "observed_values": self.observed_values.tolist(),
             "fit_seconds": self.fit_seconds,
             "fit_warnings": self.fit_warnings,
             "check": {"prefs": check_rows.tolist(), "mean": mean.tolist(), "std": std.tolist()},
@@ -416,11 +457,16 @@ class CalibrationModel:
             )
         try:
             prefs, values = cls.check_samples(data["prefs"], data["values"])
+            observed = cls.check_samples(
+                np.reshape(data["observed_prefs"], (-1, prefs.shape[1])),
+                np.reshape(data["observed_values"], (-1, prefs.shape[1])),
+                minimum=0,
+            )
             gp_info = data["gp"]
             objectives = gp_info["objectives"]
             solver = SolverSettings(**data["solver"])
             restarts, seed = int(gp_info["restarts"]), int(gp_info["seed"])
-        except (KeyError, TypeError) as error:
+        except (KeyError, TypeError, ValueError) as error:
             raise ValueError(f"{source}: a malformed calibration ({type(error).__name__}: {error})") from None
         solver.validate()
         if len(objectives) != prefs.shape[1]:
@@ -458,6 +504,7 @@ class CalibrationModel:
             fit_warnings=data.get("fit_warnings"),
             meta=meta,
         )
+        model.add_observed(*observed)
         model._check_reload(data.get("check"), source)
         return model
 
@@ -519,13 +566,36 @@ class CalibrationModel:
         return self._draws
 
     def candidates(self) -> np.ndarray:
-        """The candidate inputs: the fine grid and the sampled preferences."""
+        """The candidate inputs: the fine grid and the sampled preferences ("grid"), or every observed input."""
         if self._candidates is None:
             if self.solver.candidates == "grid":
                 self._candidates = np.concatenate([candidate_grid(self.m, self.solver.max_candidates), self.prefs])
             else:
-                self._candidates = self.prefs
+                self._candidates = np.concatenate([self.prefs, self.observed_prefs])
         return self._candidates
+
+    def candidate_values(self) -> np.ndarray:
+        """The observed values at ``candidates()`` in "samples" mode (ValueError in "grid" mode, which has none)."""
+        if self.solver.candidates == "grid":
+            raise ValueError("candidates: expected 'samples' for observed candidate values, got 'grid'")
+        return np.concatenate([self.values, self.observed_values])
+
+    def forecast(self, inputs: Any) -> np.ndarray:
+        """The values (n, m) the model expects the agent to reach at ``inputs``: observed ones, else the GP mean.
+
+        In "grid" mode every input gets the GP mean; in "samples" mode an input equal to an observed
+        one gets its observed value (the first, if it was rolled out more than once).
+        """
+        x = check_preferences(inputs, self.m)
+        out = self.predict_mean(x)
+        if self.solver.candidates != "grid":
+            known = {row.tobytes(): i for i, row in reversed(list(enumerate(self.candidates())))}
+            values = self.candidate_values()
+            for i, row in enumerate(x):
+                j = known.get(row.tobytes())
+                if j is not None:
+                    out[i] = values[j]
+        return out
 
     def expected_similarity(self, desired: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
         """Monte Carlo E[sim(p, phi(p'))] for desired p (B, m) and the GP posterior at p' (B, K, m) -> (B, K)."""
@@ -558,10 +628,13 @@ class CalibrationModel:
             inputs=np.concatenate([s.inputs for s in parts]),
             expected_similarity=np.concatenate([s.expected_similarity for s in parts]),
             identity_similarity=np.concatenate([s.identity_similarity for s in parts]),
+            moved=np.concatenate([s.moved for s in parts]),
         )
 
     def _solve_chunk(self, p: np.ndarray) -> Solution:
         """eq. 42 for one chunk of desired preferences (B, m)."""
+        if self.solver.candidates != "grid":
+            return self._solve_observed_chunk(p)
         b = p.shape[0]
         cands = self.candidates()
         cand_mean, cand_std = self._candidate_posterior()
@@ -581,7 +654,38 @@ class CalibrationModel:
         inputs = options[np.arange(b), best]
         inputs = np.stack([np.asarray(pcrl_core.project_simplex(row)) for row in inputs])
         return Solution(
-            desired=p, inputs=inputs, expected_similarity=scores[np.arange(b), best], identity_similarity=scores[:, 0]
+            desired=p,
+            inputs=inputs,
+            expected_similarity=scores[np.arange(b), best],
+            identity_similarity=scores[:, 0],
+            moved=best != 0,
+        )
+
+    def _solve_observed_chunk(self, p: np.ndarray) -> Solution:
+        """eq. 42 over the observed inputs: the best observed value, unless p's own forecast is at least as good.
+
+        A candidate's outcome is its observed value (no uncertainty); p's own outcome is unknown,
+        so it is scored by Monte Carlo under the GP's predictive distribution of an outcome
+        (latent variance plus the fitted noise). p moves only when the best observed similarity is
+        strictly higher; ties keep p, and among equal candidates the first observed one wins.
+        """
+        b = p.shape[0]
+        cands, values = self.candidates(), self.candidate_values()
+        # The similarity of every observed value for every desired p; the best candidate per p.
+        observed = self._similarity(p[:, None, :], values[None, :, :])
+        pick = np.argmax(observed, axis=1)
+        best = observed[np.arange(b), pick]
+        # p's own outcome under the GP's predictive distribution (the noise included: one outcome).
+        mean, std = self._predict(p)
+        outcome_std = np.sqrt(std * std + self._noise * self._scales**2)
+        own = self.expected_similarity(p, mean[:, None, :], outcome_std[:, None, :])[:, 0]
+        moved = best > own
+        return Solution(
+            desired=p,
+            inputs=np.where(moved[:, None], cands[pick], p),
+            expected_similarity=np.where(moved, best, own),
+            identity_similarity=own,
+            moved=moved,
         )
 
     def _candidate_posterior(self) -> tuple[np.ndarray, np.ndarray]:
@@ -654,7 +758,19 @@ class CalibrationModel:
 
 #: Keys of a calibration file that the model itself reads (the rest is kept as ``meta``).
 _MODEL_KEYS = frozenset(
-    {"format", "version", "gp", "solver", "prefs", "values", "fit_seconds", "fit_warnings", "check"}
+    {
+        "format",
+        "version",
+        "gp",
+        "solver",
+        "prefs",
+        "values",
+        "observed_prefs",
+        "observed_values",
+        "fit_seconds",
+        "fit_warnings",
+        "check",
+    }
 )
 
 

@@ -106,6 +106,91 @@ def test_auto_candidates_follow_the_number_of_distinct_outcomes():
     assert resolve_candidates(SolverSettings(candidates="grid"), leaves).candidates == "grid"
 
 
+#: The outcomes of the discrete synthetic agent, and the one it reaches only when p_0 = 0.
+_LEAVES = np.array([[9.0, 1.0, 1.0], [1.0, 9.0, 1.0], [1.0, 1.0, 9.0], [5.0, 5.0, 5.0], [6.0, 3.0, 0.5]])
+_FACE_LEAF = np.array([0.5, 7.0, 7.0])
+
+
+def _leaf_agent(p: np.ndarray) -> np.ndarray:
+    """A synthetic greedy agent with discrete outcomes: the leaf with the highest p . leaf.
+
+    With zero weight on objective 0 it also considers a leaf that ignores that objective, as a
+    Fruit-Tree agent reaches outcomes on a face of the simplex that no interior input reaches.
+    """
+    p = np.atleast_2d(p)
+    scores = p @ _LEAVES.T
+    out = _LEAVES[np.argmax(scores, axis=1)].copy()
+    face = (p[:, 0] == 0.0) & (p @ _FACE_LEAF > scores.max(axis=1))
+    out[face] = _FACE_LEAF
+    return out
+
+
+@pytest.fixture(scope="module")
+def leaves3() -> CalibrationModel:
+    """A model of the discrete synthetic agent, fitted to the corners and 60 interior samples (auto: samples)."""
+    prefs = _samples(3, 60)
+    return CalibrationModel.fit(prefs, _leaf_agent(prefs), restarts=1, seed=0, solver=SolverSettings())
+
+
+def _hv(values: np.ndarray) -> float:
+    """Hypervolume from the origin."""
+    return float(pcrl_core.hypervolume(np.ascontiguousarray(values), np.zeros(values.shape[1])))
+
+
+def test_observed_candidates_move_p_only_to_a_better_observed_outcome(leaves3):
+    assert leaves3.solver.candidates == "samples"
+    grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
+    solution = leaves3.solve(grid)
+    observed = {row.tobytes(): v for row, v in zip(leaves3.candidates(), leaves3.candidate_values())}
+    moved = solution.moved
+    assert 0 < moved.sum() < len(grid)
+    # p stays where it stays; a moved p gets the observed input whose observed value is most similar to p.
+    np.testing.assert_array_equal(solution.inputs[~moved], grid[~moved])
+    cos = cosine_batch(grid[:, None, :], leaves3.candidate_values()[None, :, :])
+    for i in np.flatnonzero(moved):
+        value = observed[solution.inputs[i].tobytes()]
+        assert cosine_batch(grid[i], value) == cos[i].max() == solution.expected_similarity[i]
+    # A move is made only when it beats p's own forecast, and forecast() knows the observed values.
+    assert np.all(solution.expected_similarity[moved] > solution.identity_similarity[moved])
+    np.testing.assert_array_equal(solution.expected_similarity[~moved], solution.identity_similarity[~moved])
+    forecast = leaves3.forecast(solution.inputs)
+    np.testing.assert_array_equal(forecast[moved], _leaf_agent(solution.inputs[moved]))
+
+
+def test_observed_candidates_on_the_faces_keep_the_outcomes_only_faces_reach(leaves3):
+    from pcrl.calibrate import sample_preferences
+
+    grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
+    before = _leaf_agent(grid)
+    face_only = np.all(before == _FACE_LEAF, axis=1)
+    assert face_only.sum() >= 3 and not np.any(np.all(leaves3.values == _FACE_LEAF, axis=1))
+    # Interior samples never show the face's outcome: a test point that reaches it moves to a worse cosine.
+    solution = leaves3.solve(grid)
+    interior = _leaf_agent(solution.inputs)
+    lost = face_only & solution.moved
+    assert np.any(cosine_batch(grid[lost], interior[lost]) < cosine_batch(grid[lost], before[lost]) - 0.05)
+    # Observed candidates spread over the faces as the grid is show every outcome: no test p gets a worse
+    # cosine, none of the outcomes is lost, CS rises and HV does not fall.
+    data = leaves3.to_dict()
+    model = CalibrationModel.from_dict(data)
+    points = sample_preferences(3, 300, 5, 0.1, faces=True)
+    model.add_observed(points, _leaf_agent(points))
+    after = _leaf_agent(model.solve(grid).inputs)
+    assert np.all(cosine_batch(grid, after) >= cosine_batch(grid, before) - 1e-12)
+    assert {tuple(v) for v in before} <= {tuple(v) for v in after}
+    assert _cs(grid, after) > _cs(grid, before) and _hv(after) >= _hv(before)
+    # The observed candidates are stored and reloaded with the model, and solve alike.
+    reloaded = CalibrationModel.from_dict(json.loads(json.dumps(model.to_dict())))
+    np.testing.assert_array_equal(reloaded.observed_prefs, points)
+    np.testing.assert_array_equal(reloaded.solve(grid).inputs, model.solve(grid).inputs)
+    with pytest.raises(ValueError, match="p: expected entries summing to 1"):
+        model.add_observed([[0.5, 0.6, 0.1]], [[1.0, 1.0, 1.0]])
+    with pytest.raises(ValueError, match=r"values: expected shape \(1, 3\)"):
+        model.add_observed([[0.5, 0.5, 0.0]], [[1.0, 1.0]])
+    with pytest.raises(ValueError, match="expected 'samples' for observed candidate values, got 'grid'"):
+        CalibrationModel.from_dict({**data, "solver": {**data["solver"], "candidates": "grid"}}).candidate_values()
+
+
 def test_reloaded_model_predicts_and_solves_bit_for_bit(synthetic3):
     text = json.dumps(synthetic3.to_dict())
     assert "pickle" not in text
@@ -154,8 +239,8 @@ def test_bad_inputs_get_clear_errors(synthetic3):
     data = synthetic3.to_dict()
     with pytest.raises(ValueError, match="expected a 'pcrl-calibration' file, got format 'other'"):
         CalibrationModel.from_dict({**data, "format": "other"})
-    with pytest.raises(ValueError, match="expected calibration version 1, got 2"):
-        CalibrationModel.from_dict({**data, "version": 2})
+    with pytest.raises(ValueError, match="expected calibration version 2, got 1"):
+        CalibrationModel.from_dict({**data, "version": 1})
     with pytest.raises(ValueError, match="a malformed calibration"):
         CalibrationModel.from_dict({k: v for k, v in data.items() if k != "gp"})
     # Hyper-parameters that do not reproduce the stored predictions are caught on load.
@@ -259,7 +344,10 @@ def test_calibrate_and_evaluate_a_run(tiny_run, capsys):
     out = capsys.readouterr().out
     assert "15 samples (3 corners + 12 uniform" in out and "next: pcrl eval --calibrated" in out
     data = json.loads((tiny_run / "calibration.json").read_text())
-    assert data["format"] == "pcrl-calibration" and data["version"] == 1 and len(data["prefs"]) == 15
+    assert data["format"] == "pcrl-calibration" and data["version"] == 2 and len(data["prefs"]) == 15
+    # A few discrete outcomes get 1000 m observed candidates on the simplex and its faces; a smooth map none.
+    extra = 3000 if data["solver"]["candidates"] == "samples" else 0
+    assert data["candidate_samples"] == extra and len(data["observed_prefs"]) == len(data["observed_values"]) == extra
     assert data["calibration_seed"] == 3 and data["model_file"] == "model.pt"
     assert (tiny_run / "figures" / "calibration_gp.png").exists()
     # The loaded agent acts on p'(p), and p' is what the stored model solves.
@@ -284,7 +372,7 @@ def test_calibrate_and_evaluate_a_run(tiny_run, capsys):
     # Rerunning calibrate with the same seed writes the same model.
     assert cli.main(["calibrate", str(tiny_run), "--samples", "12", "--seed", "3", "--no-plots"]) == 0
     again = json.loads((tiny_run / "calibration.json").read_text())
-    for key in ("prefs", "values", "gp", "solver", "check"):
+    for key in ("prefs", "values", "observed_prefs", "observed_values", "gp", "solver", "check"):
         assert again[key] == data[key], key
 
 
