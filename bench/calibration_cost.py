@@ -1,13 +1,15 @@
 """The cost of calibration (App. H): GP fit time, eq. 42's solve time on the test grid, time per calibrated act.
 
-    python bench/calibration_cost.py [--run RUN] [--repeats 3]
+    python bench/calibration_cost.py [--run RUN] [--repeats 3] [--max-m 6]
 
 Fit and solve are timed on a synthetic agent (it reaches 10 p^2 / ||p^2|| for input p) with
 ``pcrl calibrate``'s default sample count (the m corners + 50 m uniform preferences) for m = 2..6,
-for both candidate sets. With ``--run RUN`` (a calibrated run: ``pcrl calibrate RUN`` first) the
-per-act times are measured on its agent: a plain ``act(obs, p)``, a calibrated one whose p is
-cached, the cached lookup p -> p' alone, and a calibrated act for a new p (one solve). Medians of
-``--repeats`` runs (acts: of 200 each; torch on one thread).
+for both candidate sets, and for the samples set with the 1000 m observed candidates (on the
+simplex and its faces) that ``pcrl calibrate`` adds for an agent with discrete outcomes. With
+``--run RUN`` (a calibrated run: ``pcrl calibrate RUN`` first) the per-act times are measured on
+its agent: a plain ``act(obs, p)``, a calibrated one whose p is cached, the cached lookup
+p -> p' alone, and a calibrated act for a new p (one solve). Medians of ``--repeats`` runs (acts:
+of 200 each; torch on one thread).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import time
 import numpy as np
 
 import pcrl_core
-from pcrl.calibrate import default_samples
+from pcrl.calibrate import default_candidate_samples, default_samples, sample_preferences
 from pcrl.calibration import CalibrationModel, SolverSettings
 
 
@@ -41,17 +43,21 @@ def _median_seconds(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def model_costs(repeats: int) -> list[dict]:
-    """Fit and solve times of the synthetic agent's calibration for m = 2..6."""
+def model_costs(repeats: int, max_m: int = 6) -> list[dict]:
+    """Fit and solve times of the synthetic agent's calibration for m = 2..max_m."""
     rows = []
-    for m in range(2, 7):
+    for m in range(2, max_m + 1):
         prefs = np.concatenate([np.eye(m), np.asarray(pcrl_core.sample_preferences(default_samples(m), m, 1))])
         values = _squared_direction(prefs)
         grid = np.asarray(pcrl_core.preference_grid(m, 0.1))
         fit = _median_seconds(lambda: CalibrationModel.fit(prefs, values, seed=0), repeats)
         row = {"m": m, "samples": len(prefs), "test_prefs": len(grid), "fit_s": round(fit, 3)}
-        for candidates in ("grid", "samples"):
-            model = CalibrationModel.fit(prefs, values, seed=0, solver=SolverSettings(candidates=candidates))
+        observed = sample_preferences(m, default_candidate_samples(m), 2, 0.1, faces=True)
+        for candidates in ("grid", "samples", "observed"):
+            solver = SolverSettings(candidates="grid" if candidates == "grid" else "samples")
+            model = CalibrationModel.fit(prefs, values, seed=0, solver=solver)
+            if candidates == "observed":
+                model.add_observed(observed, _squared_direction(observed))
             # A fresh copy per repeat, so that the candidates' posterior is computed each time.
             data = model.to_dict()
             solve = _median_seconds(lambda: CalibrationModel.from_dict(data).solve(grid), repeats)
@@ -102,6 +108,7 @@ def act_costs(run: str, repeats: int) -> dict:
         "m": m,
         "candidates": agent.model.solver.candidates,
         "samples": int(agent.model.prefs.shape[0]),
+        "observed_candidates": int(agent.model.observed_prefs.shape[0]),
         "plain_act_us": round(plain * 1e6, 1),
         "cached_calibrated_act_us": round(cached * 1e6, 1),
         "cached_lookup_us": round(lookup * 1e6, 1),
@@ -117,10 +124,11 @@ def main() -> None:
     parser.add_argument("--run", action="append", default=[], help="a calibrated run for the per-act times")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-model", action="store_true", help="only the per-act times")
+    parser.add_argument("--max-m", type=int, default=6, help="the synthetic agent's largest m (2..6)")
     args = parser.parse_args()
     print(json.dumps({"machine": platform.processor() or platform.machine(), "python": platform.python_version()}))
     if not args.skip_model:
-        model_costs(args.repeats)
+        model_costs(args.repeats, args.max_m)
     for run in args.run:
         act_costs(run, args.repeats)
 
