@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -683,6 +684,7 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
 
 // Dispatches filter_sorted_impl() on the dimension.
 double* filter_sorted(const double* in, int& m, int k, double* out, std::pair<double, int>* scratch, double* columns) {
+  if (k == 4) return filter_sorted_impl<4>(in, m, k, out, scratch, columns);
   if (k == 5) return filter_sorted_impl<5>(in, m, k, out, scratch, columns);
   if (k == 6) return filter_sorted_impl<6>(in, m, k, out, scratch, columns);
   return filter_sorted_impl<0>(in, m, k, out, scratch, columns);
@@ -704,11 +706,208 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
   return filter_sorted(sorted, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data(), ws.columns.data());
 }
 
+// Drops from a limit set (m points limited to the box [0, p], in any order) the points that
+// a "nearly clipped" point weakly dominates, keeping the order of the others. A point equal
+// to p in every coordinate but c is the box's face at height x[c] in coordinate c; the highest
+// such face per c, a[c], covers every limited point whose coordinate c is at most a[c]. So a
+// point goes when some coordinate c is below a[c], or equal to it while the point is not
+// itself a face (a face equal to a[c] is the one defining it, or a copy, and stays). Faces
+// of different coordinates never cover each other, so what is left has the same HV. One pass
+// finds the faces, one compacts; the limit sets of the 5-D and 6-D recursion lose most of
+// their points here (d = 5, n = 2000: 570 -> about 150 on average), before the quadratic
+// filter. Returns the new count.
+template <int K>
+int drop_face_covered(double* x, int m, const double* p) {
+  double a[K];
+  for (int c = 0; c < K; ++c) a[c] = 0.0;
+  // The faces: points equal to p in all coordinates but one.
+  for (int j = 0; j < m; ++j) {
+    const double* l = x + j * K;
+    int n_eq = 0;
+    for (int c = 0; c < K; ++c) n_eq += l[c] == p[c];
+    if (n_eq == K - 1) {
+      for (int c = 0; c < K; ++c) a[c] = l[c] < p[c] ? std::max(a[c], l[c]) : a[c];
+    }
+  }
+  // The compaction, in order; every point is written, a dropped one is overwritten next.
+  int w = 0;
+  for (int j = 0; j < m; ++j) {
+    const double* l = x + j * K;
+    int n_eq = 0;
+    bool below = false;
+    bool level = false;
+    for (int c = 0; c < K; ++c) {
+      n_eq += l[c] == p[c];
+      below |= l[c] < a[c];
+      level |= l[c] == a[c];
+    }
+    const bool drop = below | (level & (n_eq != K - 1));
+    copy_point<K>(l, K, x + w * K);
+    w += !drop;
+  }
+  return w;
+}
+
+// What hv_top()'s terms read: its m points by row (point j at rows + j * row_stride) and by
+// column (coordinate c of point j at col[c * stride + j]); for each point the first term whose limit set holds it as a
+// double (its death, or m when it is covered and in no set; term i holds point j > i when first[j] <= i); and its rank
+// in the order of coordinate d-2, in which every limit set is listed.
+struct TermInput {
+  const double* rows = nullptr;
+  int row_stride = 0;
+  const double* col = nullptr;
+  const double* first = nullptr;
+  const int* rank = nullptr;
+  std::size_t stride = 0;
+  int m = 0;
+};
+
+// Scratch of one worker for gather_limit_set(): the member list, the kept points placed by
+// rank, and a bitmap of the ranks taken (all zero between calls).
+struct GatherScratch {
+  GatherScratch(int m, int k)
+      : members(static_cast<std::size_t>(m) + 1),
+        by_rank(static_cast<std::size_t>(m) * static_cast<std::size_t>(k)),
+        taken(static_cast<std::size_t>(m) / 64 + 1, 0) {}
+  std::vector<int> members;
+  std::vector<double> by_rank;
+  std::vector<std::uint64_t> taken;
+};
+
+// Builds the limit set of term i of hv_top(): its members (the points j > i with
+// first[j] <= i) limited to the box [0, p], without the points a face of the box covers (as
+// drop_face_covered() does), listed by rank. Pass one walks the points above i (a contiguous
+// range, so the points below are never read), lists the members and finds the faces, on
+// x86-64 two points at a time with SSE2 and no branches; pass two limits and tests the
+// members and places the kept ones by rank; a walk over the bitmap of taken ranks writes
+// them to `limit` (K doubles a point) in rank order. Returns the set's size.
+template <int K>
+int gather_limit_set(const TermInput& in, int i, const double* p, double* limit, GatherScratch& scratch) {
+  const double* col = in.col;
+  const std::size_t stride = in.stride;
+  const int m = in.m;
+  const double term = static_cast<double>(i);
+  int* members = scratch.members.data();
+  double a[K];
+  for (int c = 0; c < K; ++c) a[c] = 0.0;
+  int n_members = 0;
+  int j = i + 1;
+#if defined(__SSE2__)
+  {
+    __m128d pc[K], face_max[K];
+    for (int c = 0; c < K; ++c) {
+      pc[c] = _mm_set1_pd(p[c]);
+      face_max[c] = _mm_setzero_pd();
+    }
+    const __m128d t = _mm_set1_pd(term);
+    for (; j + 1 < m; j += 2) {
+      const __m128d member = _mm_cmple_pd(_mm_loadu_pd(in.first + j), t);
+      const int bits = _mm_movemask_pd(member);
+      members[n_members] = j;
+      n_members += bits & 1;
+      members[n_members] = j + 1;
+      n_members += bits >> 1;
+      __m128d q[K], ge[K];
+      for (int c = 0; c < K; ++c) {
+        q[c] = _mm_loadu_pd(col + c * stride + j);
+        ge[c] = _mm_cmpge_pd(q[c], pc[c]);
+      }
+      // A face of coordinate c: below p in c, at or above it in every other coordinate.
+      for (int c = 0; c < K; ++c) {
+        __m128d face = _mm_andnot_pd(ge[c], member);
+        for (int o = 0; o < K; ++o) {
+          if (o != c) face = _mm_and_pd(face, ge[o]);
+        }
+        face_max[c] = _mm_max_pd(face_max[c], _mm_and_pd(face, q[c]));
+      }
+    }
+    for (int c = 0; c < K; ++c) {
+      double two[2];
+      _mm_storeu_pd(two, face_max[c]);
+      a[c] = std::max(two[0], two[1]);
+    }
+  }
+#endif
+  // The rest (all of it without SSE2), one point at a time.
+  for (; j < m; ++j) {
+    const bool member = in.first[j] <= term;
+    members[n_members] = j;
+    n_members += member;
+    int n_ge = 0;
+    for (int c = 0; c < K; ++c) n_ge += col[c * stride + j] >= p[c];
+    if (member & (n_ge == K - 1)) {
+      for (int c = 0; c < K; ++c) {
+        const double v = col[c * stride + j];
+        a[c] = v < p[c] ? std::max(a[c], v) : a[c];
+      }
+    }
+  }
+  // Limit and test the members (read by row: one or two cache lines a point); a kept one
+  // goes to its rank's slot. On x86-64 the coordinates go in SSE2 pairs.
+  double* by_rank = scratch.by_rank.data();
+  std::uint64_t* taken = scratch.taken.data();
+  for (int u = 0; u < n_members; ++u) {
+    const int row = members[u];
+    const double* q = in.rows + row * in.row_stride;
+    double* l = by_rank + in.rank[row] * K;
+    int n_eq = 0;
+    bool drop_any = false;
+    bool level = false;
+    int c = 0;
+#if defined(__SSE2__)
+    for (; c + 1 < K; c += 2) {
+      const __m128d pv = _mm_loadu_pd(p + c);
+      const __m128d v = _mm_min_pd(_mm_loadu_pd(q + c), pv);
+      const __m128d av = _mm_set_pd(a[c + 1], a[c]);
+      _mm_storeu_pd(l + c, v);
+      const int eq = _mm_movemask_pd(_mm_cmpeq_pd(v, pv));
+      n_eq += (eq & 1) + (eq >> 1);
+      drop_any |= _mm_movemask_pd(_mm_cmplt_pd(v, av)) != 0;
+      level |= _mm_movemask_pd(_mm_cmpeq_pd(v, av)) != 0;
+    }
+#endif
+    for (; c < K; ++c) {
+      const double v = std::min(q[c], p[c]);
+      l[c] = v;
+      n_eq += v == p[c];
+      drop_any |= v < a[c];
+      level |= v == a[c];
+    }
+    if (drop_any | (level & (n_eq != K - 1))) continue;
+    const int r = in.rank[row];
+    taken[r >> 6] |= std::uint64_t{1} << (r & 63);
+  }
+  // The kept points in rank order; the bitmap is cleared on the way.
+  int w = 0;
+  const int words = m / 64 + 1;
+  for (int word = 0; word < words; ++word) {
+    std::uint64_t bits = taken[word];
+    taken[word] = 0;
+    while (bits != 0) {
+#if defined(__GNUC__)
+      const int bit = __builtin_ctzll(bits);
+#else
+      int bit = 0;
+      while (((bits >> bit) & 1) == 0) ++bit;
+#endif
+      bits &= bits - 1;
+      copy_point<K>(by_rank + (word * 64 + bit) * K, K, limit + w * K);
+      ++w;
+    }
+  }
+  return w;
+}
+
 // HV of a limit set: m k-dimensional points sorted by the last coordinate ascending, not yet
-// filtered. The 2-D, 3-D and 4-D sweeps ignore dominated points by themselves; higher
-// dimensions are filtered first so the recursion sees a non-dominated set, and so are large
-// 4-D sets (measured: filtering pays off there, not for the small inner 4-D sets).
-double hv_limited(double* x, int m, int k, HvWorkspace& ws) {
+// filtered, all inside the box [0, p]. The points a face of the box covers leave first (at
+// k = 4 and 5, see drop_face_covered()). The 2-D, 3-D and 4-D sweeps ignore dominated points
+// by themselves; higher dimensions are filtered first so the recursion sees a non-dominated
+// set, and so are large 4-D sets (measured: filtering pays off there, not for the small
+// inner 4-D sets). `faces_dropped` says the caller has already dropped the face-covered
+// points (gather_limit_set() does, in the same passes that build the set).
+double hv_limited(double* x, int m, int k, const double* p, HvWorkspace& ws, bool faces_dropped = false) {
+  if (k == 4 && !faces_dropped) m = drop_face_covered<4>(x, m, p);
+  if (k == 5 && !faces_dropped) m = drop_face_covered<5>(x, m, p);
   if ((k >= 5 && m > 2) || (k == 4 && m > 64)) {
     const double* kept =
         filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data(), ws.columns.data());
@@ -829,7 +1028,7 @@ double hv_slices_impl(const double* x, int m, int k_runtime, HvWorkspace& ws) {
     }
     std::swap(cur, nxt);
     size = out;
-    const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
+    const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, p, ws) : 0.0);
     volume += p[k - 1] * excl;
   }
   return volume;
@@ -919,7 +1118,8 @@ int resolve_threads(int threads) { return threads > 0 ? threads : max_threads();
 // it; instead of building those sets in sequence, each point j gets the range of i for which
 // it belongs to the set: i < j, no point above j covers it (alive), and no point in (i, j)
 // strictly dominates it (death <= i). The terms are independent and summed in a fixed order,
-// so the result is the same for every thread count.
+// so the result is the same for every thread count. The points must be prepare()'s output
+// (sorted and filtered: the alive test relies on the filter).
 double hv_top(const double* x, int m, int d, int nthreads) {
   const int kk = d - 1;
   const int key = kk - 1;
@@ -929,21 +1129,46 @@ double hv_top(const double* x, int m, int d, int nthreads) {
   std::vector<double> terms(static_cast<std::size_t>(m), 0.0);
   nthreads = std::max(1, std::min(nthreads, m));
   // Alive: no later point covers j (ties go to the later one). Death: the nearest earlier
-  // point that covers j and differs from it; its first test compares every coordinate
-  // (one branch), which measured faster at d = 5 and 6 than the early-exit test (kept for
-  // the alive loop and the second test, where it measured faster at d = 5, n = 50).
+  // point that covers j and differs from it. The death scan is quadratic, so on x86-64 it
+  // tests two points at a time with SSE2 on a by-column copy of the first d-1 coordinates
+  // (d = 5, n = 2000: a quarter of the time with scalar early-exit tests); a pair with a hit
+  // is then resolved point by point, in scan order.
+  const std::size_t stride = static_cast<std::size_t>(m) + 1;
+  std::vector<double> columns(static_cast<std::size_t>(kk) * stride);
+  for (int j = 0; j < m; ++j) {
+    for (int c = 0; c < kk; ++c)
+      columns[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(j)] = x[j * d + c];
+  }
+  const double* cols = columns.data();
   parallel_for(nthreads, m, 16, [&](std::int64_t begin, std::int64_t end, int) {
     for (int j = static_cast<int>(begin); j < end; ++j) {
       const double* pj = x + j * d;
+      // The input comes from prepare(), whose filter dropped every point that a point with a
+      // larger last coordinate covers; so only the later points with the same last
+      // coordinate need a test (a filter miss on a tied coordinate sum leaves such a pair).
       bool is_alive = true;
-      for (int l = j + 1; l < m && is_alive; ++l) is_alive = !covers(x + l * d, pj, kk);
+      for (int l = j + 1; l < m && is_alive && x[l * d + kk] == pj[kk]; ++l) is_alive = !covers(x + l * d, pj, kk);
       int dies = -1;
-      for (int l = j - 1; l >= 0; --l) {
-        const double* pl = x + l * d;
-        if (covers_all(pl, pj, kk) && !covers(pj, pl, kk)) {
-          dies = l;
-          break;
+      int l = j - 1;
+#if defined(__SSE2__)
+      // Pairs (l - 1, l), going down.
+      for (; l >= 1 && dies < 0; l -= 2) {
+        __m128d all = _mm_cmpge_pd(_mm_loadu_pd(cols + l - 1), _mm_set1_pd(pj[0]));
+        for (int c = 1; c < kk; ++c) {
+          all = _mm_and_pd(all, _mm_cmpge_pd(_mm_loadu_pd(cols + c * stride + l - 1), _mm_set1_pd(pj[c])));
         }
+        const int hits = _mm_movemask_pd(all);
+        if (hits == 0) continue;
+        if ((hits & 2) && !covers(pj, x + l * d, kk)) {
+          dies = l;
+        } else if ((hits & 1) && !covers(pj, x + (l - 1) * d, kk)) {
+          dies = l - 1;
+        }
+      }
+#endif
+      for (; l >= 0 && dies < 0; --l) {
+        const double* pl = x + l * d;
+        if (covers_all(pl, pj, kk) && !covers(pj, pl, kk)) dies = l;
       }
       alive[static_cast<std::size_t>(j)] = is_alive ? 1 : 0;
       death[static_cast<std::size_t>(j)] = dies;
@@ -954,10 +1179,26 @@ double hv_top(const double* x, int m, int d, int nthreads) {
     if (alive[static_cast<std::size_t>(j)]) order.push_back(j);
   }
   std::stable_sort(order.begin(), order.end(), [x, d, key](int a, int b) { return x[a * d + key] < x[b * d + key]; });
+  // Each point's rank in that order, and the first term whose set holds it.
+  std::vector<int> rank(static_cast<std::size_t>(m), -1);
+  for (std::size_t r = 0; r < order.size(); ++r) rank[static_cast<std::size_t>(order[r])] = static_cast<int>(r);
+  std::vector<double> first(stride);
+  for (int j = 0; j < m; ++j) {
+    first[static_cast<std::size_t>(j)] = alive[static_cast<std::size_t>(j)] ? death[static_cast<std::size_t>(j)] : m;
+  }
+  TermInput input;
+  input.rows = x;
+  input.row_stride = d;
+  input.col = cols;
+  input.first = first.data();
+  input.rank = rank.data();
+  input.stride = stride;
+  input.m = m;
   // The terms: a covered point (not alive) has none. Each worker makes its workspace once.
   TaskQueue queue(m, 1);
   parallel_run(nthreads, [&](int) {
     HvWorkspace ws(m, d);
+    GatherScratch scratch(m, kk);
     double* limit = ws.raw[static_cast<std::size_t>(kk)].data();
     std::int64_t begin = 0, end = 0;
     while (queue.next(begin, end)) {
@@ -965,14 +1206,23 @@ double hv_top(const double* x, int m, int d, int nthreads) {
       if (!alive[static_cast<std::size_t>(i)]) continue;
       const double* p = x + i * d;
       int nl = 0;
-      for (const int j : order) {
-        if (j <= i || death[static_cast<std::size_t>(j)] > i) continue;
-        const double* q = x + j * d;
-        double* l = limit + nl * kk;
-        for (int c = 0; c < kk; ++c) l[c] = std::min(q[c], p[c]);
-        ++nl;
+      bool faces_dropped = false;
+      if (kk == 4) {
+        nl = gather_limit_set<4>(input, i, p, limit, scratch);
+        faces_dropped = true;
+      } else if (kk == 5) {
+        nl = gather_limit_set<5>(input, i, p, limit, scratch);
+        faces_dropped = true;
+      } else {
+        for (const int j : order) {
+          if (j <= i || death[static_cast<std::size_t>(j)] > i) continue;
+          const double* q = x + j * d;
+          double* l = limit + nl * kk;
+          for (int c = 0; c < kk; ++c) l[c] = std::min(q[c], p[c]);
+          ++nl;
+        }
       }
-      const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, ws) : 0.0);
+      const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, p, ws, faces_dropped) : 0.0);
       terms[static_cast<std::size_t>(i)] = p[d - 1] * excl;
     }
   });
