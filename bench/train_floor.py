@@ -27,8 +27,13 @@ Cases (``--quick`` shrinks each to a few seconds for a check):
     mo-reacher     PPO, MO-Reacher Table 12 networks, 40 preferences x 2 episodes x 250 steps (quick: 4 x 1)
     hopper-td3     TD3, ``pcrl train mo-hopper-2obj --preset quick`` with 3000 steps: 2000 updates (quick: 300)
 
+``--denormals RUN`` measures instead what denormal floats in Adam's state cost: an element-wise
+op on denormal and normal floats, then a (shortened) round continued from RUN's PPO checkpoint
+with flush-to-zero off and on (``denormal_effect``).
+
 Usage:
     python bench/train_floor.py [--case fruit-tree mo-reacher hopper-td3] [--repeats 3] [--threads 1] [--quick]
+    python bench/train_floor.py --denormals runs/mo-reacher-4d-preco-s0 [--repeats 3] [--denormal-steps 100]
 """
 
 from __future__ import annotations
@@ -185,15 +190,91 @@ def run_case(case: str, repeats: int, quick: bool) -> dict[str, Any]:
     return {"case": case, "times": med, "floor": floor, "flops": flops, "shapes": len(recorder.counts)}
 
 
+def denormal_fraction(trainer: Any) -> float:
+    """The fraction of the trainer's Adam moment entries that are denormal floats."""
+    tiny = torch.finfo(torch.float32).tiny
+    total = denormal = 0
+    for opt in (trainer.actor_opt, trainer.critic_opt):
+        for state in opt.state.values():
+            for name in ("exp_avg", "exp_avg_sq"):
+                t = state[name]
+                total += t.numel()
+                denormal += int(((t != 0) & (t.abs() < tiny)).sum())
+    return denormal / max(total, 1)
+
+
+def elementwise_seconds(denormal: bool, flush: bool, n: int = 1 << 17, calls: int = 400) -> float:
+    """CPU seconds of one in-place multiply-add (Adam's moment update) on n floats, all denormal or all normal."""
+    value = 1e-39 if denormal else 1e-3
+    x, g = torch.full((n,), value), torch.zeros(n)
+    torch.set_flush_denormal(flush)
+    try:
+        start = time.process_time()
+        for _ in range(calls):
+            # Multiplying by 1 and adding 0 keeps the values where they are (denormal stays denormal).
+            x.mul_(1.0).add_(g)
+        return (time.process_time() - start) / calls
+    finally:
+        torch.set_flush_denormal(False)
+
+
+def denormal_effect(run_dir: str, repeats: int, steps: int) -> None:
+    """Denormals before/after: element-wise ops, then a round continued from a real run's checkpoint, flush off and on.
+
+    The run's config and trainer state are loaded; the round is shortened to one episode of
+    ``steps`` steps per env (the same networks, optimizers and their state). Each repeat reloads
+    the checkpoint, so both variants start from the same denormal-laden Adam state.
+    """
+    from pcrl import io as pio
+    from pcrl.loading import read_config
+
+    print("element-wise x.mul_(1).add_(0) on 2^17 floats (us per call):")
+    for denormal in (False, True):
+        cells = [elementwise_seconds(denormal, flush) * 1e6 for flush in (False, True)]
+        print(f"  {'denormal' if denormal else 'normal  '}: flush off {cells[0]:7.1f}  flush on {cells[1]:7.1f}")
+    config = read_config(run_dir)
+    config.algo_config.episodes_per_preference = 1
+    config.max_episode_steps = steps
+    state = pio.load_torch(f"{run_dir}/checkpoint.pt")["trainer"]
+    times: dict[bool, list[float]] = {False: [], True: []}
+    fractions: dict[bool, float] = {}
+    for _ in range(repeats):
+        for flush in (False, True):
+            trainer = algo_module(config.algo).Trainer(config)
+            trainer.load_state_dict(state)
+            before = denormal_fraction(trainer)
+            torch.set_flush_denormal(flush)
+            try:
+                start = time.process_time()
+                trainer._run_round(10**6)
+                times[flush].append(time.process_time() - start)
+            finally:
+                torch.set_flush_denormal(False)
+            fractions[flush] = denormal_fraction(trainer)
+            trainer.close()
+    off, on = statistics.median(times[False]), statistics.median(times[True])
+    print(f"{run_dir}: Adam state {before:.1%} denormal at the checkpoint")
+    print(
+        f"  round of {steps} steps x {config.algo_config.num_envs} envs, CPU s (median of {repeats}): "
+        f"flush off {off:.2f} (denormal after {fractions[False]:.1%}), flush on {on:.2f} "
+        f"(after {fractions[True]:.1%}); off / on {off / on:.2f}"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", nargs="+", default=list(CASES), choices=list(CASES), help="cases to run")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per case (medians reported)")
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     parser.add_argument("--quick", action="store_true", help="small budgets (a check, seconds per case)")
+    parser.add_argument("--denormals", metavar="RUN", help="instead: the denormal effect from RUN's PPO checkpoint")
+    parser.add_argument("--denormal-steps", type=int, default=100, help="steps per env of the --denormals round")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.use_deterministic_algorithms(True)
+    if args.denormals:
+        denormal_effect(args.denormals, args.repeats, args.denormal_steps)
+        return 0
     load = os.getloadavg()[0]
     print(f"torch {torch.__version__}, {args.threads} thread(s), load {load:.2f}, repeats {args.repeats}")
     print(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import signal
@@ -19,7 +20,8 @@ from pcrl import io as pio
 from pcrl.algos import ppo
 from pcrl.algos.baselines import entropy_augmented_rewards, pdmorl_style_direction
 from pcrl.algos.buffers import RolloutBuffer, compute_gae
-from pcrl.algos.networks import Actor, Critic, ObsTransform
+from pcrl.algos.networks import Actor, Critic, ObsTransform, mlp_backward, mlp_forward, mlp_layers
+from pcrl.algos.optim import adam_step, denormals_flushed, flush_denormals
 from pcrl.config import make_config
 from pcrl.registry import METHOD_NAMES as METHODS
 from pcrl.run import train
@@ -209,7 +211,7 @@ def test_actor_objective_value_and_gradient():
     probs_old = pi_a.clone()
     probs_old[2] = pi_a[2] + 0.5
     probs_old[3] = pi_a[3] - 0.5
-    objective, entropy = ppo.actor_objective(actor, obs, prefs, actions, probs_old, d, eps, 0.0)
+    objective, entropy = ppo.actor_objective(actor, actor.inputs(obs, prefs), actions, probs_old, d, eps, 0.0)
     clipped = torch.minimum(torch.maximum(pi_a, probs_old - eps), probs_old + eps)
     torch.testing.assert_close(objective, (clipped / probs_old * d).mean())
     actor.zero_grad()
@@ -223,6 +225,99 @@ def test_actor_objective_value_and_gradient():
     for got, want in zip(grads, (p.grad for p in actor.parameters())):
         torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
     assert float(entropy.detach()) > 0
+
+
+@pytest.mark.parametrize("entropy_coef", [0.0, 0.3])
+def test_actor_objective_grad_equals_autograd(entropy_coef):
+    """The written-out gradient of the objective wrt the logits is autograd's, in and out of the clip band."""
+    gen = torch.Generator().manual_seed(4)
+    logits = torch.randn(64, 3, generator=gen)
+    actions = torch.randint(0, 3, (64,), generator=gen)
+    d = torch.randn(64, generator=gen)
+    pi = torch.softmax(logits, -1).gather(-1, actions[:, None]).squeeze(-1)
+    # A third of the samples in the band, a third below it and a third above it.
+    shift = torch.tensor([0.0, 0.3, -0.3]).repeat(22)[:64]
+    probs_old = (pi + shift).clamp(0.05, 0.95)
+    leaf = logits.clone().requires_grad_(True)
+    log_probs = torch.log_softmax(leaf, -1)
+    probs_all = log_probs.exp()
+    pi_leaf = probs_all.gather(-1, actions[:, None]).squeeze(-1)
+    want = (torch.clamp(pi_leaf, probs_old - 0.01, probs_old + 0.01) / probs_old * d).mean()
+    want = want + entropy_coef * (-(probs_all * log_probs).sum(-1).mean())
+    want.backward()
+    objective, entropy, grad = ppo.actor_objective_grad(logits, actions, probs_old, d, 0.01, entropy_coef)
+    torch.testing.assert_close(objective, want.detach(), rtol=1e-6, atol=1e-7)
+    torch.testing.assert_close(grad, leaf.grad, rtol=1e-5, atol=1e-7)
+    assert float(grad.abs().sum()) > 0 and float(entropy) > 0
+
+
+def test_mlp_passes_equal_autograd():
+    """mlp_forward is body(x) bit for bit; mlp_backward's gradients are autograd's."""
+    torch.manual_seed(2)
+    actor = Actor(4, 2, 3, hidden_layers=3, hidden_units=32)
+    x = torch.randn(50, 6)
+    out, kept = mlp_forward(mlp_layers(actor.body), x, keep=True)
+    assert torch.equal(out, actor.body(x)) and len(kept) == 4
+    upstream = torch.randn(50, 3)
+    actor.zero_grad()
+    (actor.body(x) * upstream).sum().backward()
+    want = [p.grad.clone() for p in actor.body.parameters()]
+    for p in actor.body.parameters():
+        p.grad = None
+    mlp_backward(mlp_layers(actor.body), kept, upstream)
+    for got, ref in zip((p.grad for p in actor.body.parameters()), want):
+        torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-6)
+
+
+def test_adam_step_equals_torch_step():
+    """adam_step gives torch's fused Adam step bit for bit, from the first step on and after a reload."""
+    torch.manual_seed(3)
+    nets = [Actor(2, 2, 3, hidden_layers=2, hidden_units=16) for _ in range(2)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    opts = [torch.optim.Adam(n.parameters(), lr=1e-2, fused=True) for n in nets]
+    gen = torch.Generator().manual_seed(0)
+    for step in range(12):
+        grads = [torch.randn(p.shape, generator=gen) for p in nets[0].parameters()]
+        for net in nets:
+            for p, g in zip(net.parameters(), grads):
+                p.grad = g.clone()
+        opts[0].step()
+        adam_step(opts[1])
+        if step == 5:
+            # A reload replaces the state tensors; adam_step reads the new ones.
+            opts[1].load_state_dict(copy.deepcopy(opts[0].state_dict()))
+    for a, b in zip(nets[0].parameters(), nets[1].parameters()):
+        assert torch.equal(a, b)
+    assert not torch.equal(next(nets[0].parameters()), next(Actor(2, 2, 3, 2, 16).parameters()))
+
+
+def test_flush_denormals_scopes_and_restores():
+    """Inside the scope a denormal float32 flushes to zero; the caller's setting comes back either way."""
+    for outer in (False, True):
+        torch.set_flush_denormal(outer)
+        try:
+            assert denormals_flushed() is outer
+            with flush_denormals() as on:
+                if on:
+                    assert denormals_flushed()
+                    assert float(torch.tensor([1e-39]).mul(2.0)[0]) == 0.0
+            assert denormals_flushed() is outer
+        finally:
+            torch.set_flush_denormal(False)
+    assert float(torch.tensor([1e-39]).mul(2.0)[0]) == pytest.approx(2e-39, rel=1e-3)
+
+
+def test_a_round_restores_the_callers_denormal_setting():
+    """A trainer round flushes denormals inside and leaves the caller's setting as it found it."""
+    config = make_config(num_preference_samples=2, episodes_per_preference=1, num_envs=2, hidden_units=8)
+    trainer = ppo.Trainer(config)
+    seen = []
+    real = trainer._update
+    trainer._update = lambda *a, **k: seen.append(denormals_flushed()) or real(*a, **k)
+    assert not denormals_flushed()
+    trainer.run_round(0)
+    trainer.close()
+    assert seen and all(seen) and not denormals_flushed()
 
 
 def test_lambda_schedule_is_linear():
@@ -282,7 +377,7 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
     calls, batches, used, pointers, orders = [], [], [], [], []
     real_group_directions = pcrl_core.group_directions
     real_update_direction = ppo.update_direction
-    real_objective = ppo.actor_objective
+    real_objective = ppo.actor_objective_grad
     real_randperm = torch.randperm
 
     def spy_directions(name, J, groups, P, V, **kw):
@@ -295,9 +390,9 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
         batches.append((batch, group_prefs.copy(), group_values.copy(), lam))
         return real_update_direction(config, batch, group_prefs, group_values, lam)
 
-    def spy_objective(actor, obs, prefs, actions, probs_old, d, clip_eps, entropy_coef):
+    def spy_objective(logits, actions, probs_old, d, clip_eps, entropy_coef):
         used.append((d.clone(), actions.clone(), probs_old.clone()))
-        return real_objective(actor, obs, prefs, actions, probs_old, d, clip_eps, entropy_coef)
+        return real_objective(logits, actions, probs_old, d, clip_eps, entropy_coef)
 
     def spy_randperm(n, *args, **kwargs):
         # The minibatch order of an update (one epoch, one minibatch: one order per update).
@@ -308,7 +403,7 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
     monkeypatch.setattr(ppo.pcrl_core, "group_directions", spy_directions)
     monkeypatch.setattr(ppo.torch, "randperm", spy_randperm)
     monkeypatch.setattr(ppo, "update_direction", spy_update_direction)
-    monkeypatch.setattr(ppo, "actor_objective", spy_objective)
+    monkeypatch.setattr(ppo, "actor_objective_grad", spy_objective)
     config = make_config(
         method=method,
         reward_dim=3,

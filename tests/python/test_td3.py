@@ -492,3 +492,19 @@ def test_bad_settings_are_clear_errors(settings, message):
 def test_td3_cannot_train_discrete_actions():
     with pytest.raises(ValueError, match="fruit-tree has discrete actions, which td3 cannot train"):
         make_config(env="fruit-tree", algo="td3", reward_dim=3)
+
+
+def test_deterministic_actor_written_out_pass_equals_autograd():
+    """act is forward bit for bit; backward_actions gives autograd's gradients of a loss on the actions."""
+    torch.manual_seed(6)
+    low, high = torch.tensor([-1.0, -0.5, 0.0]), torch.tensor([1.0, 2.0, 0.4])
+    actor = DeterministicActor(5, 2, low, high, 3, 32)
+    obs, prefs = torch.randn(40, 5), td3.uniform_preferences(40, 2, torch.Generator().manual_seed(1))
+    assert torch.equal(actor.act(obs, prefs), actor(obs, prefs))
+    actions, kept, squashed = actor.act_kept(obs, prefs)
+    assert torch.equal(actions, actor(obs, prefs))
+    upstream = torch.randn(40, 3)
+    want = torch.autograd.grad((actor(obs, prefs) * upstream).sum(), list(actor.body.parameters()))
+    actor.backward_actions(kept, squashed, upstream)
+    for got, ref in zip((p.grad for p in actor.body.parameters()), want):
+        torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-6)

@@ -28,6 +28,53 @@ def mlp(in_dim: int, out_dim: int, hidden_layers: int, hidden_units: int) -> nn.
     return nn.Sequential(*layers)
 
 
+def mlp_layers(body: nn.Sequential) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The (weight, bias) parameters of an ``mlp`` body's linear layers, in order (what the written-out passes read)."""
+    return [(layer.weight, layer.bias) for layer in body if isinstance(layer, nn.Linear)]
+
+
+def mlp_forward(
+    layers: list[tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor, keep: bool = False
+) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    """Runs an ``mlp`` body, given as ``mlp_layers(body)``, on rows x (B, in) without autograd.
+
+    Returns the output and, with ``keep``, each layer's input (x, then each ReLU output: what
+    ``mlp_backward`` reads). One ``addmm`` per layer, what ``nn.Linear`` computes, with in-place
+    ReLUs, so the output equals ``body(x)`` bit for bit.
+    """
+    inputs: list[torch.Tensor] = []
+    h = x
+    last = len(layers) - 1
+    with torch.no_grad():
+        for i, (weight, bias) in enumerate(layers):
+            if keep:
+                inputs.append(h)
+            h = torch.addmm(bias, h, weight.t())
+            if i < last:
+                h = h.clamp_min_(0.0)
+    return h, inputs
+
+
+def mlp_backward(
+    layers: list[tuple[torch.Tensor, torch.Tensor]], inputs: list[torch.Tensor], grad_output: torch.Tensor
+) -> None:
+    """Sets the ``.grad`` of every parameter in ``layers`` from d loss / d output (B, out), without autograd.
+
+    ``inputs`` are the layer inputs kept by ``mlp_forward(layers, x, keep=True)``. The gradients are
+    those of autograd through the body (the tests compare): weight g^T h, bias the column sums of
+    g, then g W through ReLU's derivative (``threshold_backward``: zero where the layer's output is
+    zero) for the layer below; the first layer's input gradient is not formed.
+    """
+    g = grad_output
+    with torch.no_grad():
+        for i in range(len(layers) - 1, -1, -1):
+            weight, bias = layers[i]
+            weight.grad = torch.mm(g.t(), inputs[i])
+            bias.grad = g.sum(0)
+            if i > 0:
+                g = torch.ops.aten.threshold_backward(torch.mm(g, weight), inputs[i], 0.0)
+
+
 class ObsTransform(nn.Module):
     """Turns raw observations into network inputs; no parameters, the same at train and test time.
 
@@ -90,9 +137,13 @@ class Actor(nn.Module):
         self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
         self.body = mlp(self.transform.out_dim + reward_dim, num_actions, hidden_layers, hidden_units)
 
+    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """The network's input rows [scaled s, p] (..., in); ``body(inputs(s, p))`` is ``forward(s, p)``."""
+        return torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
+
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the logits (..., num_actions) for observations and preferences."""
-        return self.body(torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1))
+        return self.body(self.inputs(obs, p))
 
 
 class Critic(nn.Module):
@@ -110,9 +161,13 @@ class Critic(nn.Module):
         self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
         self.body = mlp(self.transform.out_dim + reward_dim, reward_dim, hidden_layers, hidden_units)
 
+    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """The network's input rows [scaled s, p] (..., in); ``body(inputs(s, p))`` is ``forward(s, p)``."""
+        return torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
+
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the value vectors (..., m)."""
-        return self.body(torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1))
+        return self.body(self.inputs(obs, p))
 
 
 class SquashedActionScale(nn.Module):
@@ -153,10 +208,35 @@ class DeterministicActor(nn.Module):
         self.action_dim = int(self.bounds.scale.numel())
         self.body = mlp(self.transform.out_dim + reward_dim, self.action_dim, hidden_layers, hidden_units)
 
+    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """The network's input rows [scaled s, p] (B, in)."""
+        return torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
+
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the actions (..., action_dim), inside [low, high]."""
-        x = torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
-        return self.bounds(torch.tanh(self.body(x)))
+        return self.bounds(torch.tanh(self.body(self.inputs(obs, p))))
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """``forward`` without autograd and module calls (the same values bit for bit), for rows (B, obs_dim)."""
+        return self.bounds(torch.tanh(mlp_forward(mlp_layers(self.body), self.inputs(obs, p))[0]))
+
+    @torch.no_grad()
+    def act_kept(self, obs: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor], torch.Tensor]:
+        """``act`` plus what ``backward_actions`` reads: (actions, the body's layer inputs, the tanh outputs)."""
+        z, kept = mlp_forward(mlp_layers(self.body), self.inputs(obs, p), keep=True)
+        squashed = torch.tanh(z)
+        return self.bounds(squashed), kept, squashed
+
+    @torch.no_grad()
+    def backward_actions(self, kept: list[torch.Tensor], squashed: torch.Tensor, grad_actions: torch.Tensor) -> None:
+        """Sets the body's ``.grad`` from d loss / d actions (B, action_dim) of an ``act_kept`` pass, without autograd.
+
+        Through the box's scale and tanh (derivative 1 - tanh^2), then ``mlp_backward``; autograd's
+        gradients through ``forward`` (the tests compare).
+        """
+        grad = grad_actions * self.bounds.scale * (1.0 - squashed * squashed)
+        mlp_backward(mlp_layers(self.body), kept, grad)
 
 
 #: Bounds of the Gaussian actor's log standard deviation (the usual SAC range).
@@ -250,12 +330,17 @@ class TwinCritic(nn.Module):
         """The critics' input rows [scaled s, a, p] (B, in)."""
         return torch.cat((self.transform(obs), a.to(torch.float32), p.to(torch.float32)), dim=-1)
 
+    def layers(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """The (weights, biases) of each layer, (2, in, out) and (2, 1, out), in order (one ParameterList walk)."""
+        return list(zip(self.weights, self.biases))
+
     def forward(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns both critics' values (2, B, m) for a batch of (s, a, p)."""
         x = self.inputs(obs, a, p)
         h = x.unsqueeze(0).expand(2, *x.shape)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+        layers = self.layers()
+        last = len(layers) - 1
+        for i, (w, b) in enumerate(layers):
             h = torch.baddbmm(b, h, w)
             if i < last:
                 h = torch.relu(h)
@@ -264,8 +349,9 @@ class TwinCritic(nn.Module):
     def q1(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the first critic's values (B, m)."""
         h = self.inputs(obs, a, p)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+        layers = self.layers()
+        last = len(layers) - 1
+        for i, (w, b) in enumerate(layers):
             h = torch.addmm(b[0], h, w[0])
             if i < last:
                 h = torch.relu(h)
@@ -279,29 +365,31 @@ class TwinCritic(nn.Module):
 
         The loss is sum over both critics and the m objectives of the batch mean of
         (Q_k(s, a, p) - target)^2, target (B, m) held fixed. Forward and backward are written out
-        (one batched matmul per layer and pass, in-place ReLU masks) instead of going through
-        autograd; the gradients are autograd's (the tests compare them).
+        (one batched matmul per layer and pass, in-place ReLUs) instead of going through autograd;
+        the gradients are autograd's (the tests compare).
         """
         x = self.inputs(obs, a, p)
         batch = x.shape[0]
-        layers = len(self.weights)
+        layers = self.layers()
+        count = len(layers)
         # Forward pass, keeping each layer's input (the ReLU outputs).
         inputs = [x.unsqueeze(0).expand(2, *x.shape)]
         h = inputs[0]
-        for i in range(layers):
-            h = torch.baddbmm(self.biases[i], h, self.weights[i])
-            if i < layers - 1:
+        for i, (w, b) in enumerate(layers):
+            h = torch.baddbmm(b, h, w)
+            if i < count - 1:
                 h = h.clamp_min_(0.0)
                 inputs.append(h)
         error = h - target
         loss = error.pow(2).sum() / batch
-        # Backward pass: g is d loss / d (layer output); ReLU's derivative is sign(h) of its output.
+        # Backward pass: g is d loss / d (layer output); ReLU passes it where its output is positive.
         g = error.mul_(2.0 / batch)
-        for i in range(layers - 1, -1, -1):
-            self.weights[i].grad = torch.bmm(inputs[i].transpose(1, 2), g)
-            self.biases[i].grad = g.sum(1, keepdim=True)
+        for i in range(count - 1, -1, -1):
+            w, b = layers[i]
+            w.grad = torch.bmm(inputs[i].transpose(1, 2), g)
+            b.grad = g.sum(1, keepdim=True)
             if i > 0:
-                g = torch.bmm(g, self.weights[i].transpose(1, 2)).mul_(torch.sign(inputs[i]))
+                g = torch.ops.aten.threshold_backward(torch.bmm(g, w.transpose(1, 2)), inputs[i], 0.0)
         return loss
 
     @torch.no_grad()
@@ -313,31 +401,39 @@ class TwinCritic(nn.Module):
         The Jacobian is laid out objective-major, so ``jac.reshape(m, B * action_dim)`` is eq. 26's
         J (row i: objective i, column b * action_dim + j) without a copy. The reverse pass starts
         from the last layer's weights (every objective at once, m * B rows) and goes back through
-        the ReLU masks of the forward pass; no graph is built.
+        the ReLUs of the forward pass (zero where a unit's output is zero); no graph is built.
         """
         h = self.inputs(obs, a, p)
-        masks = []
-        last = len(self.weights) - 1
-        # Forward pass of Q_1, keeping each hidden layer's ReLU mask.
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            h = torch.addmm(b[0], h, w[0])
+        layers = [(w[0], b[0]) for w, b in self.layers()]
+        outputs = []
+        last = len(layers) - 1
+        # Forward pass of Q_1, keeping each hidden layer's ReLU output.
+        for i, (w, b) in enumerate(layers):
+            h = torch.addmm(b, h, w)
             if i < last:
                 h = h.clamp_min_(0.0)
-                # ReLU's derivative as a float mask, sign(h) of its output (a bool mask multiplies slowly).
-                masks.append(torch.sign(h))
+                outputs.append(h)
         batch, m = h.shape
+        width = outputs[-1].shape[1]
         # Row (i, b) of g is d Q_1i / d (hidden layer) for sample b, starting at the last hidden layer.
-        g = self.weights[last][0].t().unsqueeze(1) * masks[-1].unsqueeze(0)
+        g = torch.ops.aten.threshold_backward(
+            layers[last][0].t().unsqueeze(1).expand(m, batch, width), outputs[-1].unsqueeze(0), 0.0
+        )
         for layer in range(last - 1, 0, -1):
-            g = (g.reshape(m * batch, -1) @ self.weights[layer][0].t()).reshape(m, batch, -1) * masks[layer - 1]
+            g = torch.ops.aten.threshold_backward(
+                (g.reshape(m * batch, -1) @ layers[layer][0].t()).reshape(m, batch, -1), outputs[layer - 1], 0.0
+            )
         # The first layer's action columns give d Q_1i / d a.
-        w_action = self.weights[0][0][self.obs_width : self.obs_width + self.action_dim]
+        w_action = layers[0][0][self.obs_width : self.obs_width + self.action_dim]
         jac = (g.reshape(m * batch, -1) @ w_action.t()).reshape(m, batch, self.action_dim)
         return h, jac
 
 
 __all__ = [
     "mlp",
+    "mlp_layers",
+    "mlp_forward",
+    "mlp_backward",
     "ObsTransform",
     "Actor",
     "Critic",

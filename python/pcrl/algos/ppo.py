@@ -58,7 +58,8 @@ import pcrl_core
 from pcrl.agent import Agent, obs_transform_for
 from pcrl.algos.baselines import entropy_augmented_rewards
 from pcrl.algos.buffers import Batch, RolloutBuffer
-from pcrl.algos.networks import Actor, Critic
+from pcrl.algos.networks import Actor, Critic, mlp_backward, mlp_forward, mlp_layers
+from pcrl.algos.optim import adam_step, flush_denormals
 from pcrl.config import PPOConfig, RunConfig
 from pcrl.registry import direction, get_method
 from pcrl.seeding import derive_seed
@@ -158,8 +159,7 @@ def normalize_direction(d: torch.Tensor, groups: np.ndarray, mode: str) -> torch
 
 def actor_objective(
     actor: Actor,
-    obs: torch.Tensor,
-    prefs: torch.Tensor,
+    inputs: torch.Tensor,
     actions: torch.Tensor,
     probs_old: torch.Tensor,
     d: torch.Tensor,
@@ -168,10 +168,11 @@ def actor_objective(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Eq. 33 with d as the advantage, plus the entropy bonus; returns (objective, entropy).
 
-    clip(pi, pi_old - eps, pi_old + eps) has zero gradient outside the band, which keeps
-    every action probability within eps of where the rollout saw it.
+    ``inputs`` are the actor's input rows ``actor.inputs(obs, prefs)`` (computed once per batch by
+    the update). clip(pi, pi_old - eps, pi_old + eps) has zero gradient outside the band, which
+    keeps every action probability within eps of where the rollout saw it.
     """
-    logits = actor(obs, prefs)
+    logits = actor.body(inputs)
     log_probs = torch.log_softmax(logits, dim=-1)
     probs_all = log_probs.exp()
     pi = probs_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
@@ -179,6 +180,40 @@ def actor_objective(
     surrogate = (clipped / probs_old * d).mean()
     entropy = -(probs_all * log_probs).sum(-1).mean()
     return surrogate + entropy_coef * entropy, entropy
+
+
+def actor_objective_grad(
+    logits: torch.Tensor,
+    actions: torch.Tensor,
+    probs_old: torch.Tensor,
+    d: torch.Tensor,
+    clip_eps: float,
+    entropy_coef: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``actor_objective`` from the logits (B, A), with its gradient written out; returns (objective, entropy, grad).
+
+    grad is d objective / d logits (B, A), what autograd gives through ``actor_objective`` (the
+    tests compare): with w_b = [pi_b inside the clip band] d_b / (pi_old,b B) the surrogate's part
+    is w_b pi_b (onehot(a_b) - p_b), and the entropy's -coef / B p_bj (log p_bj + H_b).
+    """
+    with torch.no_grad():
+        batch = logits.shape[0]
+        log_probs = torch.log_softmax(logits, dim=-1)
+        probs_all = log_probs.exp()
+        index = actions.unsqueeze(-1)
+        pi = probs_all.gather(-1, index).squeeze(-1)
+        low, high = probs_old - clip_eps, probs_old + clip_eps
+        clipped = torch.clamp(pi, low, high)
+        ratio_d = d / probs_old
+        surrogate = (clipped * ratio_d).mean()
+        row_entropy = -(probs_all * log_probs).sum(-1)
+        entropy = row_entropy.mean()
+        # clamp passes the gradient inside the band, bounds included (torch's rule).
+        weight = ((pi >= low) & (pi <= high)).to(pi.dtype) * ratio_d * pi / batch
+        grad = probs_all * (-weight).unsqueeze(-1)
+        grad.scatter_add_(-1, index, weight.unsqueeze(-1))
+        grad -= (entropy_coef / batch) * probs_all * (log_probs + row_entropy.unsqueeze(-1))
+    return surrogate + entropy_coef * entropy, entropy, grad
 
 
 class Trainer:
@@ -195,8 +230,9 @@ class Trainer:
         self.obs_dim = int(np.prod(obs_space.shape))
         self.num_actions = int(self.envs.single_action_space.n)
         self.actor, self.critic = build_networks(config, self.obs_dim, self.num_actions)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr)
+        # Fused Adam: one kernel per parameter for the whole step, not torch's per-parameter op loop.
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr, fused=True)
         #: Rounds of the whole run: each of the num_envs envs runs E episodes with its own p.
         self.num_rounds = math.ceil(hp.num_preference_samples / hp.num_envs)
         self.steps_per_update = max(1, hp.timesteps_per_update // hp.num_envs)
@@ -271,40 +307,42 @@ class Trainer:
         d, _, groups = update_direction(cfg, batch, prefs_np, values, lam)
         d = normalize_direction(d, groups, hp.direction_normalization)
         minibatch = min(hp.minibatch_size, size)
+        # The networks' input rows, once per batch (the observation transform is parameter-free).
+        actor_x = self.actor.inputs(batch.obs, batch.prefs)
+        critic_x = self.critic.inputs(batch.obs, batch.prefs)
+        columns = (actor_x, critic_x, batch.actions, batch.probs_old, d, batch.returns)
+        actor_params = list(self.actor.parameters())
+        critic_params = list(self.critic.parameters())
+        actor_layers, critic_layers = mlp_layers(self.actor.body), mlp_layers(self.critic.body)
         stats = {"actor_objective": 0.0, "critic_loss": 0.0, "entropy": 0.0}
         count = 0
         for _ in range(hp.update_epochs):
             order = torch.randperm(size, generator=gen)
+            # One gather per column and epoch; each minibatch is then a slice (a view).
+            shuffled = [column[order] for column in columns]
             for start in range(0, size, minibatch):
-                idx = order[start : start + minibatch]
-                objective, entropy = actor_objective(
-                    self.actor,
-                    batch.obs[idx],
-                    batch.prefs[idx],
-                    batch.actions[idx],
-                    batch.probs_old[idx],
-                    d[idx],
-                    hp.clip_eps,
-                    hp.entropy_coef,
+                x_a, x_c, actions, probs_old, d_mb, returns = (c[start : start + minibatch] for c in shuffled)
+                # Forward and backward written out (no autograd graph); the gradients are autograd's.
+                logits, actor_in = mlp_forward(actor_layers, x_a, keep=train_actor)
+                objective, entropy, grad_logits = actor_objective_grad(
+                    logits, actions, probs_old, d_mb, hp.clip_eps, hp.entropy_coef
                 )
+                values, critic_in = mlp_forward(critic_layers, x_c, keep=True)
+                error = values - returns
+                critic_loss = hp.value_coef * (error * error).sum(-1).mean()
+                mlp_backward(critic_layers, critic_in, error.mul_(2.0 * hp.value_coef / error.shape[0]))
                 if train_actor:
-                    self.actor_opt.zero_grad(set_to_none=True)
-                    (-objective).backward()
-                    if hp.max_grad_norm > 0:
-                        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), hp.max_grad_norm)
-                    self.actor_opt.step()
-                critic_loss = (
-                    hp.value_coef
-                    * ((self.critic(batch.obs[idx], batch.prefs[idx]) - batch.returns[idx]) ** 2).sum(-1).mean()
-                )
-                self.critic_opt.zero_grad(set_to_none=True)
-                critic_loss.backward()
+                    mlp_backward(actor_layers, actor_in, grad_logits.neg_())
                 if hp.max_grad_norm > 0:
-                    torch.nn.utils.clip_grad_norm_(self.critic.parameters(), hp.max_grad_norm)
-                self.critic_opt.step()
-                stats["actor_objective"] += float(objective.detach())
-                stats["critic_loss"] += float(critic_loss.detach())
-                stats["entropy"] += float(entropy.detach())
+                    if train_actor:
+                        torch.nn.utils.clip_grad_norm_(actor_params, hp.max_grad_norm)
+                    torch.nn.utils.clip_grad_norm_(critic_params, hp.max_grad_norm)
+                if train_actor:
+                    adam_step(self.actor_opt)
+                adam_step(self.critic_opt)
+                stats["actor_objective"] += float(objective)
+                stats["critic_loss"] += float(critic_loss)
+                stats["entropy"] += float(entropy)
                 count += 1
         self.total_updates += 1
         stats = {k: v / count for k, v in stats.items()}
@@ -312,7 +350,16 @@ class Trainer:
         return stats
 
     def run_round(self, r: int) -> dict[str, Any]:
-        """Round r: one preference per env, E episodes each, updates every few steps; returns its record."""
+        """Round r: one preference per env, E episodes each, updates every few steps; returns its record.
+
+        The round runs with denormal floats flushed to zero (``pcrl.algos.optim.flush_denormals``),
+        the caller's setting restored after it.
+        """
+        with flush_denormals():
+            return self._run_round(r)
+
+    def _run_round(self, r: int) -> dict[str, Any]:
+        # The round itself (run_round's body).
         cfg, hp = self.config, self.hp
         self.actor.train()
         n, m = hp.num_envs, cfg.reward_dim
@@ -325,18 +372,21 @@ class Trainer:
         obs = torch.as_tensor(obs_np, dtype=torch.float32)
         start_obs = obs.clone()
         lam = lam_at(cfg, r, self.num_rounds)
-        episodes_done = torch.zeros(n, dtype=torch.int64)
-        return_sum = torch.zeros(n, m)
-        disc_return = torch.zeros(n, m)
-        discount = torch.ones(n)
+        # Episode bookkeeping in numpy (float32, the same element-wise ops as torch: the same bits, less overhead).
+        episodes_done = np.zeros(n, dtype=np.int64)
+        return_sum = np.zeros((n, m), dtype=np.float32)
+        disc_return = np.zeros((n, m), dtype=np.float32)
+        discount = np.ones(n, dtype=np.float32)
+        gamma = np.float32(hp.gamma)
         stats_sum: dict[str, float] = {}
         updates = 0
         augment = self.method.augments_reward
-        while bool((episodes_done < hp.episodes_per_preference).any()):
-            valid = episodes_done < hp.episodes_per_preference
+        actor_layers = mlp_layers(self.actor.body)
+        valid_np = episodes_done < hp.episodes_per_preference
+        while valid_np.any():
             # One batched forward pass chooses every env's action.
             with torch.no_grad():
-                logits = self.actor(obs, prefs)
+                logits, _ = mlp_forward(actor_layers, self.actor.inputs(obs, prefs))
                 probs_all = torch.softmax(logits, dim=-1)
                 actions = torch.multinomial(probs_all, 1, generator=gen).squeeze(-1)
                 probs = probs_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
@@ -347,35 +397,49 @@ class Trainer:
             final_obs = torch.as_tensor(final_observations(next_obs_np, infos, ended_np), dtype=torch.float32)
             # capql-style, eq. 20: alpha * H(pi(.|s, p)) joins every objective's reward.
             train_rewards = entropy_augmented_rewards(rewards, probs_all, cfg.entropy_alpha) if augment else rewards
-            terminated = torch.as_tensor(term_np)
-            ended = torch.as_tensor(ended_np)
-            self.buffer.add(obs, prefs, actions, probs, train_rewards, final_obs, terminated, ended, valid)
-            self.total_steps += int(valid.sum())
-            # Episode bookkeeping: discounted returns estimate v^{pi_p} (eq. 5).
-            disc_return += discount.unsqueeze(-1) * train_rewards
-            discount *= hp.gamma
-            finished = ended & valid
-            return_sum[finished] += disc_return[finished]
-            episodes_done[finished] += 1
-            disc_return[ended] = 0.0
-            discount[ended] = 1.0
+            self.buffer.add(
+                obs,
+                prefs,
+                actions,
+                probs,
+                train_rewards,
+                final_obs,
+                torch.as_tensor(term_np),
+                torch.as_tensor(ended_np),
+                torch.as_tensor(valid_np),
+            )
+            self.total_steps += int(valid_np.sum())
+            # Discounted returns estimate v^{pi_p} (eq. 5).
+            disc_return += discount[:, None] * train_rewards.numpy()
+            discount *= gamma
             obs = torch.as_tensor(next_obs_np, dtype=torch.float32)
-            start_obs[ended] = obs[ended]
-            round_over = not bool((episodes_done < hp.episodes_per_preference).any())
+            if ended_np.any():
+                finished = ended_np & valid_np
+                return_sum[finished] += disc_return[finished]
+                episodes_done[finished] += 1
+                disc_return[ended_np] = 0.0
+                discount[ended_np] = 1.0
+                index = torch.as_tensor(np.flatnonzero(ended_np))
+                start_obs[index] = obs[index]
+                valid_np = episodes_done < hp.episodes_per_preference
+            round_over = not valid_np.any()
             if self.buffer.size == self.steps_per_update or round_over:
-                values = self._group_values(prefs, start_obs, return_sum, episodes_done)
+                values = self._group_values(
+                    prefs, start_obs, torch.as_tensor(return_sum), torch.as_tensor(episodes_done)
+                )
                 stats = self._update(prefs_np, values, lam, gen, train_actor=r >= hp.critic_warmup_rounds)
                 for key, value in stats.items():
                     stats_sum[key] = stats_sum.get(key, 0.0) + value
                 updates += 1
-        mean_return = (return_sum / episodes_done.unsqueeze(-1)).mean(0)
+        done = torch.as_tensor(episodes_done)
+        mean_return = (torch.as_tensor(return_sum) / done.unsqueeze(-1)).mean(0)
         record: dict[str, Any] = {
             "round": r,
             "steps": self.total_steps,
             "updates": self.total_updates,
             "lam": lam,
             "train/mean_discounted_return": [float(x) for x in mean_return],
-            "train/episodes": int(episodes_done.sum()),
+            "train/episodes": int(done.sum()),
         }
         record.update({f"train/{k}": v / max(updates, 1) for k, v in stats_sum.items()})
         return record
@@ -407,6 +471,7 @@ __all__ = [
     "update_direction",
     "normalize_direction",
     "actor_objective",
+    "actor_objective_grad",
     "Trainer",
     "PPOTrainer",
     "load_agent",

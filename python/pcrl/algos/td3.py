@@ -57,6 +57,7 @@ import torch
 import pcrl_core
 from pcrl.agent import ContinuousAgent, obs_transform_for
 from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
+from pcrl.algos.optim import adam_step, flush_denormals
 from pcrl.algos.ppo import final_observations
 from pcrl.algos.sac import soft_actor_objective, soft_target_values
 from pcrl.config import RunConfig, TD3Config
@@ -349,13 +350,13 @@ class Trainer:
                 noise = torch.randn(actions.shape, generator=gen).mul_(hp.policy_noise)
                 noise = noise.clamp_(-hp.noise_clip, hp.noise_clip) * self.action_scale
                 next_actions = torch.maximum(
-                    torch.minimum(self.target_actor(next_obs, prefs) + noise, self.action_high), self.action_low
+                    torch.minimum(self.target_actor.act(next_obs, prefs) + noise, self.action_high), self.action_low
                 )
                 q_next = self.target_critic(next_obs, next_actions, prefs).amin(0)
             target = rewards + hp.gamma * (1.0 - terminated).unsqueeze(-1) * q_next
         # The twin critics' squared TD errors and their gradients in one hand-written pass.
         loss = self.critic.squared_error_backward(obs, actions, prefs, target)
-        self.critic_opt.step()
+        adam_step(self.critic_opt)
         return float(loss.detach())
 
     def _actor_update(
@@ -372,7 +373,9 @@ class Trainer:
         if self.soft:
             actions, log_prob = self.actor.sample(obs, prefs, gen)
         else:
-            actions, log_prob = self.actor(obs, prefs), None
+            # The deterministic actor's pass is written out (no autograd graph), kept for its backward.
+            actions, kept, squashed = self.actor.act_kept(obs, prefs)
+            log_prob = None
         q1, J = action_jacobian(self.critic, obs, actions.detach(), prefs)
         # The value of each group's preference from the start states (eq. 4), for the methods that read it.
         num_groups = group_prefs.shape[0]
@@ -402,11 +405,12 @@ class Trainer:
         # Ascent along d with d held fixed (eq. 25 with one step per batch); SAC adds its entropy term.
         if self.soft:
             loss = soft_actor_objective(actions, log_prob, d, cfg.entropy_alpha)
+            self.actor_opt.zero_grad(set_to_none=True)
+            loss.backward()
         else:
             loss = -(actions * d).sum() / batch
-        self.actor_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        self.actor_opt.step()
+            self.actor.backward_actions(kept, squashed, d * (-1.0 / batch))
+        adam_step(self.actor_opt)
         self.actor_updates += 1
         # Polyak averaging of the targets: one fused lerp over each parameter list.
         with torch.no_grad():
@@ -459,7 +463,16 @@ class Trainer:
             return torch.maximum(torch.minimum(self.actor(obs, prefs) + noise, self.action_high), self.action_low)
 
     def run_round(self, r: int) -> dict[str, Any]:
-        """Round r: fresh episodes for steps_per_round env steps, one update per env step; returns its record."""
+        """Round r: fresh episodes for steps_per_round env steps, one update per env step; returns its record.
+
+        The round runs with denormal floats flushed to zero (``pcrl.algos.optim.flush_denormals``),
+        the caller's setting restored after it.
+        """
+        with flush_denormals():
+            return self._run_round(r)
+
+    def _run_round(self, r: int) -> dict[str, Any]:
+        # The round itself (run_round's body).
         cfg, hp = self.config, self.hp
         n = hp.num_envs
         gen = torch.Generator().manual_seed(derive_seed(cfg.seed, r, 3))
