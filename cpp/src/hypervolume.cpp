@@ -615,9 +615,10 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
     std::copy(p, p + k, kept_begin);
   };
 #if defined(__SSE2__)
-  // The hot 5-D case on x86-64: the kept points' first four coordinates are also stored by
-  // column (coordinate c of the j-th kept point at columns[c * m + j]), so four kept points
-  // are checked with eight vector compares; newest kept points first, as above.
+  // The hot 4-D and 5-D cases on x86-64: the kept points' first four coordinates are also
+  // stored by column (coordinate c of the j-th kept point at columns[c * m + j]), so four
+  // kept points are checked with eight vector compares (six at K = 4, where the first three
+  // are compared); newest kept points first, as above.
   const int cap = m;
   const double* c0 = columns;
   double* const col = columns;
@@ -628,9 +629,12 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
     const double* c1 = c0 + cap;
     const double* c2 = c1 + cap;
     const double* c3 = c2 + cap;
+    // Coordinates 0 to K-2 are compared (the last one orders the points); at K = 4 the
+    // fourth column is not read.
     auto pair_covers = [&](int j) {
       const __m128d g01 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c0 + j), p0), _mm_cmpge_pd(_mm_loadu_pd(c1 + j), p1));
-      const __m128d g23 = _mm_and_pd(_mm_cmpge_pd(_mm_loadu_pd(c2 + j), p2), _mm_cmpge_pd(_mm_loadu_pd(c3 + j), p3));
+      __m128d g23 = _mm_cmpge_pd(_mm_loadu_pd(c2 + j), p2);
+      if (K == 5) g23 = _mm_and_pd(g23, _mm_cmpge_pd(_mm_loadu_pd(c3 + j), p3));
       return _mm_and_pd(g01, g23);
     };
     int j = n_kept;
@@ -640,7 +644,7 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
       dominated = _mm_movemask_pd(_mm_or_pd(pair_covers(j), pair_covers(j + 2))) != 0;
     }
     for (int r = j - 1; r >= 0 && !dominated; --r) {
-      dominated = (c0[r] >= p[0]) & (c1[r] >= p[1]) & (c2[r] >= p[2]) & (c3[r] >= p[3]);
+      dominated = (c0[r] >= p[0]) & (c1[r] >= p[1]) & (c2[r] >= p[2]) & (K == 4 || c3[r] >= p[3]);
     }
     if (dominated) return;
     for (int c = 0; c < 4; ++c) col[c * cap + n_kept] = p[c];
@@ -649,7 +653,7 @@ double* filter_sorted_impl(const double* in, int& m, int k_runtime, double* out,
     copy_point<K>(p, k, kept_begin);
   };
   auto visit = [&](const double* p) {
-    if (K == 5) {
+    if (K == 4 || K == 5) {
       visit_columns(p);
     } else {
       visit_rows(p);
@@ -802,16 +806,19 @@ int gather_limit_set(const TermInput& in, int i, const double* p, double* limit,
     const __m128d t = _mm_set1_pd(term);
     for (; j + 1 < m; j += 2) {
       const __m128d member = _mm_cmple_pd(_mm_loadu_pd(in.first + j), t);
-      const int bits = _mm_movemask_pd(member);
+      __m128d q[K], ge[K];
+      __m128d below = _mm_setzero_pd();
+      for (int c = 0; c < K; ++c) {
+        q[c] = _mm_loadu_pd(col + c * stride + j);
+        ge[c] = _mm_cmpge_pd(q[c], pc[c]);
+        below = _mm_or_pd(below, _mm_cmplt_pd(q[c], face_max[c]));
+      }
+      // A member below a face found so far (in its lane) is covered: it is not listed.
+      const int bits = _mm_movemask_pd(_mm_andnot_pd(below, member));
       members[n_members] = j;
       n_members += bits & 1;
       members[n_members] = j + 1;
       n_members += bits >> 1;
-      __m128d q[K], ge[K];
-      for (int c = 0; c < K; ++c) {
-        q[c] = _mm_loadu_pd(col + c * stride + j);
-        ge[c] = _mm_cmpge_pd(q[c], pc[c]);
-      }
       // A face of coordinate c: below p in c, at or above it in every other coordinate.
       for (int c = 0; c < K; ++c) {
         __m128d face = _mm_andnot_pd(ge[c], member);
