@@ -7,10 +7,19 @@ Measures env steps per second (medians of --repeats runs):
   - pcrl through gymnasium.make in a Python loop (one env);
   - MO-Gymnasium 1.3.2 in a Python loop, run by the reference interpreter ($PCRL_REF_PYTHON,
     default .venv-ref/bin/python: mujoco 2.3.3 wheel);
-  - EnvPool's Hopper-v4 (32 envs, 2 threads) with $PCRL_ENVPOOL_PYTHON (default
-    /work/venv-envpool/bin/python), beside pcrl's hopper with the same batch and threads;
+  - EnvPool's Hopper-v4 (32 envs, 1 and 2 threads) with $PCRL_ENVPOOL_PYTHON (default
+    /work/venv-envpool/bin/python), beside pcrl's hopper with the same batch and threads, one
+    repetition of each in turn;
   - the C++ benchmark (raw MuJoCo 2.2.2, pcrl in C++), when --bench-binary is given.
 Writes the figures as JSON to --out (atomically) and prints markdown tables.
+
+    python bench/mujoco_compare.py --batching [--repeats 7] [--scale 1]
+
+--batching runs only the one-thread batching table (issue 20 item 3): one env per step from
+Python (gymnasium.make's loop, and the native pcrl_core.Env without the Gymnasium wrappers)
+against a batch of N = 1 and 32 (pcrl.envs.make_vec, and the native VectorEnv's step alone),
+each repetition of each measurement interleaved round-robin so load drift hits all alike, and
+the Python cost per env step of each path over the native batch of 32.
 """
 
 from __future__ import annotations
@@ -62,13 +71,18 @@ env = envpool.make("Hopper-v4", env_type="gymnasium", num_envs=num_envs, num_thr
 env.reset()
 rng = np.random.default_rng(0)
 actions = rng.uniform(-1, 1, (batches, num_envs, 3)).astype(np.float32)
-rates = []
+for a in actions[:5]:
+    env.step(a)
+rates, cpus = [], []
 for r in range(repeats):
-    start = time.perf_counter()
+    cpu, start = time.process_time(), time.perf_counter()
     for a in actions:
         env.step(a)
-    rates.append(batches * num_envs / (time.perf_counter() - start))
-print(json.dumps({"rate": sorted(rates)[len(rates) // 2], "envpool": envpool.__version__}))
+    wall = time.perf_counter() - start
+    rates.append(batches * num_envs / wall)
+    cpus.append((time.process_time() - cpu) / wall)
+print(json.dumps({"rate": sorted(rates)[len(rates) // 2], "cpu": sorted(cpus)[len(cpus) // 2],
+                  "envpool": envpool.__version__}))
 """
 
 
@@ -81,6 +95,8 @@ def time_vector(env_id: str, num_envs: int, threads: int, steps: int, repeats: i
     batches = max(10, steps // num_envs)
     actions = [venv.action_space.sample() for _ in range(batches)]
     venv.reset(seed=0)
+    for a in actions[:5]:
+        venv.step(a)  # warm-up
     rates = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -88,6 +104,24 @@ def time_vector(env_id: str, num_envs: int, threads: int, steps: int, repeats: i
             venv.step(a)
         rates.append(batches * num_envs / (time.perf_counter() - start))
     return float(np.median(rates))
+
+
+def time_vector_cpu(env_id: str, num_envs: int, threads: int, steps: int) -> tuple[float, float]:
+    """One repetition of make_vec: (env steps per second, process CPU seconds per wall second)."""
+    import pcrl.envs
+
+    venv = pcrl.envs.make_vec(f"pcrl/{env_id}", num_envs=num_envs, seed=0, threads=threads)
+    venv.action_space.seed(0)
+    batches = max(10, steps // num_envs)
+    actions = [venv.action_space.sample() for _ in range(batches)]
+    venv.reset(seed=0)
+    for a in actions[:5]:
+        venv.step(a)  # warm-up
+    cpu, start = time.process_time(), time.perf_counter()
+    for a in actions:
+        venv.step(a)
+    wall = time.perf_counter() - start
+    return batches * num_envs / wall, (time.process_time() - cpu) / wall
 
 
 def time_gym_loop(env_id: str, steps: int, repeats: int) -> float:
@@ -111,6 +145,101 @@ def time_gym_loop(env_id: str, steps: int, repeats: int) -> float:
     return float(np.median(rates))
 
 
+def batching_rates(env_id: str, steps: int, repeats: int) -> dict:
+    """One thread: env steps per second of the per-env and batched paths, medians of round-robin repetitions."""
+    import gymnasium as gym
+
+    import pcrl.envs
+    import pcrl_core
+
+    single = gym.make(f"pcrl/{env_id}")
+    single.action_space.seed(0)
+    acts1 = [single.action_space.sample() for _ in range(steps)]
+    acts1_rows = [np.asarray([a]) for a in acts1]
+    n32 = 32
+    batches = max(10, steps // n32)
+    native = pcrl_core.make_env(env_id)
+    vec1 = pcrl.envs.make_vec(f"pcrl/{env_id}", num_envs=1, seed=0, threads=1)
+    vec32 = pcrl.envs.make_vec(f"pcrl/{env_id}", num_envs=n32, seed=0, threads=1)
+    core32 = pcrl_core.VectorEnv(env_id, n32, 0, threads=1)
+    vec32.action_space.seed(0)
+    acts32 = [vec32.action_space.sample() for _ in range(batches)]
+
+    def gym_loop():
+        single.reset(seed=0)
+        for a in acts1:
+            _, _, terminated, truncated, _ = single.step(a)
+            if terminated or truncated:
+                single.reset()
+        return steps
+
+    def native_loop():
+        native.seed(0)
+        native.reset()
+        for a in acts1:
+            _, _, terminated, truncated = native.step(a)
+            if terminated or truncated:
+                native.reset()
+        return steps
+
+    def make_vec_1():
+        vec1.reset(seed=0)
+        for a in acts1_rows:
+            vec1.step(a)
+        return steps
+
+    def make_vec_32():
+        vec32.reset(seed=0)
+        for a in acts32:
+            vec32.step(a)
+        return batches * n32
+
+    def native_vec_32():
+        core32.reset()
+        for a in acts32:
+            core32.step(a)
+        return batches * n32
+
+    cases = {
+        "gym.make loop": gym_loop,
+        "native Env loop": native_loop,
+        "make_vec N=1": make_vec_1,
+        "make_vec N=32": make_vec_32,
+        "native VectorEnv N=32": native_vec_32,
+    }
+    rates: dict[str, list[float]] = {k: [] for k in cases}
+    cpu_us: dict[str, list[float]] = {k: [] for k in cases}
+    for f in cases.values():
+        f()  # warm-up
+    for _ in range(repeats):
+        for name, f in cases.items():
+            cpu, start = time.process_time(), time.perf_counter()
+            n = f()
+            rates[name].append(n / (time.perf_counter() - start))
+            cpu_us[name].append((time.process_time() - cpu) / n * 1e6)
+    return {k: (float(np.median(rates[k])), float(np.median(cpu_us[k]))) for k in cases}
+
+
+def batching_table(args) -> int:
+    """Prints the one-thread batching table for every env."""
+    print(f"load average at start: {os.getloadavg()}")
+    names = None
+    for env_id in IDS:
+        steps = max(640, int(STEPS[env_id] * args.scale))
+        r = batching_rates(env_id, steps, args.repeats)
+        if names is None:
+            names = list(r)
+            print("\nEnv steps per second (wall), then CPU microseconds per env step (process CPU time):")
+            print("\n| env | " + " | ".join(names) + " | make_vec N=32 / gym.make loop |")
+            print("|---|" + "---|" * (len(names) + 1))
+        cells = " | ".join(f"{r[k][0]:.0f} / {r[k][1]:.1f} us" for k in names)
+        ratio = r["make_vec N=32"][0] / r["gym.make loop"][0]
+        cpu_ratio = r["gym.make loop"][1] / r["make_vec N=32"][1]
+        print(f"| {env_id} | {cells} | {ratio:.2f} (CPU per step: {cpu_ratio:.2f}) |", flush=True)
+    print(f"load average at end: {os.getloadavg()}")
+    return 0
+
+
 def run_json(python: str, snippet: str, args: list[str]) -> dict:
     """Runs a timing snippet in another interpreter and returns its JSON line."""
     proc = subprocess.run([python, "-c", snippet, *args], capture_output=True, text=True, timeout=600)
@@ -126,7 +255,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scale", type=float, default=1.0, help="multiplies the step counts")
     parser.add_argument("--bench-binary", default=None, help="path of the C++ mujoco_bench to run first")
     parser.add_argument("--out", default=None, help="write the figures as JSON here")
+    parser.add_argument("--batching", action="store_true", help="only the one-thread batching table")
+    parser.add_argument("--envpool-only", action="store_true", help="only the hopper comparison with EnvPool")
     args = parser.parse_args(argv)
+    if args.batching:
+        return batching_table(args)
     results: dict = {"load_average_start": os.getloadavg()}
 
     # The C++ side first: raw MuJoCo 2.2.2 and pcrl in C++.
@@ -138,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     ref_python = os.environ.get("PCRL_REF_PYTHON", str(REPO / ".venv-ref" / "bin" / "python"))
     envpool_python = os.environ.get("PCRL_ENVPOOL_PYTHON", "/work/venv-envpool/bin/python")
     rows = []
-    for env_id in IDS:
+    for env_id in [] if args.envpool_only else IDS:
         steps = max(200, int(STEPS[env_id] * args.scale))
         row = {"id": env_id}
         row["vector_1_thread"] = time_vector(env_id, args.num_envs, 1, steps, args.repeats)
@@ -153,15 +286,31 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(row), flush=True)
     results["python"] = rows
 
-    # EnvPool's hopper beside pcrl's with the same batch and threads.
+    # EnvPool's hopper beside pcrl's with the same batch and threads, one repetition of each in turn.
     batches = max(20, int(200 * args.scale))
-    try:
-        ep = run_json(envpool_python, ENVPOOL_SNIPPET, ["32", "2", str(batches), str(args.repeats)])
-        results["envpool_hopper_v4_32envs_2threads"] = ep["rate"]
-        results["envpool_version"] = ep["envpool"]
-    except (OSError, RuntimeError) as err:
-        results["envpool_error"] = f"EnvPool not available: {err}"
-    results["pcrl_hopper_32envs_2threads"] = time_vector("mo-hopper-v5", 32, 2, 32 * batches, args.repeats)
+    # CPU seconds per wall second are recorded too: on a loaded machine (Linux autogroup scheduling
+    # shares CPU between sessions, not threads) a second thread may get no extra CPU, and env steps
+    # per CPU second is the per-thread rate.
+    for threads in (1, 2):
+        ep_rates, ep_cpu, pc_rates, pc_cpu = [], [], [], []
+        for _ in range(args.repeats):
+            try:
+                ep = run_json(envpool_python, ENVPOOL_SNIPPET, ["32", str(threads), str(batches), "1"])
+                ep_rates.append(ep["rate"])
+                ep_cpu.append(ep["cpu"])
+                results["envpool_version"] = ep["envpool"]
+            except (OSError, RuntimeError) as err:
+                results["envpool_error"] = f"EnvPool not available: {err}"
+            rate, cpu = time_vector_cpu("mo-hopper-v5", 32, threads, 32 * batches)
+            pc_rates.append(rate)
+            pc_cpu.append(cpu)
+        if ep_rates:
+            results[f"envpool_hopper_v4_32envs_{threads}threads"] = float(np.median(ep_rates))
+            results[f"envpool_cpu_{threads}threads"] = float(np.median(ep_cpu))
+            results[f"envpool_per_cpu_s_{threads}threads"] = float(np.median(np.array(ep_rates) / np.array(ep_cpu)))
+        results[f"pcrl_hopper_32envs_{threads}threads"] = float(np.median(pc_rates))
+        results[f"pcrl_cpu_{threads}threads"] = float(np.median(pc_cpu))
+        results[f"pcrl_per_cpu_s_{threads}threads"] = float(np.median(np.array(pc_rates) / np.array(pc_cpu)))
     results["load_average_end"] = os.getloadavg()
 
     # Markdown summary.
@@ -175,15 +324,26 @@ def main(argv: list[str] | None = None) -> int:
             if mo
             else f"| {row['id']} | ... | {row.get('mo_gymnasium_error')} |"
         )
-    ep = results.get("envpool_hopper_v4_32envs_2threads")
-    print(
-        f"\nhopper, 32 envs, 2 threads: pcrl {results['pcrl_hopper_32envs_2threads']:.0f} steps/s, "
-        + (
-            f"EnvPool {results['envpool_version']} Hopper-v4 {ep:.0f} steps/s"
-            if ep
-            else results.get("envpool_error", "")
+    for threads in (1, 2):
+        ep = results.get(f"envpool_hopper_v4_32envs_{threads}threads")
+        pc = results[f"pcrl_hopper_32envs_{threads}threads"]
+        line = (
+            f"hopper, 32 envs, {threads} thread(s): pcrl {pc:.0f} steps/s "
+            f"(CPU/wall {results[f'pcrl_cpu_{threads}threads']:.2f}, "
+            f"{results[f'pcrl_per_cpu_s_{threads}threads']:.0f} steps per CPU second)"
         )
-    )
+        if ep:
+            line += (
+                f", EnvPool {results['envpool_version']} Hopper-v4 {ep:.0f} steps/s "
+                f"(CPU/wall {results[f'envpool_cpu_{threads}threads']:.2f}, "
+                f"{results[f'envpool_per_cpu_s_{threads}threads']:.0f} per CPU second); pcrl / EnvPool "
+                f"{pc / ep:.2f} in steps/s, "
+                f"{results[f'pcrl_per_cpu_s_{threads}threads'] / results[f'envpool_per_cpu_s_{threads}threads']:.2f}"
+                " per CPU second"
+            )
+        else:
+            line += ", " + results.get("envpool_error", "")
+        print(line)
     print(f"load average: start {results['load_average_start']}, end {results['load_average_end']}")
     if args.out:
         tmp = args.out + ".tmp"
