@@ -717,9 +717,9 @@ const double* sort_and_filter(int& m, int k, HvWorkspace& ws) {
 // point goes when some coordinate c is below a[c], or equal to it while the point is not
 // itself a face (a face equal to a[c] is the one defining it, or a copy, and stays). Faces
 // of different coordinates never cover each other, so what is left has the same HV. One pass
-// finds the faces, one compacts; the limit sets of the 5-D and 6-D recursion lose most of
-// their points here (d = 5, n = 2000: 570 -> about 150 on average), before the quadratic
-// filter. Returns the new count.
+// finds the faces, one compacts. The rule takes most points out of a limit set before the
+// quadratic filter: hv_top()'s 4-D sets at d = 5, n = 2000 go from 570 points to about 100
+// on average (gather_limit_set() applies it there). Returns the new count.
 template <int K>
 int drop_face_covered(double* x, int m, const double* p) {
   double a[K];
@@ -906,15 +906,16 @@ int gather_limit_set(const TermInput& in, int i, const double* p, double* limit,
 }
 
 // HV of a limit set: m k-dimensional points sorted by the last coordinate ascending, not yet
-// filtered, all inside the box [0, p]. The points a face of the box covers leave first (at
-// k = 4 and 5, see drop_face_covered()). The 2-D, 3-D and 4-D sweeps ignore dominated points
-// by themselves; higher dimensions are filtered first so the recursion sees a non-dominated
-// set, and so are large 4-D sets (measured: filtering pays off there, not for the small
-// inner 4-D sets). `faces_dropped` says the caller has already dropped the face-covered
-// points (gather_limit_set() does, in the same passes that build the set).
+// filtered, all inside the box [0, p]. At k = 5 the points a face of the box covers leave
+// first when there are more than 24 (see drop_face_covered(); measured on the bench fronts:
+// d = 7 3-4 % faster with it, d = 8 4-5 % slower when it also ran on the small sets deep in
+// the recursion; on the small inner 4-D sets of the 6-D and 7-D recursion it was slower than
+// leaving them to the sweep, d = 7 linear n = 500 by 4 %). The 2-D, 3-D and 4-D sweeps ignore dominated points by
+// themselves; higher dimensions are filtered first so the recursion sees a non-dominated set, and so are large 4-D sets
+// (measured: filtering pays off there, not for the small inner 4-D sets). `faces_dropped` says the caller has already
+// dropped the face-covered points (gather_limit_set() does, in the same passes that build the set).
 double hv_limited(double* x, int m, int k, const double* p, HvWorkspace& ws, bool faces_dropped = false) {
-  if (k == 4 && !faces_dropped) m = drop_face_covered<4>(x, m, p);
-  if (k == 5 && !faces_dropped) m = drop_face_covered<5>(x, m, p);
+  if (k == 5 && !faces_dropped && m > 24) m = drop_face_covered<5>(x, m, p);
   if ((k >= 5 && m > 2) || (k == 4 && m > 64)) {
     const double* kept =
         filter_sorted(x, m, k, ws.sorted[static_cast<std::size_t>(k)].data(), ws.keys.data(), ws.columns.data());
