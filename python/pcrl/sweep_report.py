@@ -474,6 +474,61 @@ def _bar_chart(
     return path
 
 
+def _front_chart(path: Path, env: str, variant: tuple, records: list[RunRecord], kind: str) -> Path:
+    # Two objectives: every finished run's reached values on the test grid, one colour per method, one marker
+    # per seed, joined in preference order, with the test preferences' rays (the Fig. 7d / 8d view).
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    members = [r for r in records if (r.task.env, r.k, r.variant) == (env, 2, variant) and kind in r.evals]
+    methods = list(dict.fromkeys(r.method for r in members))
+    seeds = sorted({r.seed for r in members})
+    markers = "osD^v<>pxh*"
+    colours = plt.get_cmap("tab10")
+    fig, ax = plt.subplots(figsize=(7.0, 5.6))
+    reach = 0.0
+    for r in members:
+        values = np.asarray(r.evals[kind]["values"], dtype=np.float64)
+        prefs = np.asarray(r.evals[kind]["prefs"], dtype=np.float64)
+        order = np.argsort(prefs[:, 1])
+        colour = colours(methods.index(r.method) % 10)
+        marker = markers[seeds.index(r.seed) % len(markers)]
+        label = r.method if r.seed == min(s.seed for s in members if s.method == r.method) else None
+        ax.plot(values[order, 0], values[order, 1], "-", color=colour, linewidth=0.6, alpha=0.6)
+        ax.scatter(
+            values[:, 0],
+            values[:, 1],
+            s=22,
+            marker=marker,
+            color=colour,
+            edgecolor="black",
+            linewidth=0.3,
+            label=label,
+            zorder=3,
+        )
+        reach = max(reach, float(np.nanmax(np.linalg.norm(values, axis=1))) if len(values) else 0.0)
+    if members:
+        # The rays of the first run's test preferences, as long as the farthest reached value.
+        prefs = np.asarray(members[0].evals[kind]["prefs"], dtype=np.float64)
+        for p in prefs:
+            u = p / max(np.linalg.norm(p), 1e-12)
+            ax.plot([0.0, reach * u[0]], [0.0, reach * u[1]], color="grey", linewidth=0.4, alpha=0.5, zorder=1)
+    names = get_profile(env).objectives
+    ax.set_xlabel(names[0] if len(names) > 0 else "objective 1")
+    ax.set_ylabel(names[1] if len(names) > 1 else "objective 2")
+    seed_text = ", ".join(f"{markers[i % len(markers)]}: seed {s}" for i, s in enumerate(seeds))
+    suffix = f", {_variant_text(variant)}" if variant else ""
+    ax.set_title(f"{env}{suffix}: reached values on the test grid ({kind} agents)\nmarkers {seed_text}", fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _file_part(text: str) -> str:
     # A variant as part of a file name.
     import re
@@ -615,6 +670,10 @@ def write_report(sweep_dir: str | os.PathLike) -> list[Path]:
                 )
                 written.append(_bar_chart(chart, env, k, variant, block, ceilings, config))
                 lines += [f"![{env} k={k} {kind}]({chart.name})", ""]
+                if k == 2:
+                    front = chart.with_name(chart.name.replace("bars-", "fronts-", 1))
+                    written.append(_front_chart(front, env, variant, records, kind))
+                    lines += [f"![{env} k={k} {kind} fronts]({front.name})", ""]
         if ceilings:
             leaves = ceilings["leaves"]
             lines += [

@@ -491,3 +491,16 @@ def test_studies_pcrl_cannot_run_say_what_they_need():
     result = _pcrl("reproduce", "table2", "--budget", "0.1")
     assert result.returncode == 2 and "morl-baselines" in result.stderr
     assert set(STUDIES) >= {"table1", "table11", "table2", "table6", "table7", "table9"}
+
+
+def test_two_objective_report_draws_every_runs_front(tmp_path):
+    # A tiny TD3 sweep on MO-Hopper-2obj: the report adds the fronts figure (Fig. 7d / 8d) beside the bars,
+    # and its markdown links it.
+    out = tmp_path / "sweep"
+    args = ["--total-steps", "400", "--start-steps", "200", "--steps-per-round", "200"]
+    args += ["--eval-episodes", "1", "--max-episode-steps", "50"]
+    result = _pcrl("sweep", "mo-hopper-2obj", "--method", "preco,ls", "--seed", "0", *args, "--out", str(out))
+    assert result.returncode == 0, result.stdout + result.stderr
+    front = out / "report" / "fronts-mo-hopper-2obj-2d.png"
+    assert front.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "(fronts-mo-hopper-2obj-2d.png)" in (out / "report" / "report.md").read_text()
