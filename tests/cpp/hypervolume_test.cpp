@@ -258,6 +258,72 @@ TEST_CASE("hypervolume: tied 6-D sets agree with grid-cell counting", "[hypervol
   }
 }
 
+// Points on the grid of step 1/g in (0, 1]^d where each coordinate is 1 (the top) with
+// probability `top`: their limit sets are full of points equal to the box corner in all
+// coordinates but one (faces), of ties at a face's height and of copies of faces.
+PointMatrix face_rich_points(std::mt19937_64& rng, int n, int d, int g, double top) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::uniform_int_distribution<int> level(1, g);
+  PointMatrix p(n, d);
+  for (int i = 0; i < n; ++i) {
+    for (int c = 0; c < d; ++c) p(i, c) = u(rng) < top ? 1.0 : static_cast<double>(level(rng)) / g;
+  }
+  return p;
+}
+
+TEST_CASE("hypervolume: face-rich limit sets agree with inclusion-exclusion and grid cells, d = 5..8",
+          "[hypervolume]") {
+  // The d >= 5 recursion drops the points of a limit set that a face of its box covers
+  // (a point equal to the corner in all coordinates but one) before filtering; on a grid,
+  // with many coordinates at the top, faces, points level with a face and copies of faces
+  // are common. Small sets are checked against inclusion-exclusion (d = 5..8), larger ones
+  // (past the 24-point threshold of the 5-D face pass and the 64-point 4-D filter) against
+  // grid-cell counting (d = 5..7); one and two threads must agree bit for bit.
+  for (int d = 5; d <= 8; ++d) {
+    for (unsigned seed = 0; seed < 24; ++seed) {
+      std::mt19937_64 rng(31000u + 100u * d + seed);
+      const int n = 2 + static_cast<int>(seed % 10);
+      const PointMatrix p = face_rich_points(rng, n, d, 4, 0.2 + 0.05 * (seed % 8));
+      INFO("inclusion-exclusion, d = " << d << ", seed = " << seed << ", n = " << n);
+      CHECK(rel(pcrl::hypervolume(p, VectorXd::Zero(d)), hv_inclusion_exclusion(p, VectorXd::Zero(d))) < 1e-12);
+    }
+  }
+  for (int d = 5; d <= 7; ++d) {
+    const int g = d == 7 ? 3 : 4;
+    for (unsigned seed = 0; seed < 10; ++seed) {
+      std::mt19937_64 rng(32000u + 100u * d + seed);
+      const int n = 30 + static_cast<int>((seed * 71) % 270);
+      const PointMatrix p = face_rich_points(rng, n, d, g, 0.15 + 0.05 * (seed % 5));
+      INFO("grid cells, d = " << d << ", seed = " << seed << ", n = " << n);
+      const double one = pcrl::hypervolume(p, VectorXd::Zero(d), 1);
+      CHECK(rel(one, hv_grid_cells(p, g)) < 1e-12);
+      CHECK(pcrl::hypervolume(p, VectorXd::Zero(d), 2) == one);
+    }
+  }
+}
+
+TEST_CASE("hypervolume: a dominated point that the input filter keeps on a tied coordinate sum", "[hypervolume]") {
+  // prepare()'s filter visits points sharing the last coordinate by decreasing sum of the
+  // others; q = p + one ulp in coordinate 0 has the same rounded sum, so p (the earlier row)
+  // is visited first and both are kept, and hv_top()'s alive test only looks at the tie
+  // block. The HV must still be that of the set without p.
+  const double up = std::nextafter(1.0, 2.0);
+  const PointMatrix with_p = rows({{1.0, 1.0, 1.0, 1.0, 0.5},
+                                   {up, 1.0, 1.0, 1.0, 0.5},
+                                   {0.5, 2.0, 0.7, 1.2, 0.9},
+                                   {1.5, 0.6, 1.8, 0.4, 0.3},
+                                   {0.9, 0.8, 0.6, 1.9, 0.2}});
+  REQUIRE(1.0 + 1.0 + 1.0 + 1.0 == up + 1.0 + 1.0 + 1.0);
+  const PointMatrix without_p = with_p.bottomRows(4);
+  const VectorXd ref = VectorXd::Zero(5);
+  const double expected = hv_inclusion_exclusion(without_p, ref);
+  for (int threads : {1, 2}) {
+    INFO("threads = " << threads);
+    CHECK(rel(pcrl::hypervolume(with_p, ref, threads), expected) < 1e-14);
+    CHECK(rel(pcrl::hypervolume(without_p, ref, threads), expected) < 1e-14);
+  }
+}
+
 TEST_CASE("hypervolume: HV(P) = HV(non_dominated(P)), order and duplicates do not matter", "[hypervolume]") {
   for (int d = 2; d <= 6; ++d) {
     for (unsigned seed = 0; seed < 10; ++seed) {
