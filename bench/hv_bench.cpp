@@ -1,6 +1,7 @@
 // Benchmark of pcrl's exact hypervolume on the standard test fronts.
 //
-// For d = 3..6 and n = 50, 100, 200, 500, 1000 it generates seeded fronts (linear: points
+// For d = 3..6 and n = 50, 100, 200, 500, 1000, and d = 8 at n = 50, 100, 200 (the exact
+// HV's cost grows fast with d), it generates seeded fronts (linear: points
 // on the simplex; spherical: points on the positive orthant of the unit sphere; random:
 // a random mutually non-dominated set), all as minimization fronts in [0, 1]^d with the
 // reference point 1.1 in every coordinate, and prints the median time per call of
@@ -9,6 +10,7 @@
 // kinds of fronts in one process.
 //
 // Usage: hv_bench [--quick] [--dims 6] [--fronts linear,spherical,random] [--n 50,100]
+// (--n applies to every d; without it d >= 7 runs n = 50, 100, 200)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -91,9 +93,11 @@ std::vector<std::string> split(const std::string& s) {
 
 int main(int argc, char** argv) {
   // Command line: which dimensions, fronts and sizes.
-  std::vector<int> dims = {3, 4, 5, 6};
+  std::vector<int> dims = {3, 4, 5, 6, 8};
   std::vector<std::string> fronts = {"linear", "spherical", "random"};
   std::vector<int> sizes = {50, 100, 200, 500, 1000};
+  const std::vector<int> high_d_sizes = {50, 100, 200};  // d >= 7 without --n
+  bool sizes_given = false;
   double budget = 0.5;  // seconds of timed calls per case and thread count, roughly
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
@@ -105,6 +109,7 @@ int main(int argc, char** argv) {
     } else if (arg == "--fronts" && a + 1 < argc) {
       fronts = split(argv[++a]);
     } else if (arg == "--n" && a + 1 < argc) {
+      sizes_given = true;
       sizes.clear();
       for (const auto& s : split(argv[++a])) sizes.push_back(std::atoi(s.c_str()));
     } else {
@@ -116,7 +121,7 @@ int main(int argc, char** argv) {
               "HV");
   for (const auto& kind : fronts) {
     for (const int d : dims) {
-      for (const int n : sizes) {
+      for (const int n : d >= 7 && !sizes_given ? high_d_sizes : sizes) {
         const pcrl::PointMatrix x = make_front(kind, n, d, 12345u + 17u * d + n);
         const pcrl::PointMatrix neg = -x;
         const Eigen::VectorXd ref = Eigen::VectorXd::Constant(d, -1.1);
