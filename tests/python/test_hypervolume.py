@@ -210,6 +210,35 @@ def test_agrees_with_moocore_and_pygmo(d):
             )
 
 
+def bench_front(kind, rng, n, d):
+    """The fronts of bench/hv_compare.py (maximization): linear, spherical or random."""
+    if kind == "linear":
+        x = rng.exponential(size=(n, d))
+        return x / x.sum(axis=1, keepdims=True)
+    if kind == "spherical":
+        x = np.abs(rng.normal(size=(n, d)))
+        return x / np.linalg.norm(x, axis=1, keepdims=True)
+    w = rng.random(d - 1) + 0.1
+    e = 0.3 + 2.7 * rng.random(d - 1)
+    y = rng.random((n, d - 1))
+    return np.column_stack([y, (w / w.sum() * y**e).sum(axis=1)])
+
+
+@pytest.mark.parametrize(("d", "n"), [(5, 400), (5, 1500), (6, 250)])
+@pytest.mark.parametrize("kind", ["linear", "spherical", "random"])
+def test_large_fronts_agree_with_moocore(kind, d, n):
+    # Sizes at which the d >= 5 recursion's face pass and the 4-D filter and sweep of large
+    # limit sets all run (the agreement test above stays below 60 points); one and two
+    # threads agree bit for bit.
+    seed = 7000 + 10 * d + n
+    p = bench_front(kind, np.random.default_rng(seed), n, d)
+    ref = np.full(d, -0.1)
+    got = pcrl_core.hypervolume(p, ref, threads=1)
+    expected = moocore_hv(p, ref)
+    assert got == pytest.approx(expected, rel=1e-9, abs=0), f"{kind} d={d} n={n} seed={seed}: {got} != {expected}"
+    assert pcrl_core.hypervolume(p, ref, threads=2) == got
+
+
 @pytest.mark.parametrize("d", [2, 3, 4, 5])
 def test_contributions_agree_with_moocore(d):
     for seed in range(5):
