@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import copy
 import os
 import statistics
 import time
@@ -241,7 +242,8 @@ def denormal_effect(run_dir: str, repeats: int, steps: int) -> None:
     for _ in range(repeats):
         for flush in (False, True):
             trainer = algo_module(config.algo).Trainer(config)
-            trainer.load_state_dict(state)
+            # A deep copy: the optimizers adopt the loaded state tensors and update them in place.
+            trainer.load_state_dict(copy.deepcopy(state))
             before = denormal_fraction(trainer)
             torch.set_flush_denormal(flush)
             try:
