@@ -12,17 +12,30 @@ per call and the ratio of the fastest other library's time to pcrl's (one and tw
 
 Usage:
     PYTHONPATH=build-hv:python python bench/hv_compare.py [--dims 6] [--n 50,100,200,500,1000]
-        [--fronts linear] [--budget 1.0] [--rounds 5] [--libs pcrl,moocore,pygmo,hvwfg] [--quick]
+        [--fronts linear] [--budget 1.0] [--rounds 5] [--libs pcrl,moocore,pygmo,hvwfg]
+        [--hbda PATH/nonincremental] [--clock wall|cpu] [--quick]
 
-``--quick`` checks agreement only (what CI runs): every front at d = 2..6 and n = 10, 60, one
-short timing round, the libraries that are installed; exit status 1 if any value disagrees.
+``--quick`` checks agreement only (what CI runs): every front at d = 2..6 and 8 and n = 10, 60,
+one short timing round, the libraries that are installed; exit status 1 if any value
+disagrees.
+
+``--hbda`` adds HBDA (Lacour, Klamroth and Fonseca's box decomposition, its ``nonincremental``
+program built from its public repository with ``-O3``): each round writes the front scaled
+into [0, 1]^d (reference 1.1 -> 1, so its HV times 1.1^d is compared) and runs it with ``-O
+-n R``; its time is its own report, user CPU time per run excluding its input sort, so under
+load it is not slowed the way the in-process wall-clock times are (a conservative comparison
+for pcrl); ``--clock cpu`` times the in-process calls by the process's CPU time instead, the
+like-for-like comparison on a loaded machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import statistics
+import subprocess
+import tempfile
 import time
 
 # One BLAS thread: idle BLAS workers spinning would steal the cores being timed.
@@ -51,6 +64,12 @@ def make_front(kind: str, n: int, d: int, seed: int) -> np.ndarray:
     y = rng.random((n, d - 1))
     last = 1.0 - (w / w.sum() * y**e).sum(axis=1)
     return np.ascontiguousarray(np.column_stack([y, last]))
+
+
+# The clock of the timed calls: wall time by default; --clock cpu sets the process's CPU time
+# (all its threads: the 2-thread column then sums both), which a loaded machine's waits for a
+# core do not inflate, as HBDA's own report is.
+CLOCK = time.perf_counter
 
 
 def as_is(x: np.ndarray, r: np.ndarray) -> tuple:
@@ -91,6 +110,46 @@ def libraries(names: list[str]) -> dict:
     return libs
 
 
+def hbda_library(path: str):
+    """(prepare, hv) for HBDA's nonincremental program; hv returns (value, seconds per run).
+
+    prepare writes the front, scaled by 1 / 1.1 into [0, 1]^d, to a temporary file; hv runs
+    the program with the all-ones reference (-O) and R runs (-n R, R from an environment
+    budget set by time_calls) and parses its HV and its per-run user CPU time.
+    """
+
+    def prepare(x: np.ndarray, r: np.ndarray) -> tuple:
+        if not np.allclose(r, 1.1):
+            raise ValueError(f"ref: expected 1.1 in every coordinate for --hbda, got {r}")
+        f = tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False)
+        np.savetxt(f, x / 1.1, fmt="%.17g")
+        f.close()
+        return (f.name, x.shape[1])
+
+    def hv(name: str, d: int, runs: int = 1) -> tuple[float, float]:
+        out = subprocess.run([path, "-O", "-n", str(runs), name], capture_output=True, text=True, check=True).stdout
+        value = float(re.search(r"Hypervolume: (\S+)", out).group(1)) * 1.1**d
+        match = re.search(r"average over \d+ runs: (\S+)\)", out)
+        seconds = float(match.group(1)) if match else float(re.search(r"Elapsed time: (\S+)", out).group(1))
+        return value, seconds
+
+    return prepare, hv
+
+
+def time_hbda(lib, x, ref, budget: float, rounds: int) -> tuple[float, float]:
+    """HBDA's value (full printed precision is 7 digits: checked to 1e-6) and median seconds
+    per run over `rounds` invocations of about budget / rounds each."""
+    prepare, hv = lib
+    args = prepare(x, ref)
+    try:
+        value, once = hv(*args, runs=1)
+        runs = int(min(200, max(1, budget / rounds / max(once, 1e-6))))
+        times = [hv(*args, runs=runs)[1] for _ in range(rounds)]
+    finally:
+        os.unlink(args[0])
+    return value, statistics.median(times)
+
+
 def time_calls(libs: dict, x, ref, budget: float, rounds: int) -> tuple[dict, dict]:
     """Values and median seconds per call of every library on one case.
 
@@ -116,9 +175,9 @@ def time_calls(libs: dict, x, ref, budget: float, rounds: int) -> tuple[dict, di
     for _ in range(rounds):
         for k, (_, fn) in libs.items():
             args = prepared[k]
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             fn(*args)
-            once = time.perf_counter() - t0
+            once = CLOCK() - t0
             reps = int(min(50, max(0, share / max(once, 1e-9) - 1)))
             warm_end = time.perf_counter() + min(0.05, share / 5)
             n_warm = 0
@@ -127,9 +186,9 @@ def time_calls(libs: dict, x, ref, budget: float, rounds: int) -> tuple[dict, di
                 n_warm += 1
             samples = [once]
             for _ in range(reps):
-                t0 = time.perf_counter()
+                t0 = CLOCK()
                 fn(*args)
-                samples.append(time.perf_counter() - t0)
+                samples.append(CLOCK() - t0)
             per_round[k].append(statistics.median(samples))
     times = {k: statistics.median(v) for k, v in per_round.items()}
     return values, times
@@ -143,15 +202,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget", type=float, default=1.0, help="seconds per library and case")
     parser.add_argument("--rounds", type=int, default=5, help="timing rounds per case")
     parser.add_argument("--libs", default="pcrl,moocore,pygmo,hvwfg")
+    parser.add_argument("--hbda", default="", help="path of HBDA's nonincremental program (optional)")
+    parser.add_argument("--clock", choices=["wall", "cpu"], default="wall", help="what the timed calls measure")
     parser.add_argument(
         "--quick", action="store_true", help="agreement only: d = 2..6, n = 10, 60, every front, a token timing budget"
     )
     args = parser.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     if args.quick:
-        args.dims, args.n, args.fronts = "2,3,4,5,6", "10,60", "linear,spherical,random"
+        args.dims, args.n, args.fronts = "2,3,4,5,6,8", "10,60", "linear,spherical,random"
         args.budget, args.rounds = 0.01, 1
     libs = libraries(args.libs.split(","))
     names = list(libs)
+    hbda = hbda_library(args.hbda) if args.hbda else None
+    if hbda:
+        names.append("hbda")
     others = [k for k in names if not k.startswith("pcrl")]
     header = f"{'front':9} {'d':>2} {'n':>5} " + " ".join(f"{k + ' ms':>12}" for k in names)
     header += f" {'best other':>10} {'x (1 thr)':>9} {'x (2 thr)':>9}"
@@ -163,10 +229,14 @@ def main(argv: list[str] | None = None) -> int:
                 x = make_front(kind, n, d, seed=1000 * d + n)
                 ref = np.full(d, 1.1)
                 values, times = time_calls(libs, x, ref, args.budget, max(1, args.rounds))
+                if hbda:
+                    values["hbda"], times["hbda"] = time_hbda(hbda, x, ref, args.budget, max(1, args.rounds))
                 base = values[names[0]]
                 for k in names:
                     compared += 1
-                    if abs(values[k] - base) > 1e-9 * abs(base):
+                    # HBDA prints its HV with 7 significant digits.
+                    tol = 1e-6 if k == "hbda" else 1e-9
+                    if abs(values[k] - base) > tol * abs(base):
                         print(f"DISAGREE {kind} d={d} n={n}: {k}={values[k]!r} vs {names[0]}={base!r}")
                         bad += 1
                 row = f"{kind:9} {d:>2} {n:>5} " + " ".join(f"{times[k] * 1e3:12.3f}" for k in names)
