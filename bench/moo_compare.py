@@ -12,8 +12,9 @@ numpy point ||d_np - d||^2 <= ||d_np||^2 - ||d||^2 must hold, and pcrl's norm mu
 --torch runs only the float32 comparison at large B (issue 20 item 4): pcrl's mgda_direction and
 preco_direction on a float32 J (m, B = 1e6) against a plain torch ``G = J @ J.T`` plus ``d = w @ J``
 (float32 GEMM/GEMV), each thread count in its own process (OMP_NUM_THREADS sets both pcrl's and
-torch's threads), the two interleaved call by call; and the error of G and d of both against a
-long-double reference.
+torch's threads), the two interleaved call by call, in wall time and in process CPU time (on a
+loaded machine the CPU time is the steadier figure; with 2 threads it adds both threads' time); and
+the error of G and d of both against a long-double reference.
 """
 
 from __future__ import annotations
@@ -179,16 +180,18 @@ def rel_err(x, ref):
 
 
 def interleaved(fns, repeats):
-    """Median seconds per call of each function, called round-robin (one warm-up call each)."""
+    """Median wall and process-CPU seconds per call of each function, called round-robin (one warm-up call each)."""
     for f in fns:
         f()
-    times = [[] for _ in fns]
+    wall = [[] for _ in fns]
+    cpu = [[] for _ in fns]
     for _ in range(repeats):
         for k, f in enumerate(fns):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             f()
-            times[k].append(time.perf_counter() - t0)
-    return [statistics.median(t) for t in times]
+            wall[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    return [statistics.median(t) for t in wall], [statistics.median(t) for t in cpu]
 
 
 def torch_worker(repeats):
@@ -213,7 +216,7 @@ def torch_worker(repeats):
         f_preco = lambda: pc.preco_direction(J, p, 1.0, v)
         f_gram = lambda: pc.gram(J)
         f_tgram = lambda: Jt @ Jt.T
-        t = interleaved([f_mgda, f_preco, torch_direction, f_gram, f_tgram], repeats)
+        t, tc = interleaved([f_mgda, f_preco, torch_direction, f_gram, f_tgram], repeats)
         # Errors against long double: G, and d = J^T c with the same c on both sides.
         G_ref, d_ref = reference(J, c)
         G_t, d_t = torch_direction()
@@ -226,6 +229,8 @@ def torch_worker(repeats):
             "torch_ms": t[2] * 1e3,
             "gram_ms": t[3] * 1e3,
             "torch_gram_ms": t[4] * 1e3,
+            "mgda_cpu_ms": tc[0] * 1e3,
+            "torch_cpu_ms": tc[2] * 1e3,
             "G_err_pcrl": rel_err(pc.gram(J), G_ref),
             "G_err_torch": rel_err(G_t.double().numpy(), G_ref),
             "d_err_pcrl": rel_err(pc.mgda_direction(J), d_ref),
@@ -241,7 +246,7 @@ def torch_float32(repeats):
     print(
         f"{'thr':>3s} {'m':>2s} {'B':>8s}  {'mgda_ms':>8s} {'preco_ms':>8s} {'torch_ms':>8s} {'torch/mgda':>10s}  "
         f"{'gram_ms':>8s} {'tgram_ms':>8s}  {'G_err pcrl':>10s} {'G_err torch':>11s}  {'d_err pcrl':>10s} "
-        f"{'d_err torch':>11s}"
+        f"{'d_err torch':>11s}  {'mgda_cpu':>8s} {'torch_cpu':>9s} {'cpu ratio':>9s}"
     )
     for threads in (1, 2):
         env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
@@ -253,7 +258,8 @@ def torch_float32(repeats):
                 f"{r['threads']:3d} {r['m']:2d} {r['B']:8d}  {r['mgda_ms']:8.3f} {r['preco_ms']:8.3f} "
                 f"{r['torch_ms']:8.3f} {r['torch_ms'] / r['mgda_ms']:10.2f}  {r['gram_ms']:8.3f} "
                 f"{r['torch_gram_ms']:8.3f}  {r['G_err_pcrl']:10.1e} {r['G_err_torch']:11.1e}  "
-                f"{r['d_err_pcrl']:10.1e} {r['d_err_torch']:11.1e}",
+                f"{r['d_err_pcrl']:10.1e} {r['d_err_torch']:11.1e}  {r['mgda_cpu_ms']:8.3f} {r['torch_cpu_ms']:9.3f} "
+                f"{r['torch_cpu_ms'] / r['mgda_cpu_ms']:9.2f}",
                 flush=True,
             )
     print(f"# load average {os.getloadavg()}")
