@@ -4,12 +4,17 @@
 
 #include <catch2/catch.hpp>
 
+#include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <memory>
+#include <new>
 #include <random>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "pcrl/env/fruit_tree.hpp"
 
@@ -21,6 +26,23 @@ using pcrl::env::EnvSpec;
 using pcrl::env::make_env;
 using pcrl::env::StepResult;
 using pcrl::env::VectorEnv;
+
+// Every C++ heap allocation of this test program is counted (replacing the global operator new;
+// new[], nothrow and the deletes fall back to these), so a test can assert that a step allocates
+// nothing.
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+
+void operator delete(void* p) noexcept { std::free(p); }
+
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -307,4 +329,48 @@ TEST_CASE("vector env float32 actions take each env's float32 step", "[vector_en
     }
   }
 #endif
+}
+
+TEST_CASE("vector env: a step allocates nothing, with autoresets, on 1 and 2 threads", "[vector_env]") {
+  // Fruit-Tree (every env resets every 6 steps) and, where built, the MuJoCo envs (hopper
+  // resets often under these actions); after a warm-up the step path must not touch the heap.
+  // The counter itself sees an allocation.
+  const long start = g_allocations.load();
+  auto probe = std::make_unique<std::vector<double>>(1000);
+  REQUIRE(g_allocations.load() > start);
+  std::vector<std::string> ids = {"fruit-tree-v0"};
+#ifdef PCRL_WITH_MUJOCO
+  ids.insert(ids.end(), {"mo-reacher-v5", "mo-hopper-v5", "mo-ant-v5"});
+#endif
+  for (const std::string& id : ids) {
+    for (int threads : {1, 2}) {
+      CAPTURE(id, threads);
+      VectorEnv v(id, 32, 0, {}, threads);
+      const EnvSpec& s = v.spec();
+      BatchMatrixXd actions(32, s.action_dim);
+      std::mt19937_64 rng(5);
+      auto draw = [&] {
+        for (Eigen::Index k = 0; k < actions.size(); ++k) {
+          actions.data()[k] = s.action_kind == pcrl::env::ActionKind::Discrete
+                                  ? static_cast<double>(rng() % static_cast<std::uint64_t>(s.num_actions))
+                                  : std::uniform_real_distribution<double>(-1.0, 1.0)(rng);
+        }
+      };
+      for (int t = 0; t < 20; ++t) {
+        draw();
+        v.step(actions);
+      }
+      long resets = 0;
+      long allocations = 0;
+      for (int t = 0; t < 200; ++t) {
+        draw();
+        const long before = g_allocations.load(std::memory_order_relaxed);
+        v.step(actions);
+        allocations += g_allocations.load(std::memory_order_relaxed) - before;
+        resets += v.done().count();
+      }
+      CHECK(allocations == 0);
+      CHECK(resets > 0);
+    }
+  }
 }
