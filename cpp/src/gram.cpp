@@ -233,6 +233,7 @@ PCRL_AVX512 void gram_blocks_avx512(const T* J, Eigen::Index stride, Eigen::Inde
 // The AVX-512 Gram pass for 2 <= m <= kRegisterMaxM; returns false for other m.
 template <typename T>
 PCRL_AVX512 bool gram_avx512(const T* J, Eigen::Index s, Eigen::Index m, Eigen::Index b, Eigen::Index e, double* acc) {
+  if (m > kRegisterMaxM) return false;
   switch (m) {
     case 2: gram_blocks_avx512<2, T>(J, s, b, e, acc); return true;
     case 3: gram_blocks_avx512<3, T>(J, s, b, e, acc); return true;
