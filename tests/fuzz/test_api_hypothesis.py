@@ -122,6 +122,9 @@ def test_min_norm_on_gram_matrices(case):
 )
 # Found by this test: p = (1, 1e-308) gives c near 9e307 (finite); J^T c is then near the float64 limit.
 @example("preco", (np.array([[2.0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]), np.array([1.0, 1.11253693e-308]), np.ones(2)), False)
+# Found by this test: 3 * -6e307 in J^T c lies beyond float64's range (d is -inf, c finite).
+@example("preco", (np.full((2, 5), 3.0), np.array([0.0, 1.0]), np.full(2, 5.99231045e307)), False)
+@example("preco", (np.zeros((3, 5)), np.array([1.0, 0.0, 0.0]), np.full(3, 8.98846567e307)), False)
 def test_every_direction_returns_or_rejects(method, case, as_float32):
     """direction(method, J, p, v): d = J^T c with finite c, or a ValueError for bad input."""
     J, p, v = case
@@ -138,20 +141,22 @@ def test_every_direction_returns_or_rejects(method, case, as_float32):
         return
     c = np.asarray(c)
     assert np.isfinite(c).all()
-    # c can be near the float64 limit (PreCo's Psi term scales like 1 / p_i for a p_i near 1e-308).
+    # c can be near the float64 limit (PreCo's Psi term scales like 1 / p_i for a p_i near 1e-308); J^T c is a
+    # sum of m products whose rounding error scales with |J|^T |c| (cancellation can leave an entry far below
+    # that bound, and then any order of summation is as right as another).
     with np.errstate(over="ignore", invalid="ignore"):
         expect = J.astype(np.float64).T @ c
+        scale = np.abs(J.astype(np.float64)).T @ np.abs(c)
+        eps = np.finfo(np.float32 if as_float32 else np.float64).eps
+        atol = 1e-4 * (1 + np.abs(c).sum()) + 8 * (J.shape[0] + 1) * eps * scale
+    # Entries whose terms reach float64's range can overflow to +-inf in any summation order: not compared.
+    ok = np.isfinite(expect) & np.isfinite(atol) & (scale < 1e307)
     if as_float32:
         # A float32 d rounds J^T c to float32: beyond its range that is +-inf (documented).
         with np.errstate(over="ignore"):
             expect = expect.astype(np.float32).astype(np.float64)
-    # J^T c is a sum of m products: its rounding error scales with |J|^T |c| (cancellation can leave an
-    # entry far below that bound, and then any order of summation is as right as another).
-    with np.errstate(over="ignore", invalid="ignore"):
-        scale = np.abs(J.astype(np.float64)).T @ np.abs(c)
-    eps = np.finfo(np.float32 if as_float32 else np.float64).eps
-    atol = 1e-4 * (1 + np.abs(c).sum()) + 8 * (J.shape[0] + 1) * eps * scale
-    assert np.allclose(np.asarray(d, dtype=np.float64), expect, rtol=1e-4, atol=atol)
+    d = np.asarray(d, dtype=np.float64)
+    assert np.allclose(d[ok], expect[ok], rtol=1e-4, atol=atol[ok])
 
 
 @given(
