@@ -766,6 +766,64 @@ struct TermInput {
   int m = 0;
 };
 
+// The candidates gather_limit_set() walks: positions [begin, end) of a by-column set
+// (coordinate c of position t at col[c * stride + t]) with each one's first term, and the
+// row of each position (null: the position is the row).
+struct Candidates {
+  const double* col = nullptr;
+  const double* first = nullptr;
+  const int* row = nullptr;
+  std::size_t stride = 0;
+  int begin = 0;
+  int end = 0;
+};
+
+// The candidates of one worker's run of terms, walked from the highest term down: the points
+// above the current term that belong to its set or did to a higher one's, by column. Going
+// down one term adds at most one point (the one just above it); a point whose first term is
+// above the current one has left for good, so it is skipped by the walk and compacted away
+// once such points are the majority.
+struct MemberList {
+  MemberList(int m, int k)
+      : cap(static_cast<std::size_t>(m) + 1), col(static_cast<std::size_t>(k) * cap), first(cap), row(cap) {}
+  // Appends point j of `in` (k coordinates).
+  void push(const TermInput& in, int j, int k) {
+    for (int c = 0; c < k; ++c) col[static_cast<std::size_t>(c) * cap + size] = in.col[c * in.stride + j];
+    first[size] = in.first[j];
+    row[size] = j;
+    ++size;
+  }
+  // Keeps the points whose first term is at most i, in order.
+  void compact(int i, int k) {
+    std::size_t w = 0;
+    for (std::size_t t = 0; t < size; ++t) {
+      if (first[t] > i) continue;
+      for (int c = 0; c < k; ++c)
+        col[static_cast<std::size_t>(c) * cap + w] = col[static_cast<std::size_t>(c) * cap + t];
+      first[w] = first[t];
+      row[w] = row[t];
+      ++w;
+    }
+    size = w;
+  }
+  // The list as gather_limit_set() walks it.
+  Candidates view() const {
+    Candidates v;
+    v.col = col.data();
+    v.first = first.data();
+    v.row = row.data();
+    v.stride = cap;
+    v.begin = 0;
+    v.end = static_cast<int>(size);
+    return v;
+  }
+  std::size_t cap;
+  std::vector<double> col;
+  std::vector<double> first;
+  std::vector<int> row;
+  std::size_t size = 0;
+};
+
 // Scratch of one worker for gather_limit_set(): the member list, the kept points placed by
 // rank, and a bitmap of the ranks taken (all zero between calls).
 struct GatherScratch {
@@ -786,16 +844,19 @@ struct GatherScratch {
 // members and places the kept ones by rank; a walk over the bitmap of taken ranks writes
 // them to `limit` (K doubles a point) in rank order. Returns the set's size.
 template <int K>
-int gather_limit_set(const TermInput& in, int i, const double* p, double* limit, GatherScratch& scratch) {
-  const double* col = in.col;
-  const std::size_t stride = in.stride;
-  const int m = in.m;
+int gather_limit_set(const TermInput& in, const Candidates& cand, int i, const double* p, double* limit,
+                     GatherScratch& scratch, int* valid) {
+  const double* col = cand.col;
+  const double* first = cand.first;
+  const std::size_t stride = cand.stride;
+  const int m = cand.end;
   const double term = static_cast<double>(i);
   int* members = scratch.members.data();
   double a[K];
   for (int c = 0; c < K; ++c) a[c] = 0.0;
   int n_members = 0;
-  int j = i + 1;
+  int n_valid = 0;
+  int j = cand.begin;
 #if defined(__SSE2__)
   {
     __m128d pc[K], face_max[K];
@@ -805,7 +866,7 @@ int gather_limit_set(const TermInput& in, int i, const double* p, double* limit,
     }
     const __m128d t = _mm_set1_pd(term);
     for (; j + 1 < m; j += 2) {
-      const __m128d member = _mm_cmple_pd(_mm_loadu_pd(in.first + j), t);
+      const __m128d member = _mm_cmple_pd(_mm_loadu_pd(first + j), t);
       __m128d q[K], ge[K];
       __m128d below = _mm_setzero_pd();
       for (int c = 0; c < K; ++c) {
@@ -814,6 +875,8 @@ int gather_limit_set(const TermInput& in, int i, const double* p, double* limit,
         below = _mm_or_pd(below, _mm_cmplt_pd(q[c], face_max[c]));
       }
       // A member below a face found so far (in its lane) is covered: it is not listed.
+      const int all_bits = _mm_movemask_pd(member);
+      n_valid += (all_bits & 1) + (all_bits >> 1);
       const int bits = _mm_movemask_pd(_mm_andnot_pd(below, member));
       members[n_members] = j;
       n_members += bits & 1;
@@ -837,9 +900,10 @@ int gather_limit_set(const TermInput& in, int i, const double* p, double* limit,
 #endif
   // The rest (all of it without SSE2), one point at a time.
   for (; j < m; ++j) {
-    const bool member = in.first[j] <= term;
+    const bool member = first[j] <= term;
     members[n_members] = j;
     n_members += member;
+    n_valid += member;
     int n_ge = 0;
     for (int c = 0; c < K; ++c) n_ge += col[c * stride + j] >= p[c];
     if (member & (n_ge == K - 1)) {
@@ -853,8 +917,9 @@ int gather_limit_set(const TermInput& in, int i, const double* p, double* limit,
   // goes to its rank's slot. On x86-64 the coordinates go in SSE2 pairs.
   double* by_rank = scratch.by_rank.data();
   std::uint64_t* taken = scratch.taken.data();
+  *valid = n_valid;
   for (int u = 0; u < n_members; ++u) {
-    const int row = members[u];
+    const int row = cand.row != nullptr ? cand.row[members[u]] : members[u];
     const double* q = in.rows + row * in.row_stride;
     double* l = by_rank + in.rank[row] * K;
     int n_eq = 0;
@@ -886,7 +951,7 @@ int gather_limit_set(const TermInput& in, int i, const double* p, double* limit,
   }
   // The kept points in rank order; the bitmap is cleared on the way.
   int w = 0;
-  const int words = m / 64 + 1;
+  const int words = in.m / 64 + 1;
   for (int word = 0; word < words; ++word) {
     std::uint64_t bits = taken[word];
     taken[word] = 0;
@@ -1202,36 +1267,63 @@ double hv_top(const double* x, int m, int d, int nthreads) {
   input.rank = rank.data();
   input.stride = stride;
   input.m = m;
-  // The terms: a covered point (not alive) has none. Each worker makes its workspace once.
-  TaskQueue queue(m, 1);
+  // The terms: a covered point (not alive) has none. Each worker makes its workspace once
+  // and takes runs of consecutive terms, walked from the top down so that its candidate list
+  // is kept up to date instead of rebuilt (one run for one thread; for more, runs of an
+  // eighth of each thread's share). A term's set does not depend on the run it falls in.
+  // The list pays off on large sets (d = 5 random n = 4000: 23 % faster); below about a
+  // thousand points the walk over all points above the term measured faster (n = 100-500: 4-8 %).
+  const bool use_list = (kk == 4 || kk == 5) && m > 1000;
+  const int run = nthreads == 1 ? m : std::max(16, m / (8 * nthreads));
+  TaskQueue queue(m, run);
   parallel_run(nthreads, [&](int) {
     HvWorkspace ws(m, d);
     GatherScratch scratch(m, kk);
+    MemberList list(use_list ? m : 0, kk);
     double* limit = ws.raw[static_cast<std::size_t>(kk)].data();
     std::int64_t begin = 0, end = 0;
     while (queue.next(begin, end)) {
-      const int i = static_cast<int>(begin);
-      if (!alive[static_cast<std::size_t>(i)]) continue;
-      const double* p = x + i * d;
-      int nl = 0;
-      bool faces_dropped = false;
-      if (kk == 4) {
-        nl = gather_limit_set<4>(input, i, p, limit, scratch);
-        faces_dropped = true;
-      } else if (kk == 5) {
-        nl = gather_limit_set<5>(input, i, p, limit, scratch);
-        faces_dropped = true;
-      } else {
-        for (const int j : order) {
-          if (j <= i || death[static_cast<std::size_t>(j)] > i) continue;
-          const double* q = x + j * d;
-          double* l = limit + nl * kk;
-          for (int c = 0; c < kk; ++c) l[c] = std::min(q[c], p[c]);
-          ++nl;
+      const int top = static_cast<int>(end) - 1;
+      if (use_list) {
+        list.size = 0;
+        for (int j = top + 1; j < m; ++j) {
+          if (first[static_cast<std::size_t>(j)] <= top) list.push(input, j, kk);
         }
       }
-      const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, p, ws, faces_dropped) : 0.0);
-      terms[static_cast<std::size_t>(i)] = p[d - 1] * excl;
+      for (int i = top; i >= begin; --i) {
+        if (use_list && i < top && first[static_cast<std::size_t>(i) + 1] <= i) list.push(input, i + 1, kk);
+        if (!alive[static_cast<std::size_t>(i)]) continue;
+        const double* p = x + i * d;
+        int nl = 0;
+        bool faces_dropped = false;
+        int valid = 0;
+        // The candidates: the list, or every point above the term.
+        Candidates above;
+        above.col = input.col;
+        above.first = input.first;
+        above.stride = input.stride;
+        above.begin = i + 1;
+        above.end = m;
+        const Candidates cand = use_list ? list.view() : above;
+        if (kk == 4) {
+          nl = gather_limit_set<4>(input, cand, i, p, limit, scratch, &valid);
+          faces_dropped = true;
+        } else if (kk == 5) {
+          nl = gather_limit_set<5>(input, cand, i, p, limit, scratch, &valid);
+          faces_dropped = true;
+        } else {
+          for (const int j : order) {
+            if (j <= i || death[static_cast<std::size_t>(j)] > i) continue;
+            const double* q = x + j * d;
+            double* l = limit + nl * kk;
+            for (int c = 0; c < kk; ++c) l[c] = std::min(q[c], p[c]);
+            ++nl;
+          }
+        }
+        if (use_list && list.size > 2 * static_cast<std::size_t>(valid) + 64) list.compact(i, kk);
+        const double excl = box_volume(p, kk) - (nl > 0 ? hv_limited(limit, nl, kk, p, ws, faces_dropped) : 0.0);
+        terms[static_cast<std::size_t>(i)] = p[d - 1] * excl;
+      }
     }
   });
   double volume = 0.0;

@@ -302,6 +302,43 @@ TEST_CASE("hypervolume: face-rich limit sets agree with inclusion-exclusion and 
   }
 }
 
+TEST_CASE("hypervolume: over a thousand 5-D points (the candidate-list path) agree with grid-cell counting",
+          "[hypervolume]") {
+  // Above 1000 points after the input filter, hv_top() keeps each run of terms' candidates in
+  // a list updated term by term (and compacted) instead of walking every point above; the
+  // points of {1..8}^5 / 8 whose coordinates sum to 22 / 8 are mutually non-dominated, so a
+  // random 1100 to 1500 of them keep the set that large. One and two threads (runs of
+  // different lengths) must agree bit for bit.
+  const int g = 8;
+  const int d = 5;
+  std::vector<std::vector<int>> layer;
+  std::vector<int> v(d, 1);
+  for (int code = 0; code < 32768; ++code) {
+    int rest = code, sum = 0;
+    for (int c = 0; c < d; ++c) {
+      v[static_cast<std::size_t>(c)] = rest % g + 1;
+      sum += v[static_cast<std::size_t>(c)];
+      rest /= g;
+    }
+    if (sum == 22) layer.push_back(v);
+  }
+  REQUIRE(layer.size() > 1500);
+  for (unsigned seed = 0; seed < 3; ++seed) {
+    std::mt19937_64 rng(33000u + seed);
+    std::shuffle(layer.begin(), layer.end(), rng);
+    const int n = 1100 + 200 * static_cast<int>(seed);
+    PointMatrix p(n, d);
+    for (int i = 0; i < n; ++i) {
+      for (int c = 0; c < d; ++c)
+        p(i, c) = static_cast<double>(layer[static_cast<std::size_t>(i)][static_cast<std::size_t>(c)]) / g;
+    }
+    INFO("seed = " << seed << ", n = " << n);
+    const double one = pcrl::hypervolume(p, VectorXd::Zero(d), 1);
+    CHECK(rel(one, hv_grid_cells(p, g)) < 1e-12);
+    CHECK(pcrl::hypervolume(p, VectorXd::Zero(d), 2) == one);
+  }
+}
+
 TEST_CASE("hypervolume: a dominated point that the input filter keeps on a tied coordinate sum", "[hypervolume]") {
   // prepare()'s filter visits points sharing the last coordinate by decreasing sum of the
   // others; q = p + one ulp in coordinate 0 has the same rounded sum, so p (the earlier row)
