@@ -27,13 +27,15 @@ Cases (``--quick`` shrinks each to a few seconds for a check):
     mo-reacher     PPO, MO-Reacher Table 12 networks, 40 preferences x 2 episodes x 250 steps (quick: 4 x 1)
     hopper-td3     TD3, ``pcrl train mo-hopper-2obj --preset quick`` with 3000 steps: 2000 updates (quick: 300)
 
-``--denormals RUN`` measures instead what denormal floats in Adam's state cost: an element-wise
-op on denormal and normal floats, then a (shortened) round continued from RUN's PPO checkpoint
-with flush-to-zero off and on (``denormal_effect``).
+``--minibatch`` times one PPO minibatch step in the variants the changes went through
+(``minibatch_variants``). ``--denormals RUN`` measures instead what denormal floats in Adam's
+state cost: an element-wise op on denormal and normal floats, then a (shortened) round
+continued from RUN's PPO checkpoint with flush-to-zero off and on (``denormal_effect``).
 
 Usage:
     python bench/train_floor.py [--case fruit-tree mo-reacher hopper-td3] [--repeats 3] [--threads 1] [--quick]
     python bench/train_floor.py --denormals runs/mo-reacher-4d-preco-s0 [--repeats 3] [--denormal-steps 100]
+    python bench/train_floor.py --minibatch [--repeats 9]
 """
 
 from __future__ import annotations
@@ -263,6 +265,91 @@ def denormal_effect(run_dir: str, repeats: int, steps: int) -> None:
     )
 
 
+def minibatch_variants(repeats: int, calls: int = 50) -> None:
+    """One PPO minibatch step (Fruit-Tree quick's networks, 100 rows) in four variants, interleaved, with its floor.
+
+    before: autograd through ``actor_objective`` and the critic loss, two backward passes, Adam's
+    per-parameter loop (``foreach=False``, the old default path); +fused: the same with fused Adam;
+    +one backward: both losses in one backward pass; written out: ``mlp_forward`` /
+    ``mlp_backward`` / ``actor_objective_grad`` and ``adam_step`` (what ``Trainer._update`` runs).
+    The floor is the step's recorded products, each shape timed alone (as for the runs).
+    """
+    from pcrl.algos import ppo
+    from pcrl.algos.networks import mlp_backward, mlp_forward, mlp_layers
+    from pcrl.algos.optim import adam_step
+
+    trainer = make_trainer("fruit-tree", quick=True)
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.stack((torch.randint(0, 7, (100,)).float(), torch.zeros(100)), -1)
+    prefs = torch.full((100, trainer.config.reward_dim), 1.0 / trainer.config.reward_dim)
+    actions = torch.randint(0, trainer.num_actions, (100,), generator=gen)
+    probs_old = torch.full((100,), 0.5)
+    d, returns = torch.randn(100, generator=gen), torch.randn(100, trainer.config.reward_dim, generator=gen)
+    hp = trainer.hp
+    actor, critic = trainer.actor, trainer.critic
+    x_a, x_c = actor.inputs(obs, prefs), critic.inputs(obs, prefs)
+    opts = {
+        "loop": [torch.optim.Adam(n.parameters(), lr=hp.lr, foreach=False) for n in (actor, critic)],
+        "fused": [torch.optim.Adam(n.parameters(), lr=hp.lr, fused=True) for n in (actor, critic)],
+    }
+
+    def autograd_step(kind: str, one_backward: bool) -> None:
+        # The pre-change minibatch step (actor first, then the critic), or with one backward pass.
+        objective, _ = ppo.actor_objective(actor, x_a, actions, probs_old, d, hp.clip_eps, hp.entropy_coef)
+        a_opt, c_opt = opts[kind]
+        if not one_backward:
+            a_opt.zero_grad(set_to_none=True)
+            (-objective).backward()
+            a_opt.step()
+        loss = hp.value_coef * ((critic.body(x_c) - returns) ** 2).sum(-1).mean()
+        c_opt.zero_grad(set_to_none=True)
+        if one_backward:
+            a_opt.zero_grad(set_to_none=True)
+            (loss - objective).backward()
+            a_opt.step()
+        else:
+            loss.backward()
+        c_opt.step()
+
+    def written_step() -> None:
+        # The step as Trainer._update runs it.
+        a_layers, c_layers = mlp_layers(actor.body), mlp_layers(critic.body)
+        logits, a_in = mlp_forward(a_layers, x_a, keep=True)
+        _, _, grad = ppo.actor_objective_grad(logits, actions, probs_old, d, hp.clip_eps, hp.entropy_coef)
+        values, c_in = mlp_forward(c_layers, x_c, keep=True)
+        error = values - returns
+        mlp_backward(c_layers, c_in, error.mul_(2.0 * hp.value_coef / error.shape[0]))
+        mlp_backward(a_layers, a_in, grad.neg_())
+        adam_step(opts["fused"][0])
+        adam_step(opts["fused"][1])
+
+    variants = {
+        "before": lambda: autograd_step("loop", False),
+        "+fused": lambda: autograd_step("fused", False),
+        "+one backward": lambda: autograd_step("fused", True),
+        "written out": written_step,
+    }
+    recorder = MatmulRecorder()
+    with recorder:
+        written_step()
+    times: dict[str, list[float]] = {name: [] for name in variants}
+    floor_s: list[float] = []
+    for _ in range(repeats):
+        for name, step in variants.items():
+            step()
+            start = time.process_time()
+            for _ in range(calls):
+                step()
+            times[name].append((time.process_time() - start) / calls)
+        floor_s.append(floors(recorder.counts)["all"][1])
+    trainer.close()
+    floor = statistics.median(floor_s)
+    print(f"PPO minibatch step, 100 rows, 3 x 256 networks: floor {floor * 1e3:.3f} ms (median of {repeats})")
+    for name, values in times.items():
+        med = statistics.median(values)
+        print(f"  {name:14s} {med * 1e3:7.3f} ms  {med / floor:5.2f} x floor")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", nargs="+", default=list(CASES), choices=list(CASES), help="cases to run")
@@ -271,11 +358,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="small budgets (a check, seconds per case)")
     parser.add_argument("--denormals", metavar="RUN", help="instead: the denormal effect from RUN's PPO checkpoint")
     parser.add_argument("--denormal-steps", type=int, default=100, help="steps per env of the --denormals round")
+    parser.add_argument("--minibatch", action="store_true", help="instead: one PPO minibatch step, four variants")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.use_deterministic_algorithms(True)
     if args.denormals:
         denormal_effect(args.denormals, args.repeats, args.denormal_steps)
+        return 0
+    if args.minibatch:
+        minibatch_variants(max(args.repeats, 5))
         return 0
     load = os.getloadavg()[0]
     print(f"torch {torch.__version__}, {args.threads} thread(s), load {load:.2f}, repeats {args.repeats}")
