@@ -20,6 +20,7 @@ import pcrl_core
 from pcrl import io as pio
 from pcrl.algos import td3
 from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
+from pcrl.algos.optim import denormals_flushed
 from pcrl.algos.sac import soft_actor_objective
 from pcrl.config import TD3Config, build_config, make_config
 from pcrl.evaluate import evaluate_agent
@@ -508,3 +509,15 @@ def test_deterministic_actor_written_out_pass_equals_autograd():
     actor.backward_actions(kept, squashed, upstream)
     for got, ref in zip((p.grad for p in actor.body.parameters()), want):
         torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-6)
+
+
+def test_a_td3_round_flushes_denormals_and_restores_the_callers_setting():
+    """Updates run with denormals flushed to zero; after the round the caller's setting is back."""
+    trainer = td3.Trainer(make_config(**{**TINY, "total_steps": 100, "start_steps": 40}))
+    seen = []
+    real = trainer.update
+    trainer.update = lambda gen: seen.append(denormals_flushed()) or real(gen)
+    assert not denormals_flushed()
+    trainer.run_round(0)
+    trainer.close()
+    assert seen and all(seen) and not denormals_flushed()
