@@ -44,6 +44,12 @@ derived from (seed, round) (``pcrl.seeding``), so a run resumed from a round-end
 repeats the uninterrupted run. Training preferences are rounded once to float32 when sampled:
 the networks take float32 inputs, and the core then sees exactly the preference the policy is
 conditioned on, as float64 without further conversions.
+
+Speed: the minibatch step runs without autograd (``networks.mlp_forward`` / ``mlp_backward`` and
+``actor_objective_grad``, gradients equal to autograd's up to rounding) with fused Adam
+(``optim.adam_step``), and every round runs with denormal floats flushed to zero
+(``optim.flush_denormals``; the caller's setting is restored), so Adam's decaying moments of dead
+units cannot slow a long run down (bench/RESULTS.md, issue 20).
 """
 
 from __future__ import annotations

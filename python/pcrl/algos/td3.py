@@ -42,7 +42,8 @@ optimizers, the replay buffer and the start states as tensors; the noise, the ba
 the relabelled preferences of round r come from one generator seeded by (seed, r, 3) and the
 episode preferences from (seed, r, 4, episode), so a run resumed from a round-end checkpoint
 repeats the uninterrupted run bit for bit (single-threaded torch with deterministic algorithms,
-as the run layer sets it).
+as the run layer sets it). Every round runs with denormal floats flushed to zero
+(``pcrl.algos.optim.flush_denormals``, the caller's setting restored after it).
 """
 
 from __future__ import annotations
