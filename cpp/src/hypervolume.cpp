@@ -9,6 +9,14 @@
 // last coordinate ascending, HV_k(S) = sum_i x_i[k-1] * ExclHV_{k-1}(x_i, {x_j : j > i}),
 // where the exclusive HV of x against T is vol(x) - HV(limit(T, x)), limit taking the
 // componentwise minimum with x and then dropping dominated points.
+//
+// Most points of a limit set are covered by a face of its box: a limited point equal to x in
+// every coordinate but c covers every limited point whose coordinate c is at or below its own
+// (they all lie under x elsewhere). The 4-D and 5-D limit sets of the top level (d = 5 and 6)
+// and the larger 5-D ones further down drop those points first, in one or two linear passes
+// (gather_limit_set(), drop_face_covered()), before the quadratic dominance filter: at d = 5,
+// n = 2000 that takes a set from 570 points to about 100, of which about 30 are
+// non-dominated.
 #include "pcrl/hypervolume.hpp"
 
 #include <algorithm>

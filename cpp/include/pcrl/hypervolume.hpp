@@ -6,7 +6,9 @@
 /// [ref, p] over the points p of P that strictly dominate ref (p > ref in every objective);
 /// any other point adds nothing. Duplicates and dominated points are allowed and change
 /// nothing, so HV(P) = HV(non_dominated(P)). The algorithm is WFG (While, Bradstreet and
-/// Barone 2012) with exact sweeps for two, three and four objectives as its base cases. The
+/// Barone 2012) with exact sweeps for two, three and four objectives as its base cases; from
+/// five objectives on, the points of a limit set that a face of its box covers (a point equal
+/// to the box's corner in all coordinates but one) leave before the dominance filter. The
 /// top-level terms run in parallel on pcrl's thread pool and are summed in a fixed order, so the result
 /// does not depend on the number of threads, bit for bit.
 
