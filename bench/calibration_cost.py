@@ -4,7 +4,7 @@
 
 Fit and solve are timed on a synthetic agent (it reaches 10 p^2 / ||p^2|| for input p) with
 ``pcrl calibrate``'s default sample count (the m corners + 50 m uniform preferences) for m = 2..6,
-for both candidate sets, and for the samples set with the 1000 m observed candidates (on the
+for both candidate sets, and for the samples set with the 4000 m observed candidates (on the
 simplex and its faces) that ``pcrl calibrate`` adds for an agent with discrete outcomes. With
 ``--run RUN`` (a calibrated run: ``pcrl calibrate RUN`` first) the per-act times are measured on
 its agent: a plain ``act(obs, p)``, a calibrated one whose p is cached, the cached lookup

@@ -7,7 +7,7 @@ profile and evaluation protocol: the policy's mode or samples, ``episodes`` epis
 evaluation's discount), fits the GP p -> v of ``pcrl.calibration`` to those (p, v(p)) and stores it
 beside the model as ``calibration.json`` (``best-calibration.json`` for the best agent). When the
 sampled values are a few discrete outcomes (eq. 42 over the observed inputs, "samples" candidates),
-it also rolls out ``candidate_samples`` further preferences (default 1000 m) spread over the simplex
+it also rolls out ``candidate_samples`` further preferences (default 4000 m) spread over the simplex
 and its faces as the test grid's preferences are (``sample_preferences(..., faces=True)``): the
 calibrated agent can only be steered to outcomes some observed input shows, and most of the test
 grid's outcomes lie on faces. They are candidates only; the GP is fitted to the first samples (an
@@ -59,7 +59,7 @@ CALIBRATE_KEY = 1 << 22
 SAMPLES_PER_OBJECTIVE = 50
 
 #: Observed candidate preferences per objective for an agent with discrete outcomes (``candidate_samples``).
-CANDIDATE_SAMPLES_PER_OBJECTIVE = 1000
+CANDIDATE_SAMPLES_PER_OBJECTIVE = 4000
 
 
 def default_samples(m: int) -> int:
@@ -68,7 +68,7 @@ def default_samples(m: int) -> int:
 
 
 def default_candidate_samples(m: int) -> int:
-    """The observed candidates ``pcrl calibrate`` adds for an agent with discrete outcomes: 1000 m."""
+    """The observed candidates ``pcrl calibrate`` adds for an agent with discrete outcomes: 4000 m."""
     return CANDIDATE_SAMPLES_PER_OBJECTIVE * m
 
 
@@ -145,7 +145,7 @@ def calibrate_run(
     ``stochastic``: calibrate the sampling policy instead of its mode (default: the run's protocol).
     ``similarity`` and ``candidates``: how eq. 42 is solved (``pcrl.calibration.SolverSettings``).
     ``candidate_samples``: observed candidates rolled out besides the samples when eq. 42 is
-    solved over observed inputs (default 1000 m; 0 for none; ignored for grid candidates).
+    solved over observed inputs (default 4000 m; 0 for none; ignored for grid candidates).
     """
     from pcrl.loading import load, model_path
 

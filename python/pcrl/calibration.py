@@ -56,7 +56,7 @@ the fitted WhiteKernel noise, which is how the GP represents the jumps between o
 observed inputs must then show the outcomes that p itself reaches: an outcome the agent reaches on
 a face of the simplex but that no observed input shows is lost when p moves (bench/RESULTS.md: for
 6-objective Fruit-Tree, 96 % of the test grid lies on faces; with 306 interior samples the
-calibrated agent lost 8 of 35 outcomes and 7.8 % HV). ``pcrl.calibrate`` therefore adds 1000 m
+calibrated agent lost 8 of 35 outcomes and 7.8 % HV). ``pcrl.calibrate`` therefore adds 4000 m
 rollouts spread over the faces as the test grid's preferences are; then the calibrated agent
 reached as many or more outcomes and no less HV on every Fruit-Tree run measured.
 

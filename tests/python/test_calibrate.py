@@ -345,8 +345,8 @@ def test_calibrate_and_evaluate_a_run(tiny_run, capsys):
     assert "15 samples (3 corners + 12 uniform" in out and "next: pcrl eval --calibrated" in out
     data = json.loads((tiny_run / "calibration.json").read_text())
     assert data["format"] == "pcrl-calibration" and data["version"] == 2 and len(data["prefs"]) == 15
-    # A few discrete outcomes get 1000 m observed candidates on the simplex and its faces; a smooth map none.
-    extra = 3000 if data["solver"]["candidates"] == "samples" else 0
+    # A few discrete outcomes get 4000 m observed candidates on the simplex and its faces; a smooth map none.
+    extra = 12000 if data["solver"]["candidates"] == "samples" else 0
     assert data["candidate_samples"] == extra and len(data["observed_prefs"]) == len(data["observed_values"]) == extra
     assert data["calibration_seed"] == 3 and data["model_file"] == "model.pt"
     assert (tiny_run / "figures" / "calibration_gp.png").exists()
