@@ -65,7 +65,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--run-dir", help="run directory (default: RUNS_ROOT/<env>-<m>d-<method>-s<seed>)")
     train.add_argument("--runs-root", default="runs", help="parent of the default run directory (default: runs)")
-    train.add_argument("--resume", metavar="RUN", help="continue the run in RUN from its last checkpoint")
+    train.add_argument(
+        "--resume",
+        metavar="RUN",
+        help="continue the run in RUN from its last checkpoint; with a larger budget (--total-steps N for td3, "
+        "--num-preference-samples N for ppo) it extends a killed or finished run, whose final files move into "
+        "RUN/budget-<old budget>/; the lambda schedule is re-derived from the new budget, so the result is not "
+        "bit-identical to a run started at N",
+    )
     train.add_argument("--overwrite", action="store_true", help="delete an existing run directory first")
     train.add_argument("--no-eval", action="store_true", help="skip the final evaluation")
     train.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -200,18 +207,29 @@ def _print_metrics(name: str, metrics: dict[str, Any]) -> None:
 
 def cmd_train(args: argparse.Namespace) -> int:
     """``pcrl train``: train (or resume), then evaluate and plot."""
+    from pcrl.config import ALGOS
     from pcrl.loading import read_config
-    from pcrl.run import train
+    from pcrl.run import extended_config, train
 
     overrides = _config_overrides(args)
     if args.resume:
-        if overrides or args.env_name or args.preset:
+        # Only a budget (one algorithm's, the run's) may come with --resume: it extends the run.
+        budgets = {spec.budget for spec in ALGOS.values()}
+        if set(overrides) - budgets or len(overrides) > 1 or args.env_name or args.preset:
             raise CommandError("train --resume RUN: the run's config.json is used; give no ENV, --preset or settings")
         run_dir = Path(args.resume)
         try:
             config = read_config(run_dir)
         except FileNotFoundError as error:
             raise CommandError(f"train --resume: {error}") from None
+        if overrides:
+            (name, budget), own = next(iter(overrides.items())), ALGOS[config.algo].budget
+            if name != own:
+                raise CommandError(
+                    f"train --resume RUN --{name.replace('_', '-')}: expected --{own.replace('_', '-')} "
+                    f"(the budget of {config.algo}, the run's algorithm), got --{name.replace('_', '-')}"
+                )
+            config = extended_config(run_dir, budget)
     else:
         if not args.env_name:
             raise CommandError(f"train: give an ENV ({', '.join(PROFILES)}) or --resume RUN")

@@ -201,6 +201,8 @@ class AlgoSpec:
     """The action-space family (``EnvProfile.action_family``) it trains."""
     description: str
     """One line for help texts."""
+    budget: str
+    """The hyper-parameter that sets the run's length (``pcrl train --resume RUN --<budget> N`` may raise it)."""
 
 
 #: Every training algorithm, by ``--algo`` name: the one table of them.
@@ -211,6 +213,7 @@ ALGOS: dict[str, AlgoSpec] = {
         "pcrl.algos.ppo",
         "discrete",
         "PCRL-PPO: a preference-conditioned categorical policy with a policy-level MOO update",
+        "num_preference_samples",
     ),
     "td3": AlgoSpec(
         "td3",
@@ -219,6 +222,7 @@ ALGOS: dict[str, AlgoSpec] = {
         "continuous",
         "PCRL-TD3: a preference-conditioned deterministic policy, twin m-output critics, the MOO "
         "direction on grad_a Q (capql-style: a SAC-based baseline)",
+        "total_steps",
     ),
 }
 

@@ -18,6 +18,16 @@ update:
   ``result.json``, whose presence marks a finished run (resuming one returns its result);
 - ``.lock``: one process trains a run directory at a time (a second gets ``RunLockedError``).
 
+A run can be extended to a larger budget (the algorithm's ``AlgoSpec.budget`` setting: ``total_steps``
+for td3, ``num_preference_samples`` for ppo): ``train(config, run_dir, resume=True)`` with a config
+that differs from the run's only in a larger budget continues from the last checkpoint to the new
+budget. A finished run's final files (result.json, model.pt, eval.json/.csv, figures/, calibrations,
+reports: everything but config.json, metrics.jsonl, the checkpoints, tensorboard/ and the lock) are
+moved into ``budget-<old budget>/``, with copies of metrics.jsonl and of the best-agent files (which
+the extended run keeps updating), so nothing is lost. Schedules over the budget (the lambda schedule)
+are re-derived from the new budget: an extended run is not bit-identical to one started at the larger
+budget.
+
 The trainer protocol (``Trainer``): ``Trainer(config)`` builds envs and networks; the run layer
 reads ``num_rounds``, ``total_steps`` and ``total_updates``, calls ``run_round(r)`` for each round
 (it returns the round's metrics record), ``state_dict()`` / ``load_state_dict()`` at checkpoints,
@@ -47,7 +57,7 @@ import numpy as np
 
 from pcrl import io as pio
 from pcrl.algos import algo_module
-from pcrl.config import SELECT_METRICS, RunConfig
+from pcrl.config import ALGOS, SELECT_METRICS, RunConfig
 from pcrl.loading import read_config
 
 #: Checkpoint format version.
@@ -58,6 +68,22 @@ RESULT_FILE = "result.json"
 
 #: Config fields that may differ when a run is resumed: they change how it is shown, not what it computes.
 RESUME_FREE_FIELDS = ("progress", "tensorboard")
+
+#: The folder an extended finished run's final files are moved into (formatted with the old budget).
+BUDGET_DIR = "budget-{}"
+
+#: Files and folders an extended run continues: they stay in the run directory.
+CONTINUED_FILES = (
+    pio.CONFIG_FILE,
+    pio.METRICS_FILE,
+    pio.CHECKPOINT_FILE,
+    pio.CHECKPOINT_PREV_FILE,
+    "tensorboard",
+    pio.RunLock.FILE,
+)
+
+#: Files an extended run continues that are also copied into the budget folder (as they were at its end).
+COPIED_FILES = (pio.METRICS_FILE, pio.BEST_MODEL_FILE, pio.BEST_JSON, "best-eval.json", "best-eval.csv")
 
 
 class RunError(RuntimeError):
@@ -228,6 +254,78 @@ def _differences(
     return out
 
 
+def _budget_values(a: dict[str, Any], b: dict[str, Any]) -> tuple[str | None, Any, Any]:
+    # The budget setting's name ("td3.total_steps") and its values in two to_dict() outputs of one algorithm.
+    algo = a.get("algo")
+    if algo != b.get("algo") or algo not in ALGOS:
+        return None, None, None
+    name = ALGOS[algo].budget
+    return f"{algo}.{name}", (a.get(algo) or {}).get(name), (b.get(algo) or {}).get(name)
+
+
+def _differences_but_budget(
+    a: dict[str, Any], b: dict[str, Any], where: tuple[str, str] = ("in the run", "given")
+) -> tuple[list[str], str | None, Any, Any]:
+    # The differences other than the budget's, and the budget's name and values (a's, b's).
+    key, old, new = _budget_values(a, b)
+    if key is not None and old != new:
+        algo, name = key.split(".")
+        b = {**b, algo: {**(b.get(algo) or {}), name: old}}
+    return _differences(a, b, where=where), key, old, new
+
+
+def check_extension(key: str, old: Any, new: Any, run_dir: str | os.PathLike) -> None:
+    """Raises ConfigMismatchError unless ``new`` is a larger budget than the run's ``old`` one.
+
+    ``key`` names the budget setting (``td3.total_steps``); ``run_dir`` is named in the message.
+    """
+    if not (isinstance(new, int) and isinstance(old, int) and new > old):
+        raise ConfigMismatchError(
+            f"config: {key}: expected a value larger than {old!r} (the budget of the run in "
+            f"{str(run_dir)!r}) to extend it, got {new!r}"
+        )
+
+
+def extended_config(run_dir: str | os.PathLike, budget: int) -> RunConfig:
+    """The run's own config (config.json) with its algorithm's budget raised to ``budget``.
+
+    Raises ConfigMismatchError when ``budget`` is not larger than the run's budget; ``train(...,
+    resume=True)`` with the result extends the run.
+    """
+    config = read_config(run_dir)
+    name = ALGOS[config.algo].budget
+    old = getattr(config.algo_config, name)
+    check_extension(f"{config.algo}.{name}", old, budget, run_dir)
+    data = config.to_dict()
+    data[config.algo] = {**data[config.algo], name: budget}
+    return RunConfig.from_dict(data)
+
+
+def _move_final_files(run_dir: Path, old_budget: Any) -> Path:
+    # Moves a finished run's final files into budget-<old>/ (copies of the continued ones); result.json last.
+    base = run_dir / BUDGET_DIR.format(old_budget)
+    moved = sorted(
+        entry.name
+        for entry in run_dir.iterdir()
+        if entry.name not in (*CONTINUED_FILES, *COPIED_FILES, RESULT_FILE)
+        and not entry.name.startswith(BUDGET_DIR.format(""))
+    )
+    copied = [name for name in COPIED_FILES if (run_dir / name).is_file()]
+    # A folder that already holds one of these names (left by an earlier extension) gets a fresh name.
+    target, n = base, 1
+    while target.exists() and any((target / name).exists() for name in [*moved, *copied, RESULT_FILE]):
+        n += 1
+        target = base.with_name(f"{base.name}-{n}")
+    target.mkdir(exist_ok=True)
+    for name in copied:
+        shutil.copy2(run_dir / name, target / name)
+    for name in moved:
+        os.replace(run_dir / name, target / name)
+    # result.json marks a finished run: moved last, a kill before it leaves the extension to be redone.
+    os.replace(run_dir / RESULT_FILE, target / RESULT_FILE)
+    return target
+
+
 class Run:
     """One run directory driven through a trainer: files, checkpoints, selection, evaluation."""
 
@@ -279,8 +377,9 @@ class Run:
         """Restores the last good checkpoint; returns whether there was one.
 
         checkpoint.pt is tried first, then checkpoint.prev.pt. A good checkpoint reads back (every
-        part matches its checksum), has this version, was written with this run's config, and
-        metrics.jsonl still holds the records it continues. Falling back to checkpoint.prev.pt
+        part matches its checksum), has this version, was written with this run's config (or with
+        a smaller budget, before the run was extended), and metrics.jsonl still holds the records
+        it continues. Falling back to checkpoint.prev.pt
         warns (CheckpointFallbackWarning); the rounds after it are repeated and give the same
         result. With no checkpoint the run starts at round 0; with none good, RunFileError names
         each file and what is wrong with it. A file that holds more than tensors and plain data
@@ -320,7 +419,12 @@ class Run:
             version = state.get("version") if isinstance(state, dict) else None
             raise pio.RunFileError(f"{path}: expected a checkpoint of version {CHECKPOINT_VERSION}, got {version!r}")
         # The config the resume was given (config.json for `pcrl train --resume`) must be the one it was written with.
-        diff = _differences(state["config"], self.config.to_dict(), where=(f"in {path.name}", "in config.json"))
+        # Only the budget may differ, and only upward (the run was extended after the checkpoint was written).
+        diff, key, old, new = _differences_but_budget(
+            state["config"], self.config.to_dict(), where=(f"in {path.name}", "in config.json")
+        )
+        if key is not None and old != new and not (isinstance(old, int) and isinstance(new, int) and new > old):
+            diff.append(f"{key} ({old!r} in {path.name}, {new!r} in config.json: a budget may only grow)")
         if diff:
             raise ConfigMismatchError(
                 f"{self.run_dir / pio.CONFIG_FILE}: differs from the settings {path.name} was "
@@ -345,7 +449,16 @@ class Run:
     def _restore(self, state: dict[str, Any]) -> None:
         # Puts a checked checkpoint's state into the trainer, the run's counters and the RNGs.
         run = state["run"]
-        self.trainer.load_state_dict(state["trainer"])
+        key, old, new = _budget_values(state["config"], self.config.to_dict())
+        try:
+            self.trainer.load_state_dict(state["trainer"])
+        except ValueError as error:
+            if key is None or old == new:
+                raise
+            # The trainer could not take a checkpoint written at the smaller budget.
+            raise ConfigMismatchError(
+                f"config: {key}: the trainer cannot continue the checkpoint written at {old!r} with {new!r}: {error}"
+            ) from error
         self.next_round = int(run["next_round"])
         self.metrics_offset = run["metrics_offset"]
         self.metrics_digest = run.get("metrics_sha256")
@@ -480,10 +593,23 @@ class Run:
             total_steps=self.trainer.total_steps,
             total_updates=self.trainer.total_updates,
             train_seconds=self.train_seconds,
-            extra={"figures": figures},
+            extra={"figures": figures, "budget": self._budget(), "earlier_budgets": self._earlier_budgets()},
         )
         pio.atomic_write_json(self.run_dir / RESULT_FILE, out.to_dict())
         return out
+
+    def _budget(self) -> dict[str, Any]:
+        # The algorithm's budget setting and its value (what result.json reports the run was trained to).
+        cfg = self.config
+        if cfg.algo not in ALGOS or cfg.algo_config is None:
+            return {}
+        name = ALGOS[cfg.algo].budget
+        return {name: getattr(cfg.algo_config, name)}
+
+    def _earlier_budgets(self) -> list[str]:
+        # The budget folders of earlier ends of an extended run (relative to the run directory).
+        prefix = BUDGET_DIR.format("")
+        return sorted(e.name for e in self.run_dir.iterdir() if e.is_dir() and e.name.startswith(prefix))
 
 
 class _Stages:
@@ -558,6 +684,13 @@ def train(
         resume: continue the run in ``run_dir`` from its last checkpoint. The config must equal the
             run's own (``progress`` and ``tensorboard`` may differ); a finished run is not trained
             again: its stored result is returned. An empty or missing ``run_dir`` starts a new run.
+            A config whose only other difference is a larger budget (``AlgoSpec.budget``: td3's
+            ``total_steps``, ppo's ``num_preference_samples``; see ``extended_config``) extends the
+            run: config.json gets the new budget, a finished run's final files are moved into
+            ``run_dir/budget-<old budget>/`` (metrics.jsonl and the best-agent files are copied
+            there), and training continues from the last checkpoint to the new budget. Schedules
+            over the budget (the lambda schedule) are re-derived from the new budget, so an
+            extended run is not bit-identical to one started at the larger budget.
         overwrite: delete an existing run in ``run_dir`` first.
         evaluate: evaluate the final agent on the test grid (eval.json) at the end.
         plots: draw the figures at the end (needs ``evaluate``).
@@ -569,7 +702,8 @@ def train(
         ValueError: a setting is out of range (the message names it).
         RunExistsError: ``run_dir`` holds a run and neither ``resume`` nor ``overwrite`` is set.
         ConfigMismatchError: ``resume`` with a config that differs from the run's (or from the
-            one its checkpoint was written with).
+            one its checkpoint was written with) in more than a larger budget, with a budget that is
+            not larger, or a trainer that cannot continue its checkpoint at the larger budget.
         RunLockedError: another process is training into ``run_dir``.
         pcrl.io.RunFileError: a file of the run is truncated, corrupt or unsafe to load
             (``pcrl.io.UnsafeRunFileError``), or none of its checkpoints is good.
@@ -591,19 +725,25 @@ def train(
         # Holding the lock, no other writer is in the directory: a killed one's temporary files can go.
         pio.remove_stale_temporaries(run_dir)
         resuming = False
+        # The old budget of a finished run that this call extends (None: nothing to move aside).
+        extend_finished: Any = None
         if _has_run(run_dir):
             if overwrite:
                 _clear_dir(run_dir)
             elif resume:
                 stored = read_config(run_dir)
-                diff = _differences(stored.to_dict(), config.to_dict())
+                diff, key, old, new = _differences_but_budget(stored.to_dict(), config.to_dict())
                 if diff:
                     raise ConfigMismatchError(
                         f"config: the run in {str(run_dir)!r} was started with other settings: " + "; ".join(diff)
                     )
+                if key is not None and old != new:
+                    check_extension(key, old, new, run_dir)
                 finished = read_result(run_dir)
                 if finished is not None:
-                    return finished
+                    if key is None or old == new:
+                        return finished
+                    extend_finished = old
                 resuming = True
             else:
                 raise RunExistsError(f"run_dir: {str(run_dir)!r} already holds a run; resume it or overwrite it")
@@ -612,7 +752,14 @@ def train(
         run.trainer = (trainer or algo_module(config.algo).Trainer)(config)
         try:
             if resuming:
-                run.load_checkpoint()
+                found = run.load_checkpoint()
+                if extend_finished is not None:
+                    if not found:
+                        raise pio.RunFileError(
+                            f"{run_dir}: no checkpoint to extend the finished run from (--overwrite starts it again)"
+                        )
+                    # Checked and loaded: the old end's files go aside; train_rounds writes the new config.json.
+                    _move_final_files(run_dir, extend_finished)
             show = config.progress if progress is None else progress
             run.train_rounds(progress=show)
             result = run.finish(evaluate=evaluate, plots=plots, progress=show)
@@ -641,6 +788,8 @@ __all__ = [
     "TrainResult",
     "Run",
     "read_result",
+    "check_extension",
+    "extended_config",
     "train",
     "resume",
 ]
