@@ -88,9 +88,12 @@ import pcrl_core
 from pcrl import io as pio
 from pcrl.agent import check_preferences
 
-#: The ``format`` field of a calibration file, and the version this code writes and reads.
+#: The ``format`` field of a calibration file, and the version this code writes.
 CALIBRATION_FORMAT = "pcrl-calibration"
 CALIBRATION_VERSION = 2
+
+#: The versions this code reads: version 1 files (before observed candidates) load with none.
+CALIBRATION_READABLE = (1, 2)
 
 #: Matern smoothness of the GP kernel (twice differentiable sample paths).
 MATERN_NU = 2.5
@@ -450,13 +453,16 @@ class CalibrationModel:
         if not isinstance(data, dict) or data.get("format") != CALIBRATION_FORMAT:
             got = data.get("format") if isinstance(data, dict) else type(data).__name__
             raise ValueError(f"{source}: expected a {CALIBRATION_FORMAT!r} file, got format {got!r}")
-        if data.get("version") != CALIBRATION_VERSION:
+        if data.get("version") not in CALIBRATION_READABLE:
             raise ValueError(
-                f"{source}: expected calibration version {CALIBRATION_VERSION}, got "
+                f"{source}: expected calibration version {' or '.join(map(str, CALIBRATION_READABLE))}, got "
                 f"{data.get('version')!r} (rerun pcrl calibrate)"
             )
         try:
             prefs, values = cls.check_samples(data["prefs"], data["values"])
+            # Version 1 stored no observed candidates.
+            if data["version"] == 1:
+                data = {**data, "observed_prefs": [], "observed_values": []}
             observed = cls.check_samples(
                 np.reshape(data["observed_prefs"], (-1, prefs.shape[1])),
                 np.reshape(data["observed_values"], (-1, prefs.shape[1])),

@@ -147,6 +147,12 @@ def _parser() -> argparse.ArgumentParser:
         help="inputs p' searched: a fine grid refined by pattern search, the sampled preferences only, "
         "or auto (samples when the sampled values are few discrete outcomes, else grid)",
     )
+    cal.add_argument(
+        "--candidate-samples",
+        type=_nonnegative_int,
+        help="observed candidates rolled out besides the samples when the agent's outcomes are discrete "
+        "(default 4000 m, on the simplex and its faces; 0 for none)",
+    )
     cal.add_argument("--no-plots", action="store_true", help="skip the GP-fit figure")
 
     plot = sub.add_parser(
@@ -342,6 +348,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             faces=args.faces,
             similarity=args.similarity,
             candidates=args.candidates,
+            candidate_samples=args.candidate_samples,
             plots=not args.no_plots,
         )
     except ImportError as error:

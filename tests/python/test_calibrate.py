@@ -239,8 +239,14 @@ def test_bad_inputs_get_clear_errors(synthetic3):
     data = synthetic3.to_dict()
     with pytest.raises(ValueError, match="expected a 'pcrl-calibration' file, got format 'other'"):
         CalibrationModel.from_dict({**data, "format": "other"})
-    with pytest.raises(ValueError, match="expected calibration version 2, got 1"):
-        CalibrationModel.from_dict({**data, "version": 1})
+    with pytest.raises(ValueError, match="expected calibration version 1 or 2, got 3"):
+        CalibrationModel.from_dict({**data, "version": 3})
+    # A version 1 file (written before observed candidates) still loads, with none, and solves alike.
+    v1 = {k: v for k, v in data.items() if k not in ("observed_prefs", "observed_values")}
+    old = CalibrationModel.from_dict({**v1, "version": 1})
+    assert old.observed_prefs.shape == (0, 3)
+    want = [0.2, 0.3, 0.5]
+    assert np.array_equal(old.solve(want).inputs, CalibrationModel.from_dict(data).solve(want).inputs)
     with pytest.raises(ValueError, match="a malformed calibration"):
         CalibrationModel.from_dict({k: v for k, v in data.items() if k != "gp"})
     # Hyper-parameters that do not reproduce the stored predictions are caught on load.
@@ -374,6 +380,13 @@ def test_calibrate_and_evaluate_a_run(tiny_run, capsys):
     again = json.loads((tiny_run / "calibration.json").read_text())
     for key in ("prefs", "values", "observed_prefs", "observed_values", "gp", "solver", "check"):
         assert again[key] == data[key], key
+    # --candidate-samples sets the observed candidates (samples mode; grid mode has none).
+    cmd = ["calibrate", str(tiny_run), "--samples", "12", "--seed", "3", "--no-plots", "--candidate-samples", "7"]
+    assert cli.main(cmd) == 0
+    fewer = json.loads((tiny_run / "calibration.json").read_text())
+    assert fewer["candidate_samples"] == len(fewer["observed_prefs"]) == (7 if extra else 0)
+    assert cli.main(cmd[:-1] + ["0"]) == 0
+    assert json.loads((tiny_run / "calibration.json").read_text())["observed_prefs"] == []
 
 
 def test_calibration_of_another_model_or_protocol_is_refused(tiny_run, capsys):
