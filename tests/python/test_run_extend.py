@@ -201,15 +201,17 @@ def test_cli_help_says_the_schedule_is_re_derived(capsys):
     assert "lambda schedule is re-derived from the new budget" in text
 
 
-def test_a_finished_td3_run_extended_to_more_steps(tmp_path):
-    # 2 rounds of 100 steps, then 3; a buffer smaller than either budget keeps the buffer's capacity.
+@pytest.mark.parametrize("buffer_size", [150, 1_000_000])
+def test_a_finished_td3_run_extended_to_more_steps(tmp_path, buffer_size):
+    # 2 rounds of 100 steps, then 3: a buffer smaller than either budget keeps its capacity; the default
+    # (1e6, larger than both) grows with the budget and takes the old rows.
     settings = dict(
         env="mo-hopper-2obj",
         total_steps=200,
         steps_per_round=100,
         start_steps=50,
         batch_size=32,
-        buffer_size=150,
+        buffer_size=buffer_size,
         hidden_units=16,
         hidden_layers=2,
         max_episode_steps=50,

@@ -324,8 +324,23 @@ def test_replay_buffer_wraps_and_round_trips():
     gen_a, gen_b = torch.Generator().manual_seed(0), torch.Generator().manual_seed(0)
     for x, y in zip(buf.sample(8, gen_a), other.sample(8, gen_b)):
         assert torch.equal(x, y)
-    with pytest.raises(ValueError, match="capacity"):
+    with pytest.raises(ValueError, match="replay buffer: expected a capacity of at most 4, got 5"):
         td3.ReplayBuffer(4, 2, 1, 2).load_state_dict(buf.state_dict())
+    # A larger buffer (an extended run's) takes the full ring oldest first and appends after the newest.
+    grown = td3.ReplayBuffer(8, 2, 1, 2)
+    grown.load_state_dict(buf.state_dict())
+    assert grown.size == 5 and grown.pos == 5
+    assert grown.obs[:5, 0].tolist() == [2.0, 3.0, 4.0, 5.0, 6.0] and grown.next_obs[:5, 0].tolist()[0] == 2.5
+    for k in range(7, 11):
+        row = torch.full((1, 2), float(k))
+        grown.add(row, row[:, :1], row, row + 0.5, torch.tensor([0.0]), row / 10)
+    assert grown.obs[:, 0].tolist() == [10.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0] and grown.size == 8
+    # A ring that never wrapped keeps its rows and position.
+    young = td3.ReplayBuffer(5, 2, 1, 2)
+    young.add(torch.ones(2, 2), torch.ones(2, 1), torch.ones(2, 2), torch.ones(2, 2), torch.zeros(2), torch.ones(2, 2))
+    grown = td3.ReplayBuffer(8, 2, 1, 2)
+    grown.load_state_dict(young.state_dict())
+    assert (grown.size, grown.pos) == (2, 2) and torch.equal(grown.obs[:2], young.obs[:2])
 
 
 # ---- runs ------------------------------------------------------------------------------------

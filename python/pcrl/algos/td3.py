@@ -117,15 +117,26 @@ class ReplayBuffer:
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores a state written by state_dict() into a buffer of the same capacity and shapes."""
-        if int(state["capacity"]) != self.capacity:
-            raise ValueError(f"replay buffer: expected capacity {self.capacity}, got {state['capacity']}")
-        self.size = int(state["size"])
-        self.pos = int(state["pos"])
+        """Restores a state written by state_dict() into a buffer of the same shapes and at least its capacity.
+
+        The same capacity restores the ring as it was (a resume continues bit for bit). A larger one (a run
+        extended to a larger budget, whose buffer grows with it) takes the rows oldest first, so that the
+        next writes append after the newest and overwrite the oldest only once the larger ring is full.
+        """
+        stored = int(state["capacity"])
+        if stored > self.capacity:
+            raise ValueError(f"replay buffer: expected a capacity of at most {self.capacity}, got {stored}")
+        size, pos = int(state["size"]), int(state["pos"])
+        order = None
+        if stored < self.capacity and size == stored and pos != 0:
+            # A full ring: its oldest row sits at pos.
+            order = torch.cat([torch.arange(pos, size), torch.arange(0, pos)])
+        self.size = size
+        self.pos = pos if stored == self.capacity else size % self.capacity
         for name in self.FIELDS:
             target = getattr(self, name)
             target.zero_()
-            target[: self.size] = state[name]
+            target[: self.size] = state[name] if order is None else state[name][order]
 
 
 class StartStates:
