@@ -27,22 +27,44 @@ using pcrl::env::make_env;
 using pcrl::env::StepResult;
 using pcrl::env::VectorEnv;
 
-// Every C++ heap allocation of this test program is counted (replacing the global operator new;
-// new[], nothrow and the deletes fall back to these), so a test can assert that a step allocates
-// nothing.
+// Every C++ heap allocation of this test program is counted (replacing the global operator new),
+// so a test can assert that a step allocates nothing. Every plain, array and nothrow form is
+// replaced, so that each allocation and its delete meet in malloc / free (a sanitizer runtime
+// interposes the forms a program leaves alone, and its new must not reach this free).
 namespace {
 std::atomic<long> g_allocations{0};
+
+void* counted_malloc(std::size_t n) noexcept {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(n == 0 ? 1 : n);
+}
 }  // namespace
 
 void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  if (void* p = counted_malloc(n)) return p;
   throw std::bad_alloc();
 }
 
+void* operator new[](std::size_t n) {
+  if (void* p = counted_malloc(n)) return p;
+  throw std::bad_alloc();
+}
+
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return counted_malloc(n); }
+
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return counted_malloc(n); }
+
 void operator delete(void* p) noexcept { std::free(p); }
 
+void operator delete[](void* p) noexcept { std::free(p); }
+
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
 
 namespace {
 
