@@ -22,6 +22,7 @@ exceptions become one-line messages and exit code 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -215,11 +216,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     """``pcrl train``: train (or resume), then evaluate and plot."""
     from pcrl.config import ALGOS
     from pcrl.loading import read_config
-    from pcrl.run import extended_config, train
+    from pcrl.run import RESUME_FREE_FIELDS, extended_config, train
 
     overrides = _config_overrides(args)
     if args.resume:
-        # Only a budget (one algorithm's, the run's) may come with --resume: it extends the run.
+        # How the run is shown (--progress, --tensorboard) may change on resume; of the settings, only a
+        # budget (one algorithm's, the run's) may come with --resume: it extends the run.
+        shown = {name: overrides.pop(name) for name in RESUME_FREE_FIELDS if name in overrides}
         budgets = {spec.budget for spec in ALGOS.values()}
         if set(overrides) - budgets or len(overrides) > 1 or args.env_name or args.preset:
             raise CommandError("train --resume RUN: the run's config.json is used; give no ENV, --preset or settings")
@@ -236,6 +239,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                     f"(the budget of {config.algo}, the run's algorithm), got --{name.replace('_', '-')}"
                 )
             config = extended_config(run_dir, budget)
+        if shown:
+            config = dataclasses.replace(config, **shown)
     else:
         if not args.env_name:
             raise CommandError(f"train: give an ENV ({', '.join(PROFILES)}) or --resume RUN")

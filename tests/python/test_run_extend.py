@@ -187,10 +187,15 @@ def test_cli_resume_with_the_budget_flag_extends_and_other_flags_are_refused(fin
     assert main(["train", "--resume", str(run_dir), "--num-preference-samples", str(SMALL), "--no-plots"]) == 2
     assert f"expected a value larger than {SMALL}" in capsys.readouterr().err
     assert not list(run_dir.glob("budget-*"))
-    assert main(["train", "--resume", str(run_dir), "--num-preference-samples", str(LARGE), "--no-plots"]) == 0
+    # How the run is shown may change with --resume (it is not a setting of the computation).
+    cmd = ["train", "--resume", str(run_dir), "--num-preference-samples", str(LARGE), "--no-plots"]
+    assert main(cmd + ["--no-progress", "--no-tensorboard"]) == 0
     assert (run_dir / f"budget-{SMALL}" / "result.json").exists()
     assert read_result(run_dir).extra["budget"] == {"num_preference_samples": LARGE}
     assert _rounds(run_dir) == list(range(16))
+    capsys.readouterr()
+    assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
+    assert "had already finished" in capsys.readouterr().out
 
 
 def test_cli_help_says_the_schedule_is_re_derived(capsys):
