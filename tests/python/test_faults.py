@@ -31,11 +31,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from crashing import Crash, crashing_trainer
 
 import pcrl
 from pcrl import cli
 from pcrl import io as pio
-from pcrl.algos import ppo
 from pcrl.config import make_config
 from pcrl.run import CheckpointFallbackWarning, train
 
@@ -415,28 +415,6 @@ def _small_config(**extra):
     )
 
 
-class _Crash(RuntimeError):
-    """The stand-in for a process dying in a round."""
-
-
-def _crashing_trainer(crash_at: int):
-    """PCRL-PPO's trainer that dies when round ``crash_at`` starts."""
-
-    def build(config):
-        trainer = ppo.Trainer(config)
-        run_round = trainer.run_round
-
-        def run_or_crash(r):
-            if r == crash_at:
-                raise _Crash(f"crash in round {r}")
-            return run_round(r)
-
-        trainer.run_round = run_or_crash
-        return trainer
-
-    return build
-
-
 def _resume(run_dir: Path):
     return train(_small_config(), run_dir, resume=True, plots=False)
 
@@ -453,8 +431,8 @@ def straight(tmp_path_factory) -> Path:
 def crashed(tmp_path) -> Path:
     """A run that died in round 5: checkpoint.pt after round 4 (next round 5), checkpoint.prev.pt after round 3."""
     run = tmp_path / "run"
-    with pytest.raises(_Crash):
-        train(_small_config(), run, plots=False, trainer=_crashing_trainer(5))
+    with pytest.raises(Crash):
+        train(_small_config(), run, plots=False, trainer=crashing_trainer(5))
     assert pio.load_torch(run / pio.CHECKPOINT_FILE)["run"]["next_round"] == 5
     assert pio.load_torch(run / pio.CHECKPOINT_PREV_FILE)["run"]["next_round"] == 4
     return run

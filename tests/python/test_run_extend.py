@@ -7,6 +7,7 @@ import re
 import shutil
 
 import pytest
+from crashing import Crash, crashing_trainer
 
 from pcrl import io as pio
 from pcrl.algos import ppo
@@ -34,28 +35,6 @@ def _small_config(**extra):
         progress=False,
     )
     return make_config(**{**settings, **extra})
-
-
-class _Crash(RuntimeError):
-    """The stand-in for a process dying in a round."""
-
-
-def _crashing_trainer(crash_at: int):
-    """PCRL-PPO's trainer that dies when round ``crash_at`` starts."""
-
-    def build(config):
-        trainer = ppo.Trainer(config)
-        run_round = trainer.run_round
-
-        def crashing(r):
-            if r == crash_at:
-                raise _Crash(f"crash in round {r}")
-            return run_round(r)
-
-        trainer.run_round = crashing
-        return trainer
-
-    return build
 
 
 def _rounds(run_dir):
@@ -156,8 +135,8 @@ def test_a_trainer_that_cannot_take_the_checkpoint_leaves_the_finished_run_alone
 
 def test_a_killed_run_extended_continues_from_its_checkpoint(tmp_path):
     run_dir = tmp_path / "run"
-    with pytest.raises(_Crash):
-        train(_small_config(), run_dir, plots=False, trainer=_crashing_trainer(5))
+    with pytest.raises(Crash):
+        train(_small_config(), run_dir, plots=False, trainer=crashing_trainer(5))
     assert read_result(run_dir) is None and _rounds(run_dir) == [0, 1, 2, 3, 4]
     result = train(extended_config(run_dir, LARGE), run_dir, resume=True, plots=False)
     assert result.resumed and result.extra["budget"] == {"num_preference_samples": LARGE}
@@ -168,8 +147,8 @@ def test_a_killed_run_extended_continues_from_its_checkpoint(tmp_path):
 
 def test_a_checkpoint_at_a_larger_budget_than_config_json_is_refused(tmp_path):
     run_dir = tmp_path / "run"
-    with pytest.raises(_Crash):
-        train(_small_config(num_preference_samples=LARGE), run_dir, plots=False, trainer=_crashing_trainer(3))
+    with pytest.raises(Crash):
+        train(_small_config(num_preference_samples=LARGE), run_dir, plots=False, trainer=crashing_trainer(3))
     # config.json edited down by hand: the checkpoint was written at the larger budget.
     config = _small_config()
     pio.atomic_write_text(run_dir / pio.CONFIG_FILE, config.to_json() + "\n")
