@@ -274,12 +274,17 @@ def _differences_but_budget(
     return _differences(a, b, where=where), key, old, new
 
 
+def _grows(old: Any, new: Any) -> bool:
+    # Whether a budget goes from old to a larger new (both whole numbers).
+    return isinstance(old, int) and isinstance(new, int) and new > old
+
+
 def check_extension(key: str, old: Any, new: Any, run_dir: str | os.PathLike) -> None:
     """Raises ConfigMismatchError unless ``new`` is a larger budget than the run's ``old`` one.
 
     ``key`` names the budget setting (``td3.total_steps``); ``run_dir`` is named in the message.
     """
-    if not (isinstance(new, int) and isinstance(old, int) and new > old):
+    if not _grows(old, new):
         raise ConfigMismatchError(
             f"config: {key}: expected a value larger than {old!r} (the budget of the run in "
             f"{str(run_dir)!r}) to extend it, got {new!r}"
@@ -423,7 +428,7 @@ class Run:
         diff, key, old, new = _differences_but_budget(
             state["config"], self.config.to_dict(), where=(f"in {path.name}", "in config.json")
         )
-        if key is not None and old != new and not (isinstance(old, int) and isinstance(new, int) and new > old):
+        if key is not None and old != new and not _grows(old, new):
             diff.append(f"{key} ({old!r} in {path.name}, {new!r} in config.json: a budget may only grow)")
         if diff:
             raise ConfigMismatchError(

@@ -75,6 +75,11 @@ def mlp_backward(
                 g = torch.ops.aten.threshold_backward(torch.mm(g, weight), inputs[i], 0.0)
 
 
+def conditioned_inputs(transform: nn.Module, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+    """A preference-conditioned network's input rows [transform(s), p] (..., in), float32."""
+    return torch.cat((transform(obs), p.to(torch.float32)), dim=-1)
+
+
 class ObsTransform(nn.Module):
     """Turns raw observations into network inputs; no parameters, the same at train and test time.
 
@@ -139,7 +144,7 @@ class Actor(nn.Module):
 
     def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """The network's input rows [scaled s, p] (..., in); ``body(inputs(s, p))`` is ``forward(s, p)``."""
-        return torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
+        return conditioned_inputs(self.transform, obs, p)
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the logits (..., num_actions) for observations and preferences."""
@@ -163,7 +168,7 @@ class Critic(nn.Module):
 
     def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """The network's input rows [scaled s, p] (..., in); ``body(inputs(s, p))`` is ``forward(s, p)``."""
-        return torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
+        return conditioned_inputs(self.transform, obs, p)
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the value vectors (..., m)."""
@@ -210,7 +215,7 @@ class DeterministicActor(nn.Module):
 
     def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """The network's input rows [scaled s, p] (B, in)."""
-        return torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1)
+        return conditioned_inputs(self.transform, obs, p)
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the actions (..., action_dim), inside [low, high]."""
@@ -264,7 +269,7 @@ class GaussianActor(nn.Module):
 
     def distribution(self, obs: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns the pre-squash mean and log std (..., action_dim); the log std lies in [LOG_STD_MIN, LOG_STD_MAX]."""
-        out = self.body(torch.cat((self.transform(obs), p.to(torch.float32)), dim=-1))
+        out = self.body(conditioned_inputs(self.transform, obs, p))
         mean, raw = out.split(self.action_dim, dim=-1)
         log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(raw) + 1.0)
         return mean, log_std
@@ -434,6 +439,7 @@ __all__ = [
     "mlp_layers",
     "mlp_forward",
     "mlp_backward",
+    "conditioned_inputs",
     "ObsTransform",
     "Actor",
     "Critic",
