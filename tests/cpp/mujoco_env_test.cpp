@@ -9,10 +9,12 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "pcrl/env/mo_ant.hpp"
@@ -571,6 +573,23 @@ TEST_CASE("a snapshot restored into a fresh clone continues bit for bit", "[mujo
     bad = snap;
     bad.pop_back();
     CHECK_THROWS_AS(copy->restore(bad), std::invalid_argument);
+    // Every header, physics and reset-stream field outside its range is rejected, never converted: the
+    // stream starts after 9 header numbers, qpos, qvel, act, ctrl, the warm start and 3 per body.
+    const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+    const auto stream = static_cast<std::size_t>(9 + snap[1] + 2 * snap[2] + snap[3] + snap[4] + 3 * snap[5]);
+    const std::vector<std::pair<std::size_t, double>> edits = {
+        {6, nan},           {6, -1.0},        {6, 2.5},          {6, 1e300},    {7, nan},          {7, 0.5},
+        {8, inf},           {9, nan},         {stream - 1, inf}, {stream, 0.5}, {stream + 1, nan}, {stream + 2, 1e300},
+        {stream + 2, -1.0}, {stream + 2, nan}};
+    const std::vector<double> before = copy->snapshot();
+    for (const auto& [at, value] : edits) {
+      INFO("entry " << at << " = " << value);
+      bad = snap;
+      bad[at] = value;
+      CHECK_THROWS_AS(copy->restore(bad), std::invalid_argument);
+    }
+    // A rejected snapshot leaves the env as it was.
+    CHECK(copy->snapshot() == before);
   }
 }
 

@@ -158,11 +158,16 @@ void ResetRng::save(std::vector<double>& out) const {
 
 std::size_t ResetRng::load(const std::vector<double>& in, std::size_t pos) {
   PCRL_CHECK(pos + 3 <= in.size(), "state: expected the reset stream at entry ", pos, ", got the end");
-  const bool has_spare = in[pos] != 0.0;
+  const double flag = in[pos];
   const double spare = in[pos + 1];
   const double count = in[pos + 2];
-  PCRL_CHECK(count >= 1 && count == std::floor(count) && pos + 3 + 2 * static_cast<std::size_t>(count) == in.size(),
-             "state: expected ", (in.size() - pos - 3) / 2, " engine words, got a count of ", count);
+  PCRL_CHECK(flag == 0.0 || flag == 1.0, "state: expected the reset stream's spare flag 0 or 1, got ", flag);
+  PCRL_CHECK(std::isfinite(spare), "state: expected a finite spare normal deviate, got ", spare);
+  const double words = static_cast<double>(in.size() - pos - 3) / 2.0;
+  // Compared as doubles first: a count beyond size_t's range must not be converted.
+  PCRL_CHECK(count >= 1 && count == std::floor(count) && count == words, "state: expected ", (in.size() - pos - 3) / 2,
+             " engine words, got a count of ", count);
+  const bool has_spare = flag == 1.0;
   std::ostringstream os;
   for (std::size_t k = 0; k < static_cast<std::size_t>(count); ++k) {
     const double hi = in[pos + 3 + 2 * k], lo = in[pos + 4 + 2 * k];
@@ -402,6 +407,15 @@ void MujocoEnv::restore(const std::vector<double>& state) {
              ", got nq=", state[1], ", nv=", state[2], ", nu=", state[4]);
   const std::size_t body = header + m.nq + 2 * m.nv + m.na + m.nu + 3 * m.nbody;
   PCRL_CHECK(state.size() > body, "state: expected more than ", body, " numbers, got ", state.size());
+  // The episode position: a step count the int counter holds, a 0/1 flag, a finite time.
+  const double elapsed = state[6], running = state[7];
+  PCRL_CHECK(std::isfinite(elapsed) && elapsed >= 0 && elapsed == std::floor(elapsed) && elapsed < 2147483647.0,
+             "state: expected the elapsed step count (a non-negative integer below 2^31), got ", elapsed);
+  PCRL_CHECK(running == 0.0 || running == 1.0, "state: expected the running flag 0 or 1, got ", running);
+  PCRL_CHECK(std::isfinite(state[8]), "state: expected a finite simulation time, got ", state[8]);
+  for (std::size_t i = header; i < body; ++i) {
+    PCRL_CHECK(std::isfinite(state[i]), "state: expected finite physics entries, got ", state[i], " at entry ", i);
+  }
   // Validate the stream before touching anything.
   detail::ResetRng rng = rng_;
   rng.load(state, body);
@@ -426,8 +440,8 @@ void MujocoEnv::restore(const std::vector<double>& state) {
   std::memcpy(d->qacc_warmstart, warmstart, sizeof(double) * m.nv);
   std::memcpy(d->xpos, xpos, sizeof(double) * 3 * m.nbody);
   // The episode position and the reset stream.
-  elapsed_ = static_cast<int>(state[6]);
-  running_ = state[7] != 0.0;
+  elapsed_ = static_cast<int>(elapsed);
+  running_ = running == 1.0;
   rng_ = rng;
 }
 
