@@ -43,6 +43,12 @@ OBS_FEATURES = ("auto", "identity", "fruit-tree", "fruit-tree-path")
 #: Normalizations of the policy-level direction d.
 DIRECTION_NORMALIZATIONS = ("group", "batch", "none")
 
+#: PreCo's similarity terms in PCRL-PPO: pcrl's (eq. 44 / eq. 38) and the authors' published code's.
+SIMILARITY_TERMS = ("eq44", "authors")
+
+#: How PCRL-PPO draws its training preferences: pcrl's and the authors' published code's.
+PREFERENCE_SAMPLINGS = ("simplex", "sphere-one-per-batch")
+
 
 def _need(config: Any, ok: bool, name: str, expected: str) -> None:
     # Raises the standard error of a field: its name, what was expected and what it holds.
@@ -88,6 +94,17 @@ class PPOConfig:
     """Weight of the critic's squared error (the critic has its own optimizer)."""
     max_grad_norm: float = 0.0
     """Gradient-norm clipping of both networks (0: off, as in the paper's tables)."""
+    similarity_term: str = "eq44"
+    """PreCo's pull toward p: eq44 (pcrl's, the paper's eq. 44 or eq. 38 with psi_eta) or authors (the authors'
+    published code: the unit vector of clamp(batch mean of p/|p| - R_t/|R_t|, -0.2) with R_t the returns-to-go,
+    min-norm over (g_i + lambda g_Psi)/(1 + lambda)); other methods ignore it."""
+    entropy_sign: int = 1
+    """Sign of the entropy term: 1 (pcrl's and the paper's: entropy_coef rewards entropy) or -1 (the authors'
+    published code: it penalizes entropy)."""
+    preference_sampling: str = "simplex"
+    """Training preferences: simplex (pcrl's: one uniform p per env, E episodes each) or sphere-one-per-batch (the
+    authors' published code: one p per round, uniform on the positive unit sphere, its E episodes spread over the
+    envs, every network input p L2-normalized, evaluation too)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the first field whose value is out of range."""
@@ -113,6 +130,36 @@ class PPOConfig:
         need(self.critic_warmup_rounds >= 0, "critic_warmup_rounds", ">= 0")
         need(self.value_coef > 0, "value_coef", "> 0")
         need(self.max_grad_norm >= 0, "max_grad_norm", ">= 0")
+        need(self.similarity_term in SIMILARITY_TERMS, "similarity_term", " or ".join(SIMILARITY_TERMS))
+        need(
+            self.entropy_sign in (1, -1) and not isinstance(self.entropy_sign, bool),
+            "entropy_sign",
+            "1 (bonus) or -1 (penalty)",
+        )
+        need(
+            self.preference_sampling in PREFERENCE_SAMPLINGS,
+            "preference_sampling",
+            " or ".join(PREFERENCE_SAMPLINGS),
+        )
+
+
+def check_tricks(config: Any) -> None:
+    """Checks the off-policy tricks of a config with ``her``, ``q_buffer``, ``q_buffer_every`` (and maybe
+    ``preference_groups``).
+
+    HER and TD3's preference groups both relabel a batch, so they do not compose: preference groups
+    replace every transition's own p with one of K fresh ones, HER keeps it and adds K-1 more.
+    """
+    need = lambda ok, name, expected: _need(config, ok, name, expected)  # noqa: E731
+    need(isinstance(config.her, int) and config.her >= 1, "her", "an integer >= 1 (1: off)")
+    groups = getattr(config, "preference_groups", 0)
+    if config.her > 1 and groups != 0:
+        raise ValueError(
+            f"her: expected 1 (off) while preference_groups is {groups} (preference groups already relabel "
+            f"every transition with fresh preferences; set preference_groups 0 to use HER), got {config.her}"
+        )
+    need(isinstance(config.q_buffer, int) and config.q_buffer >= 0, "q_buffer", "an integer >= 0 (0: off)")
+    need(config.q_buffer_every >= 1, "q_buffer_every", ">= 1")
 
 
 @dataclass
@@ -155,6 +202,14 @@ class TD3Config:
     """Episode-start states per preference group over which v = Q_1(s_0, mu(s_0, p), p) is averaged (eq. 4)."""
     direction_scale: str = "none"
     """Scaling of d: none (the core's d, the paper's) or group (each preference group's part to unit RMS)."""
+    her: int = 1
+    """HER relabelling: each sampled transition with its own p plus K-1 fresh uniform p (1: off; needs
+    preference_groups 0)."""
+    q_buffer: int = 0
+    """Q-buffer: snapshots of the critics kept; the target takes the best by p^T Q of them and the target critics
+    (0: off)."""
+    q_buffer_every: int = 1000
+    """Critic updates between two Q-buffer snapshots (the oldest is replaced once q_buffer are kept)."""
 
     def validate(self) -> None:
         """Raises ValueError naming the first field whose value is out of range."""
@@ -185,6 +240,7 @@ class TD3Config:
         )
         need(self.value_states >= 1, "value_states", ">= 1")
         need(self.direction_scale in ("none", "group"), "direction_scale", "none or group")
+        check_tricks(self)
 
 
 @dataclass(frozen=True)
@@ -265,6 +321,10 @@ class RunConfig:
     """capql-style: strength alpha of the entropy added to every objective's return (eq. 20-21)."""
     cos_weight: float = 1.0
     """pdmorl-style: weight of the cosine-similarity gradient added to the LS coefficients (scaled by |v|)."""
+    authors_code: str = "none"
+    """PCRL-PPO's choices of the authors' published code, switched on together (to reproduce the paper): none, all
+    or a + list of similarity, entropy, sphere, stochastic-eval; each sets its setting (similarity_term authors,
+    entropy_sign -1, preference_sampling sphere-one-per-batch, eval_stochastic with eval_episodes 10)."""
     obs_features: str = "auto"
     """Network input: auto (the env's: Fruit-Tree fruit-tree-path, else identity), fruit-tree-path, fruit-tree
     or identity."""
@@ -316,6 +376,7 @@ class RunConfig:
             self.reward_dim = profile.default_reward_dim
         if self.algo_config is None:
             self.algo_config = ALGO_CONFIGS[self.algo]()
+        apply_authors_code(self)
         self.validate()
         return self
 
@@ -341,6 +402,7 @@ class RunConfig:
         need(0.0 < self.cagrad_c < 1.0, "cagrad_c", "a value in (0, 1)")
         need(self.entropy_alpha >= 0, "entropy_alpha", ">= 0")
         need(self.cos_weight >= 0, "cos_weight", ">= 0")
+        authors_code_settings(self.authors_code)
         need(self.obs_features in OBS_FEATURES, "obs_features", ", ".join(OBS_FEATURES))
         need(self.eval_episodes >= 1, "eval_episodes", ">= 1")
         need(0.0 < self.eval_resolution <= 1.0, "eval_resolution", "a value in (0, 1]")
@@ -427,6 +489,55 @@ class RunConfig:
         return data
 
 
+#: The authors'-code choices ``authors_code`` names, each with the settings it gives (where: run or algo).
+AUTHORS_CODE: dict[str, tuple[tuple[str, str, Any], ...]] = {
+    "similarity": (("algo", "similarity_term", "authors"),),
+    "entropy": (("algo", "entropy_sign", -1),),
+    "sphere": (("algo", "preference_sampling", "sphere-one-per-batch"),),
+    "stochastic-eval": (("run", "eval_stochastic", True), ("run", "eval_episodes", 10)),
+}
+
+
+def authors_code_settings(text: str) -> tuple[tuple[str, str, Any], ...]:
+    """The settings an ``authors_code`` value gives: none -> (), all -> every choice, else its + list's.
+
+    Raises ValueError naming authors_code for an unknown or repeated choice.
+    """
+    expected = f"none, all or a + list of {', '.join(AUTHORS_CODE)}"
+    if not isinstance(text, str):
+        raise ValueError(f"authors_code: expected {expected}, got {text!r}")
+    if text == "none":
+        return ()
+    names = list(AUTHORS_CODE) if text == "all" else text.split("+")
+    if any(name not in AUTHORS_CODE for name in names) or len(set(names)) != len(names):
+        raise ValueError(f"authors_code: expected {expected}, got {text!r}")
+    return tuple(item for name in names for item in AUTHORS_CODE[name])
+
+
+def apply_authors_code(config: RunConfig) -> None:
+    """Sets the settings ``config.authors_code`` names (on the run config and its PPOConfig).
+
+    A setting that already holds another value than its default and the choice's is an error naming
+    it, so ``authors_code`` never silently overrides an explicit setting; applying twice changes nothing.
+    """
+    items = authors_code_settings(config.authors_code)
+    if items and not isinstance(config.algo_config, PPOConfig):
+        raise ValueError(
+            f"authors_code: expected none for algo {config.algo} (the choices are PCRL-PPO's), got "
+            f"{config.authors_code!r}"
+        )
+    for where, name, value in items:
+        target = config if where == "run" else config.algo_config
+        default = getattr(type(target)(), name)
+        current = getattr(target, name)
+        if current != value and current != default:
+            raise ValueError(
+                f"{name}: expected {value!r} (authors_code {config.authors_code} sets it) or the default "
+                f"{default!r}, got {current!r}"
+            )
+        setattr(target, name, value)
+
+
 def run_fields() -> tuple[str, ...]:
     """Names of the run config's settings."""
     return tuple(f.name for f in fields(RunConfig) if f.name != "algo_config")
@@ -505,6 +616,8 @@ SETTING_CHOICES: dict[str, tuple[str, ...]] = {
     "obs_features": OBS_FEATURES,
     "direction_normalization": DIRECTION_NORMALIZATIONS,
     "select_metric": tuple(SELECT_METRICS),
+    "similarity_term": SIMILARITY_TERMS,
+    "preference_sampling": PREFERENCE_SAMPLINGS,
 }
 
 
@@ -550,6 +663,11 @@ __all__ = [
     "SELECT_METRICS",
     "OBS_FEATURES",
     "DIRECTION_NORMALIZATIONS",
+    "SIMILARITY_TERMS",
+    "PREFERENCE_SAMPLINGS",
+    "AUTHORS_CODE",
+    "authors_code_settings",
+    "apply_authors_code",
     "ALGO_CONFIGS",
     "AlgoSpec",
     "ALGOS",

@@ -19,6 +19,7 @@ import pcrl
 import pcrl_core
 from pcrl import io as pio
 from pcrl.algos import td3
+from pcrl.algos.buffers import best_by_preference
 from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
 from pcrl.algos.optim import denormals_flushed
 from pcrl.algos.sac import soft_actor_objective
@@ -536,3 +537,133 @@ def test_a_td3_round_flushes_denormals_and_restores_the_callers_setting():
     trainer.run_round(0)
     trainer.close()
     assert seen and all(seen) and not denormals_flushed()
+
+
+# ---- HER and the Q-buffer ----------------------------------------------------------------------
+
+
+class _Crash(RuntimeError):
+    """A stand-in for a process dying at the start of a round."""
+
+
+def crash_at(module, round_index: int):
+    """A trainer factory for ``train(..., trainer=...)``: ``module.Trainer`` raising _Crash when round_index starts."""
+
+    def build(config):
+        trainer = module.Trainer(config)
+        run_round = trainer.run_round
+
+        def run_or_crash(r):
+            if r == round_index:
+                raise _Crash(f"crash in round {r}")
+            return run_round(r)
+
+        trainer.run_round = run_or_crash
+        return trainer
+
+    return build
+
+
+def test_her_pairs_every_transition_with_its_own_and_k_minus_1_shared_fresh_preferences():
+    gen = torch.Generator().manual_seed(0)
+    stored = td3.uniform_preferences(3, 3, gen)[torch.tensor([0, 1, 0, 2, 1])]
+    rows, group_prefs, groups = td3.her_preferences(stored, 3, torch.Generator().manual_seed(1))
+    assert rows.shape == (15, 3) and group_prefs.shape == (5, 3) and groups.shape == (15,)
+    assert torch.equal(rows[:5], stored)
+    # Each row's group holds its preference; the fresh ones are 2 groups of 5 rows, uniform on the simplex.
+    assert torch.equal(group_prefs[groups], rows)
+    assert groups[5:].tolist() == [3] * 5 + [4] * 5
+    torch.testing.assert_close(group_prefs.sum(-1), torch.ones(5))
+    assert not torch.equal(rows[5], rows[10])
+    # K = 1 draws nothing and is the episode grouping.
+    off = torch.Generator().manual_seed(1)
+    same = td3.her_preferences(stored, 1, off)
+    assert torch.equal(same[0], stored) and torch.equal(same[1], td3.episode_groups(stored)[0])
+    assert torch.equal(off.get_state(), torch.Generator().manual_seed(1).get_state())
+
+
+def test_her_feeds_k_copies_of_the_batch_to_the_critics_and_the_actor():
+    config = make_config(**{**TINY, "total_steps": 100, "preference_groups": 0, "her": 3})
+    trainer = td3.Trainer(config)
+    trainer.run_round(0)
+    seen = {}
+    critic_update, actor_update = trainer._critic_update, trainer._actor_update
+    trainer._critic_update = lambda *a: seen.setdefault("critic", a) and critic_update(*a)
+    trainer._actor_update = lambda *a: seen.setdefault("actor", a) and actor_update(*a)
+    trainer.total_updates = 1  # the next update is an actor update too
+    trainer.update(torch.Generator().manual_seed(5))
+    trainer.close()
+    obs, actions, rewards, next_obs, terminated, prefs, _ = seen["critic"]
+    assert obs.shape[0] == prefs.shape[0] == 96 and terminated.shape == (96,)
+    # The three row blocks are the same 32 transitions; blocks 1 and 2 each carry one fresh p.
+    for block in (1, 2):
+        rows = slice(32 * block, 32 * block + 32)
+        assert torch.equal(obs[rows], obs[:32]) and torch.equal(rewards[rows], rewards[:32])
+        assert torch.equal(prefs[rows], prefs[32 * block].expand(32, -1))
+    actor_obs, actor_prefs, group_prefs, row_groups, _ = seen["actor"]
+    assert torch.equal(actor_obs, obs) and torch.equal(group_prefs[row_groups], actor_prefs)
+
+
+def test_best_by_preference_keeps_the_vector_with_the_largest_scalarization():
+    values = torch.tensor([[[1.0, 0.0], [0.0, 1.0]], [[0.0, 2.0], [2.0, 0.0]], [[0.5, 0.5], [0.5, 0.5]]])
+    prefs = torch.tensor([[1.0, 0.0], [0.5, 0.5]])
+    got = best_by_preference(values, prefs)
+    # Sample 0 (p = e1): candidate 0 (1.0); sample 1: candidates 1 (1.0) beats 0 (0.5) and 2 (0.5).
+    assert got.tolist() == [[1.0, 0.0], [2.0, 0.0]]
+    # Per further index (a next action): (C, B, A, m).
+    per_action = torch.stack([values, values.flip(0)], dim=2)
+    assert best_by_preference(per_action, prefs)[:, 0].tolist() == got.tolist()
+    with pytest.raises(ValueError, match=r"values: expected \(C, B, ..., m\)"):
+        best_by_preference(values[0], prefs)
+
+
+def test_q_buffer_snapshots_ring_and_the_target_takes_the_best_snapshot():
+    config = make_config(**{**TINY, "total_steps": 100, "q_buffer": 2, "q_buffer_every": 3})
+    trainer = td3.Trainer(config)
+    trainer.run_round(0)
+    trainer.close()
+    # 51 critic updates, one snapshot every 3: 17 taken, the last 2 kept (ring position 17 % 2).
+    assert trainer.total_updates == 51 and len(trainer.q_buffer) == 2 and trainer.q_buffer.pos == 1
+    assert trainer.q_buffer.nbytes() == 2 * sum(p.numel() * 4 for p in trainer.critic.parameters())
+    obs, actions, _, next_obs, _, prefs = trainer.buffer.sample(16, torch.Generator().manual_seed(0))
+    plain = trainer.target_critic(next_obs, actions, prefs).amin(0)
+    # A snapshot whose output bias is raised by 10 wins everywhere and its values are taken whole.
+    with torch.no_grad():
+        trainer.critic.biases[-1].add_(10.0)
+    trainer.q_buffer.take(trainer.critic)
+    best = trainer._q_buffer_values(next_obs, actions, prefs)
+    torch.testing.assert_close(best, trainer.critic(next_obs, actions, prefs).amin(0))
+    assert torch.all(best > plain + 5.0)
+    # Snapshots far below the target critics lose everywhere: the target critics' values come back.
+    with torch.no_grad():
+        trainer.critic.biases[-1].sub_(30.0)
+    trainer.q_buffer.take(trainer.critic)
+    trainer.q_buffer.take(trainer.critic)
+    assert torch.equal(trainer._q_buffer_values(next_obs, actions, prefs), plain)
+
+
+@pytest.mark.parametrize("method", ["preco", "capql-style"])
+def test_her_and_q_buffer_resume_equals_uninterrupted_run(method, tmp_path):
+    settings = {**TINY, "method": method, "preference_groups": 0, "her": 2, "q_buffer": 2, "q_buffer_every": 20}
+    straight = train(make_config(**settings), tmp_path / "straight", plots=False)
+    with pytest.raises(_Crash):
+        train(make_config(**settings), tmp_path / "run", plots=False, trainer=crash_at(td3, 2))
+    state = pio.load_torch(tmp_path / "run" / "checkpoint.pt")
+    assert len(state["trainer"]["q_buffer"]["snapshots"]) == 2
+    resumed = train(make_config(**settings), tmp_path / "run", resume=True, plots=False)
+    assert _final(tmp_path / "run") == _final(tmp_path / "straight")
+    assert resumed.metrics == straight.metrics
+
+
+@pytest.mark.parametrize(
+    "settings,message",
+    [
+        ({"her": 2}, "her: expected 1 .off. while preference_groups is 8 .* set preference_groups 0"),
+        ({"her": 0, "preference_groups": 0}, r"her: expected an integer >= 1 \(1: off\), got 0"),
+        ({"q_buffer": -1}, r"q_buffer: expected an integer >= 0 \(0: off\), got -1"),
+        ({"q_buffer": 2, "q_buffer_every": 0}, "q_buffer_every: expected >= 1, got 0"),
+    ],
+)
+def test_bad_trick_settings_are_clear_errors(settings, message):
+    with pytest.raises(ValueError, match=message):
+        make_config(env="mo-hopper-2obj", **settings)

@@ -1,17 +1,23 @@
-"""Rollout storage of PCRL-PPO and the multi-objective returns / advantages (eq. 27).
+"""Rollout storage of PCRL-PPO, the multi-objective returns / advantages (eq. 27), and the Q-buffer.
 
 The buffer holds up to ``steps`` steps of ``num_envs`` parallel envs. Every transition keeps
 the observation it was chosen in, the observation that followed (the real final one when the
 episode ended there), the env's preference, the action with its probability under the
 policy that chose it, the reward vector, and the flags that say how the step ended. A
 ``valid`` mask drops steps of envs that have already run their E episodes in this round.
+
+``QBuffer`` is the off-policy trainers' Q-buffer (Q-Pensieve's idea, Hung et al. 2023): the last K
+snapshots of the online critics' parameters, taken every N critic updates; a critic target reads
+``best_by_preference`` over the target critics' value and every snapshot's value.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
+from torch.func import functional_call
 
 
 def compute_gae(
@@ -155,4 +161,66 @@ class RolloutBuffer:
         )
 
 
-__all__ = ["compute_gae", "Batch", "RolloutBuffer"]
+def best_by_preference(values: torch.Tensor, prefs: torch.Tensor) -> torch.Tensor:
+    """The candidate with the largest p^T Q, per entry: values (C, B, ..., m), prefs (B, m) -> (B, ..., m).
+
+    For each sample b (and each further index, e.g. a next action) the C candidate value vectors are
+    compared by their scalarization with the sample's own preference p_b, and the whole vector of the
+    best one is kept (ties: the lowest candidate index, so candidate 0 wins a tie).
+    """
+    if values.dim() < 3 or values.shape[1] != prefs.shape[0] or values.shape[-1] != prefs.shape[-1]:
+        raise ValueError(f"values: expected (C, B, ..., m) with B, m = {tuple(prefs.shape)}, got {tuple(values.shape)}")
+    view = prefs.reshape(prefs.shape[0], *([1] * (values.dim() - 3)), prefs.shape[-1])
+    best = (values * view).sum(-1).argmax(0)
+    return values.gather(0, best.unsqueeze(0).unsqueeze(-1).expand(1, *values.shape[1:])).squeeze(0)
+
+
+class QBuffer:
+    """The last ``capacity`` snapshots of a critic's parameters (a ring, oldest replaced first).
+
+    A snapshot is a detached copy of every parameter, by name; ``values(critic, *inputs)`` runs the
+    critic module with each snapshot's parameters in place of its own (``torch.func.functional_call``).
+    Memory: ``capacity`` times the critic's parameter bytes (``nbytes``).
+    """
+
+    def __init__(self, capacity: int):
+        if capacity < 1:
+            raise ValueError(f"capacity: expected >= 1, got {capacity}")
+        self.capacity = int(capacity)
+        self.snapshots: list[dict[str, torch.Tensor]] = []
+        self.pos = 0
+
+    def __len__(self) -> int:
+        return len(self.snapshots)
+
+    def take(self, critic: torch.nn.Module) -> None:
+        """Stores a copy of the critic's current parameters, replacing the oldest once full."""
+        snapshot = {name: p.detach().clone() for name, p in critic.named_parameters()}
+        if len(self.snapshots) < self.capacity:
+            self.snapshots.append(snapshot)
+        else:
+            self.snapshots[self.pos] = snapshot
+        self.pos = (self.pos + 1) % self.capacity
+
+    def values(self, critic: torch.nn.Module, *inputs: torch.Tensor) -> list[torch.Tensor]:
+        """``critic(*inputs)`` under each stored snapshot's parameters (oldest slot first), without autograd."""
+        with torch.no_grad():
+            return [functional_call(critic, snapshot, inputs) for snapshot in self.snapshots]
+
+    def nbytes(self) -> int:
+        """Bytes held by the stored snapshots."""
+        return sum(t.numel() * t.element_size() for s in self.snapshots for t in s.values())
+
+    def state_dict(self) -> dict[str, Any]:
+        """The snapshots (tensors by name) and the ring position."""
+        return {"capacity": self.capacity, "pos": self.pos, "snapshots": [dict(s) for s in self.snapshots]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restores a state written by state_dict() into a buffer of the same capacity."""
+        if int(state["capacity"]) != self.capacity:
+            raise ValueError(f"q buffer: expected a capacity of {self.capacity}, got {state['capacity']}")
+        self.snapshots = [{name: t.clone() for name, t in s.items()} for s in state["snapshots"]]
+        self.pos = int(state["pos"])
+
+
+__all__ = ["compute_gae", "Batch", "RolloutBuffer", "best_by_preference", "QBuffer"]

@@ -21,6 +21,8 @@ and evaluation), with these SAC parts:
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 
 from pcrl.algos.networks import GaussianActor, TwinCritic
@@ -33,11 +35,18 @@ def soft_target_values(
     prefs: torch.Tensor,
     alpha: float,
     generator: torch.Generator,
+    q_fn: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
 ) -> torch.Tensor:
-    """min_k Q'_k(s', a', p) - alpha log pi(a' | s', p) per objective (B, m), a' sampled from the current actor."""
+    """min_k Q'_k(s', a', p) - alpha log pi(a' | s', p) per objective (B, m), a' sampled from the current actor.
+
+    ``q_fn(s', a', p)`` (B, m), when given, replaces min_k Q'_k (the Q-buffer's best value).
+    """
     with torch.no_grad():
         next_actions, next_log_prob = actor.sample(next_obs, prefs, generator)
-        q_next = target_critic(next_obs, next_actions, prefs).amin(0)
+        if q_fn is None:
+            q_next = target_critic(next_obs, next_actions, prefs).amin(0)
+        else:
+            q_next = q_fn(next_obs, next_actions, prefs)
         return q_next - alpha * next_log_prob.unsqueeze(-1)
 
 

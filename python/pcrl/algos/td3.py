@@ -16,9 +16,19 @@ The loop and the update, read top to bottom:
    block of B / K sampled transitions, for the critics' and the actor's update alike.
    ``preference_groups=0`` keeps each transition's own episode preference instead (one group per
    episode in the batch). bench/RESULTS.md measures both.
+   HER (``her`` K > 1, with ``preference_groups=0``: the two relabellings do not compose, the
+   config says so) pairs each sampled transition with K preferences: its own, and K-1 fresh
+   uniform ones drawn once per batch and shared by its transitions (``her_preferences``). The
+   batch becomes K B rows (the B transitions once per preference), its groups the episode
+   preferences plus one group of B rows per fresh preference, for the critics and the actor alike.
 3. Critics. Twin critics Q_1, Q_2 (s, a, p), each with m outputs, learn the target
    r + gamma (1 - terminated) min_k Q'_k(s', a', p) with a' = mu'(s', p) plus clipped smoothing
-   noise; the minimum is taken per objective.
+   noise; the minimum is taken per objective. With a Q-buffer (``q_buffer`` K > 0) the
+   trainer keeps the last K snapshots of the online critics (``pcrl.algos.buffers.QBuffer``, one
+   taken every ``q_buffer_every`` critic updates) and the target's action value is, per sample,
+   the vector min_k Q^c_k(s', a', p) of the candidate c (the target critics or a snapshot, all at
+   the same a') with the largest p^T min_k Q^c_k(s', a', p) for the sample's own p (Q-Pensieve's
+   optimistic target, ``buffers.best_by_preference``).
 4. Actor, every ``policy_delay`` critic updates. The policy-level gradient of eq. 26 is
    J[i, (b, j)] = d Q_1i(s_b, a, p_b) / d a_j at a = mu(s_b, p_b): an m x (B |A|) float32,
    C-contiguous matrix (``TwinCritic.q1_with_action_jacobian``, one reverse pass, no autograd).
@@ -38,9 +48,9 @@ A round is ``steps_per_round`` env steps (1000 by default: two full 500-step epi
 round resets its envs with seeds derived from (seed, round), so a round starts fresh episodes
 and no env state crosses a round boundary (an episode still running at a round's end is cut,
 like a truncation, and its transitions bootstrap). The checkpoint holds the networks, the
-optimizers, the replay buffer and the start states as tensors; the noise, the batch indices and
-the relabelled preferences of round r come from one generator seeded by (seed, r, 3) and the
-episode preferences from (seed, r, 4, episode), so a run resumed from a round-end checkpoint
+optimizers, the replay buffer, the start states and the Q-buffer's snapshots as tensors; the
+noise, the batch indices and the relabelled preferences of round r come from one generator seeded
+by (seed, r, 3) and the episode preferences from (seed, r, 4, episode), so a run resumed from a round-end checkpoint
 repeats the uninterrupted run bit for bit (single-threaded torch with deterministic algorithms,
 as the run layer sets it). Every round runs with denormal floats flushed to zero
 (``pcrl.algos.optim.flush_denormals``, the caller's setting restored after it).
@@ -57,6 +67,7 @@ import torch
 
 import pcrl_core
 from pcrl.agent import ContinuousAgent, obs_transform_for
+from pcrl.algos.buffers import QBuffer, best_by_preference
 from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
 from pcrl.algos.optim import adam_step, flush_denormals
 from pcrl.algos.ppo import final_observations
@@ -201,6 +212,26 @@ def episode_groups(prefs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return unique, inverse
 
 
+def her_preferences(
+    prefs: torch.Tensor, k: int, gen: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """HER's K preferences per transition for a batch with stored preferences (B, m).
+
+    Row block 0 is the transitions with their own p, block j (1..K-1) the same transitions with the
+    j-th of K-1 fresh uniform preferences (drawn once per batch). Returns the rows' preferences
+    (K B, m), the groups' preferences (G, m: the distinct stored ones, then the fresh ones) and each
+    row's group (K B,). With K = 1 nothing is drawn (the episode groups of ``episode_groups``).
+    """
+    own_prefs, own_groups = episode_groups(prefs)
+    if k == 1:
+        return prefs, own_prefs, own_groups
+    batch = prefs.shape[0]
+    fresh = uniform_preferences(k - 1, prefs.shape[1], gen)
+    rows = torch.cat((prefs, fresh.repeat_interleave(batch, dim=0)))
+    groups = torch.cat((own_groups, own_prefs.shape[0] + torch.arange(k - 1).repeat_interleave(batch)))
+    return rows, torch.cat((own_prefs, fresh)), groups
+
+
 def action_jacobian(
     critic: TwinCritic, obs: torch.Tensor, actions: torch.Tensor, prefs: torch.Tensor
 ) -> tuple[torch.Tensor, np.ndarray]:
@@ -265,6 +296,8 @@ class Trainer:
             min(hp.buffer_size, hp.total_steps + hp.num_envs), self.obs_dim, self.action_dim, config.reward_dim
         )
         self.starts = StartStates(START_STATE_CAPACITY, self.obs_dim)
+        #: The Q-buffer's critic snapshots (None when q_buffer is 0).
+        self.q_buffer = QBuffer(hp.q_buffer) if hp.q_buffer > 0 else None
         #: Actor updates the whole run will make (the lambda schedule's length).
         self.planned_actor_updates = max(1, (hp.total_steps - hp.start_steps) // hp.policy_delay)
         self.total_steps = 0
@@ -284,6 +317,7 @@ class Trainer:
             "critic_opt": self.critic_opt.state_dict(),
             "buffer": self.buffer.state_dict(),
             "starts": self.starts.state_dict(),
+            "q_buffer": None if self.q_buffer is None else self.q_buffer.state_dict(),
             "total_steps": self.total_steps,
             "total_updates": self.total_updates,
             "actor_updates": self.actor_updates,
@@ -302,6 +336,10 @@ class Trainer:
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.buffer.load_state_dict(state["buffer"])
         self.starts.load_state_dict(state["starts"])
+        if self.q_buffer is not None:
+            if state.get("q_buffer") is None:
+                raise ValueError("trainer state: expected the Q-buffer's snapshots (q_buffer > 0), got none")
+            self.q_buffer.load_state_dict(state["q_buffer"])
         self.total_steps = int(state["total_steps"])
         self.total_updates = int(state["total_updates"])
         self.actor_updates = int(state["actor_updates"])
@@ -332,11 +370,10 @@ class Trainer:
     def _batch_preferences(
         self, prefs: torch.Tensor, gen: torch.Generator
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The batch's preferences (B, m), its groups' preferences (G, m) and each row's group (B,)."""
+        """The batch's row preferences (K B, m; K = her), its groups' preferences (G, m) and each row's group."""
         k = self.hp.preference_groups
         if k == 0:
-            group_prefs, row_groups = episode_groups(prefs)
-            return prefs, group_prefs, row_groups
+            return her_preferences(prefs, self.hp.her, gen)
         group_prefs = uniform_preferences(k, self.config.reward_dim, gen)
         row_groups = relabel_groups(prefs.shape[0], k)
         return group_prefs[row_groups], group_prefs, row_groups
@@ -353,10 +390,11 @@ class Trainer:
     ) -> float:
         """One step on both critics' squared TD errors (summed over critics and objectives, mean over the batch)."""
         hp = self.hp
+        q_fn = self._q_buffer_values if self.q_buffer is not None and len(self.q_buffer) else None
         with torch.no_grad():
             if self.soft:
                 q_next = soft_target_values(
-                    self.actor, self.target_critic, next_obs, prefs, self.config.entropy_alpha, gen
+                    self.actor, self.target_critic, next_obs, prefs, self.config.entropy_alpha, gen, q_fn
                 )
             else:
                 noise = torch.randn(actions.shape, generator=gen).mul_(hp.policy_noise)
@@ -364,12 +402,21 @@ class Trainer:
                 next_actions = torch.maximum(
                     torch.minimum(self.target_actor.act(next_obs, prefs) + noise, self.action_high), self.action_low
                 )
-                q_next = self.target_critic(next_obs, next_actions, prefs).amin(0)
+                if q_fn is None:
+                    q_next = self.target_critic(next_obs, next_actions, prefs).amin(0)
+                else:
+                    q_next = q_fn(next_obs, next_actions, prefs)
             target = rewards + hp.gamma * (1.0 - terminated).unsqueeze(-1) * q_next
         # The twin critics' squared TD errors and their gradients in one hand-written pass.
         loss = self.critic.squared_error_backward(obs, actions, prefs, target)
         adam_step(self.critic_opt)
         return float(loss.detach())
+
+    def _q_buffer_values(self, next_obs: torch.Tensor, next_actions: torch.Tensor, prefs: torch.Tensor) -> torch.Tensor:
+        """The Q-buffer target value (B, m): of the target critics and the snapshots, the best by p^T min_k Q_k."""
+        candidates = [self.target_critic(next_obs, next_actions, prefs).amin(0)]
+        candidates += [q.amin(0) for q in self.q_buffer.values(self.critic, next_obs, next_actions, prefs)]
+        return best_by_preference(torch.stack(candidates), prefs)
 
     def _actor_update(
         self,
@@ -443,10 +490,16 @@ class Trainer:
         hp = self.hp
         obs, actions, rewards, next_obs, terminated, stored_prefs = self.buffer.sample(hp.batch_size, gen)
         prefs, group_prefs, row_groups = self._batch_preferences(stored_prefs, gen)
+        if hp.her > 1:
+            # HER: the batch's transitions once per preference (K row blocks).
+            obs, actions, rewards, next_obs = (t.repeat(hp.her, 1) for t in (obs, actions, rewards, next_obs))
+            terminated = terminated.repeat(hp.her)
         stats: dict[str, Any] = {
             "critic_loss": self._critic_update(obs, actions, rewards, next_obs, terminated, prefs, gen)
         }
         self.total_updates += 1
+        if self.q_buffer is not None and self.total_updates % hp.q_buffer_every == 0:
+            self.q_buffer.take(self.critic)
         if self.total_updates % hp.policy_delay == 0:
             stats.update(self._actor_update(obs, prefs, group_prefs, row_groups, gen))
         return stats
@@ -611,6 +664,7 @@ __all__ = [
     "uniform_preferences",
     "relabel_groups",
     "episode_groups",
+    "her_preferences",
     "action_jacobian",
     "group_values",
     "scale_by_group",
