@@ -243,6 +243,74 @@ class TD3Config:
         check_tricks(self)
 
 
+@dataclass
+class SACDiscreteConfig:
+    """PCRL-SAC-discrete's hyper-parameters (pcrl's own choices: the paper gives no table for this trainer)."""
+
+    gamma: float = 0.99
+    """Discount factor of the critics' targets."""
+    lr: float = 3e-4
+    """Adam learning rate of the actor and of the critics."""
+    hidden_layers: int = 3
+    """Number of hidden layers of the actor and of each critic."""
+    hidden_units: int = 256
+    """Units per hidden layer (ReLU)."""
+    total_steps: int = 60_000
+    """Env steps of the whole run (Fruit-Tree: 10000 six-step episodes)."""
+    steps_per_round: int = 1200
+    """Env steps of one round (checkpoint, resume and selection unit); a round starts fresh episodes."""
+    num_envs: int = 4
+    """Parallel envs collecting transitions, each with its own preference."""
+    batch_size: int = 256
+    """Transitions per update, sampled uniformly from the replay buffer."""
+    buffer_size: int = 100_000
+    """Replay buffer capacity in transitions (allocated up to total_steps only)."""
+    start_steps: int = 1200
+    """Env steps with uniformly random actions before the first update."""
+    steps_per_update: int = 1
+    """Env steps (summed over the envs) per update: 1 is one update per env step, 4 one per four."""
+    tau: float = 5e-3
+    """Target network update rate (Polyak averaging)."""
+    temperature: float = 0.05
+    """SAC's fixed entropy temperature alpha: alpha times the entropy joins every objective (capql-style: the
+    run's entropy_alpha instead)."""
+    value_states: int = 8
+    """Episode-start states over which v(p) = E_s0 sum_a pi(a|s0,p) Q(s0,a,p) is averaged (eq. 4)."""
+    direction_scale: str = "none"
+    """Scaling of d: none (the core's d, the paper's) or group (each preference group's part to unit RMS)."""
+    her: int = 1
+    """HER relabelling: each sampled transition with its own p plus K-1 fresh uniform p (1: off)."""
+    q_buffer: int = 0
+    """Q-buffer: snapshots of the critics kept; the target takes the best by p^T Q of them and the target critics
+    (0: off)."""
+    q_buffer_every: int = 1000
+    """Critic updates between two Q-buffer snapshots (the oldest is replaced once q_buffer are kept)."""
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field whose value is out of range."""
+        need = lambda ok, name, expected: _need(self, ok, name, expected)  # noqa: E731
+        need(0.0 < self.gamma <= 1.0, "gamma", "a value in (0, 1]")
+        need(self.lr > 0, "lr", "> 0")
+        need(self.hidden_layers >= 1, "hidden_layers", ">= 1")
+        need(self.hidden_units >= 1, "hidden_units", ">= 1")
+        need(self.total_steps >= 1, "total_steps", ">= 1")
+        need(self.num_envs >= 1, "num_envs", ">= 1")
+        need(
+            self.steps_per_round >= self.num_envs and self.steps_per_round % self.num_envs == 0,
+            "steps_per_round",
+            f"a positive multiple of num_envs ({self.num_envs})",
+        )
+        need(self.batch_size >= 1, "batch_size", ">= 1")
+        need(self.buffer_size >= self.batch_size, "buffer_size", f">= batch_size ({self.batch_size})")
+        need(self.start_steps >= 0, "start_steps", ">= 0")
+        need(self.steps_per_update >= 1, "steps_per_update", ">= 1")
+        need(0.0 < self.tau <= 1.0, "tau", "a value in (0, 1]")
+        need(self.temperature >= 0, "temperature", ">= 0")
+        need(self.value_states >= 1, "value_states", ">= 1")
+        need(self.direction_scale in ("none", "group"), "direction_scale", "none or group")
+        check_tricks(self)
+
+
 @dataclass(frozen=True)
 class AlgoSpec:
     """One training algorithm: its hyper-parameter config, its module and the actions it trains."""
@@ -278,6 +346,15 @@ ALGOS: dict[str, AlgoSpec] = {
         "continuous",
         "PCRL-TD3: a preference-conditioned deterministic policy, twin m-output critics, the MOO "
         "direction on grad_a Q (capql-style: a SAC-based baseline)",
+        "total_steps",
+    ),
+    "sac-discrete": AlgoSpec(
+        "sac-discrete",
+        SACDiscreteConfig,
+        "pcrl.algos.sac_discrete",
+        "discrete",
+        "PCRL-SAC-discrete: an off-policy soft actor-critic with a preference-conditioned categorical actor, "
+        "twin m-output critics Q(s, ., p) and the MOO direction at the logits (HER and a Q-buffer optional)",
         "total_steps",
     ),
 }
@@ -674,6 +751,8 @@ __all__ = [
     "SETTING_CHOICES",
     "PPOConfig",
     "TD3Config",
+    "SACDiscreteConfig",
+    "check_tricks",
     "RunConfig",
     "run_fields",
     "make_config",
