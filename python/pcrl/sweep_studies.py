@@ -102,6 +102,21 @@ STUDIES: dict[str, Study] = {
         "Table 6: PreCo with HER and a Q-buffer against Q-Pensieve",
         missing="it needs hindsight experience replay and a Q-buffer, which pcrl does not have yet",
     ),
+    "ls-failure": Study(
+        "ls-failure",
+        "The paper's LS collapse (issue 19, item 4): Fruit-Tree 3 and 6 objectives, PreCo and LS, 5 seeds, "
+        "Table 13 exactly (fruit-tree-table13), each of the authors'-code choices alone, all together and none "
+        "(authors_code); final agents",
+        envs=("fruit-tree",),
+        settings={
+            "reward_dim": [3, 6],
+            "method": ["preco", "ls"],
+            "seed": list(PAPER_SEEDS),
+            "authors_code": ["none", "similarity", "entropy", "sphere", "stochastic-eval", "all"],
+        },
+        preset="fruit-tree-table13",
+        algo="ppo",
+    ),
 }
 
 

@@ -386,9 +386,9 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
         pointers.append(J.ctypes.data)
         return out
 
-    def spy_update_direction(config, batch, group_prefs, group_values, lam):
+    def spy_update_direction(config, batch, group_prefs, group_values, lam, **kw):
         batches.append((batch, group_prefs.copy(), group_values.copy(), lam))
-        return real_update_direction(config, batch, group_prefs, group_values, lam)
+        return real_update_direction(config, batch, group_prefs, group_values, lam, **kw)
 
     def spy_objective(logits, actions, probs_old, d, clip_eps, entropy_coef):
         used.append((d.clone(), actions.clone(), probs_old.clone()))

@@ -24,6 +24,16 @@ This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
 ``psi_eta`` > 0 gives PreCo, EPO and CAGrad the similarity gradient of App. F.2 (eq. 38) in
 place of eq. 44.
 
+Three choices of the authors' published code, which differs from the paper's equations, are
+options (defaults: pcrl's, as above; ``authors_code`` in the run config switches them on by name):
+``similarity_term="authors"`` (PreCo's pull toward p is the unit vector of
+clamp(mean over the group of p/|p| - R_t/|R_t|, -0.2, inf), R_t the returns-to-go, and the
+min-norm runs over (g_i + lambda g_Psi)/(1 + lambda): ``authors_preco_direction``, composed from
+the core's ``gram`` and ``min_norm``), ``entropy_sign=-1`` (entropy_coef penalizes entropy) and
+``preference_sampling="sphere-one-per-batch"`` (each round draws one p uniformly on the positive
+unit sphere, shared by every env, whose E episodes are spread over the envs: N rounds of one
+preference, so every update batch holds one; the networks take p L2-normalized, at evaluation too).
+
 This module is the loop and the update only. The run layer (``pcrl.run``) owns the run directory,
 checkpoints, resume, best-agent selection, evaluation and plots, and drives ``Trainer`` through
 its protocol: ``num_rounds``, ``run_round(r)``, ``state_dict()`` / ``load_state_dict()``,
@@ -74,15 +84,57 @@ from pcrl.seeding import derive_seed
 STATE_VERSION = 2
 
 
+def unit_preferences(p: torch.Tensor) -> torch.Tensor:
+    """p scaled to unit L2 norm along its last axis (the network input of sphere-one-per-batch)."""
+    return p / p.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+
+
+class SphereActor(Actor):
+    """The actor of ``preference_sampling="sphere-one-per-batch"``: it takes p L2-normalized, as its training fed it."""
+
+    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """The input rows [scaled s, p / |p|] (a simplex test preference becomes its unit vector)."""
+        return super().inputs(obs, unit_preferences(p))
+
+
+class SphereCritic(Critic):
+    """The critic of ``preference_sampling="sphere-one-per-batch"``: it takes p L2-normalized."""
+
+    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """The input rows [scaled s, p / |p|]."""
+        return super().inputs(obs, unit_preferences(p))
+
+
+def network_classes(hp: PPOConfig) -> tuple[type[Actor], type[Critic]]:
+    """The actor and critic classes of a config: the sphere ones for sphere-one-per-batch (same parameters)."""
+    if hp.preference_sampling == "sphere-one-per-batch":
+        return SphereActor, SphereCritic
+    return Actor, Critic
+
+
 def build_networks(config: RunConfig, obs_dim: int, num_actions: int) -> tuple[Actor, Critic]:
     """The actor and the critic of a run, initialized from the run seed."""
     hp: PPOConfig = config.algo_config
+    actor_cls, critic_cls = network_classes(hp)
     torch.manual_seed(config.seed)
-    actor = Actor(
+    actor = actor_cls(
         obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
     )
-    critic = Critic(obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim))
+    critic = critic_cls(
+        obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
+    )
     return actor, critic
+
+
+def sphere_preferences(count: int, m: int, seed: int) -> np.ndarray:
+    """``count`` preferences (count, m) float64 drawn uniformly on the positive unit sphere, rounded to float32.
+
+    |z| / ||z|| of a standard normal z is uniform on the sphere's positive orthant; the float32
+    rounding is what the networks take (as for the simplex preferences).
+    """
+    z = np.abs(np.random.default_rng(seed).standard_normal((count, m)))
+    p = z / np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-300)
+    return p.astype(np.float32).astype(np.float64)
 
 
 def make_envs(config: RunConfig, num_envs: int, seed: int) -> Any:
@@ -114,20 +166,81 @@ def lam_at(config: RunConfig, round_index: int, num_rounds: int) -> float:
     return config.lam_start + (config.lam_end - config.lam_start) * frac
 
 
+def authors_similarity_pull(p: np.ndarray, returns: np.ndarray) -> np.ndarray:
+    """The authors' code's pull toward p (m,): the unit vector of clamp(mean_t(p/|p| - R_t/|R_t|), -0.2, inf).
+
+    ``returns`` (T, m) are the samples' discounted returns-to-go R_t; a zero R_t counts as the zero
+    direction, and a zero mean gives a zero pull.
+    """
+    p = np.asarray(p, dtype=np.float64)
+    returns = np.asarray(returns, dtype=np.float64)
+    norms = np.linalg.norm(returns, axis=1, keepdims=True)
+    r_unit = returns / np.where(norms > 0, norms, 1.0)
+    gap = np.maximum((p / np.linalg.norm(p) - r_unit).mean(axis=0), -0.2)
+    size = float(np.linalg.norm(gap))
+    return gap / size if size > 0 else np.zeros_like(gap)
+
+
+def authors_preco_coefficients(J: np.ndarray, p: np.ndarray, returns: np.ndarray, lam: float) -> np.ndarray:
+    """The authors' code's PreCo coefficients c (m,) of one preference group: d = J^T c.
+
+    u = ``authors_similarity_pull(p, returns)``; the min-norm point of the gradients (g_i + lam J^T u)/(1 + lam)
+    has weights w = argmin ||J^T (w + lam u)|| over the simplex (the core's ``min_norm`` on G = J J^T),
+    so c = (w + lam u) / (1 + lam).
+    """
+    u = authors_similarity_pull(p, returns)
+    w = np.asarray(pcrl_core.min_norm(pcrl_core.gram(J), u, lam).w)
+    return (w + lam * u) / (1.0 + lam)
+
+
+def authors_preco_direction(
+    J: np.ndarray, groups: np.ndarray, P: np.ndarray, returns: np.ndarray, lam: float
+) -> np.ndarray:
+    """The authors' code's PreCo direction d (B,) float64 of a batch: column b of J times its group's coefficients.
+
+    ``J`` (m, B), ``groups`` (B,) in 0..G-1, ``P`` (G, m) the groups' preferences, ``returns`` (B, m) the
+    samples' returns-to-go.
+    """
+    coeffs = np.empty((P.shape[0], J.shape[0]), dtype=np.float64)
+    for g in range(P.shape[0]):
+        cols = groups == g
+        coeffs[g] = authors_preco_coefficients(np.ascontiguousarray(J[:, cols]), P[g], returns[cols], lam)
+    return np.einsum("mb,bm->b", J.astype(np.float64), coeffs[groups])
+
+
 def update_direction(
-    config: RunConfig, batch: Batch, group_prefs: np.ndarray, group_values: np.ndarray, lam: float
+    config: RunConfig,
+    batch: Batch,
+    group_prefs: np.ndarray,
+    group_values: np.ndarray,
+    lam: float,
+    sphere: bool = False,
 ) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
     """The policy-level update direction d (B,) of a batch, from its J = advantages^T (eq. 37).
 
     ``batch.J`` (m, B) float32 reaches the core as it is (no copy). Returns ``(d, J, groups)``: d as
     float32 torch, and the J and groups (B,) int64 given to the core, so a caller can check d.
+    ``sphere`` (sphere-one-per-batch): the whole batch is one preference group, row 0 of ``group_prefs``
+    (a unit vector) and ``group_values``; the core, which takes simplex preferences, gets p / sum(p)
+    (the same ray: PreCo's and the other methods' directions do not depend on the scale of p) and an
+    LS direction (ls, capql-style) is scaled back by sum(p), so that it is J^T p with the unit p. The
+    config's ``similarity_term="authors"`` gives PreCo ``authors_preco_direction`` (from the batch's returns).
     """
     J = batch.J.numpy()
-    # Compact the env indices of the batch to groups 0..G-1, one per preference.
-    present, groups = np.unique(batch.env_index.numpy(), return_inverse=True)
-    groups = groups.astype(np.int64)
-    P = np.ascontiguousarray(group_prefs[present])
-    V = np.ascontiguousarray(group_values[present])
+    if sphere:
+        groups = np.zeros(J.shape[1], dtype=np.int64)
+        scale = float(group_prefs[0].sum())
+        P = np.ascontiguousarray(group_prefs[:1] / scale)
+        V = np.ascontiguousarray(group_values[:1])
+    else:
+        # Compact the env indices of the batch to groups 0..G-1, one per preference.
+        present, groups = np.unique(batch.env_index.numpy(), return_inverse=True)
+        groups = groups.astype(np.int64)
+        P = np.ascontiguousarray(group_prefs[present])
+        V = np.ascontiguousarray(group_values[present])
+    if config.method == "preco" and config.algo_config.similarity_term == "authors":
+        d = authors_preco_direction(J, groups, P, batch.returns.numpy(), lam)
+        return torch.as_tensor(d, dtype=torch.float32), J, groups
     d = direction(
         config.method,
         J,
@@ -140,6 +253,9 @@ def update_direction(
         eta=config.psi_eta,
         cos_weight=config.cos_weight,
     )
+    if sphere and get_method(config.method).core == "ls":
+        # LS is linear in p: J^T p of the unit p.
+        d = d * np.asarray(scale, dtype=d.dtype)
     return torch.as_tensor(d, dtype=torch.float32), J, groups
 
 
@@ -239,8 +355,15 @@ class Trainer:
         # Fused Adam: one kernel per parameter for the whole step, not torch's per-parameter op loop.
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr, fused=True)
-        #: Rounds of the whole run: each of the num_envs envs runs E episodes with its own p.
-        self.num_rounds = math.ceil(hp.num_preference_samples / hp.num_envs)
+        #: Rounds of the whole run: each of the num_envs envs runs E episodes with its own p (simplex), or
+        #: the envs share one p and its E episodes (sphere-one-per-batch: one round per preference).
+        self.sphere = hp.preference_sampling == "sphere-one-per-batch"
+        if self.sphere:
+            self.num_rounds = hp.num_preference_samples
+            self.episodes_per_env = math.ceil(hp.episodes_per_preference / hp.num_envs)
+        else:
+            self.num_rounds = math.ceil(hp.num_preference_samples / hp.num_envs)
+            self.episodes_per_env = hp.episodes_per_preference
         self.steps_per_update = max(1, hp.timesteps_per_update // hp.num_envs)
         self.buffer = RolloutBuffer(self.steps_per_update, hp.num_envs, self.obs_dim, config.reward_dim)
         self.total_steps = 0
@@ -293,9 +416,17 @@ class Trainer:
     def _group_values(
         self, prefs: torch.Tensor, start_obs: torch.Tensor, return_sum: torch.Tensor, episodes_done: torch.Tensor
     ) -> np.ndarray:
-        """v of each env's preference: mean finished-episode return, else v(s_0, p)."""
+        """v of each env's preference: mean finished-episode return, else v(s_0, p).
+
+        With sphere-one-per-batch the envs share p: every row is the mean over all envs' finished
+        episodes, else the mean of v(s_0, p) over the envs.
+        """
         with torch.no_grad():
             critic_v = self.critic(start_obs, prefs)
+        if self.sphere:
+            count = int(episodes_done.sum())
+            shared = return_sum.sum(0) / count if count > 0 else critic_v.mean(0)
+            return shared.expand_as(critic_v).numpy().astype(np.float64)
         done = episodes_done > 0
         values = torch.where(done.unsqueeze(-1), return_sum / episodes_done.clamp(min=1).unsqueeze(-1), critic_v)
         return values.numpy().astype(np.float64)
@@ -310,7 +441,8 @@ class Trainer:
         size = batch.obs.shape[0]
         if size == 0:
             return {}
-        d, _, groups = update_direction(cfg, batch, prefs_np, values, lam)
+        sphere = hp.preference_sampling == "sphere-one-per-batch"
+        d, _, groups = update_direction(cfg, batch, prefs_np, values, lam, sphere=sphere)
         d = normalize_direction(d, groups, hp.direction_normalization)
         minibatch = min(hp.minibatch_size, size)
         # The networks' input rows, once per batch (the observation transform is parameter-free).
@@ -320,6 +452,8 @@ class Trainer:
         actor_params = list(self.actor.parameters())
         critic_params = list(self.critic.parameters())
         actor_layers, critic_layers = mlp_layers(self.actor.body), mlp_layers(self.critic.body)
+        # entropy_sign -1 (the authors' code) turns the bonus into a penalty.
+        entropy_coef = hp.entropy_sign * hp.entropy_coef
         stats = {"actor_objective": 0.0, "critic_loss": 0.0, "entropy": 0.0}
         count = 0
         for _ in range(hp.update_epochs):
@@ -331,7 +465,7 @@ class Trainer:
                 # Forward and backward written out (no autograd graph); the gradients are autograd's.
                 logits, actor_in = mlp_forward(actor_layers, x_a, keep=train_actor)
                 objective, entropy, grad_logits = actor_objective_grad(
-                    logits, actions, probs_old, d_mb, hp.clip_eps, hp.entropy_coef
+                    logits, actions, probs_old, d_mb, hp.clip_eps, entropy_coef
                 )
                 values, critic_in = mlp_forward(critic_layers, x_c, keep=True)
                 error = values - returns
@@ -370,9 +504,13 @@ class Trainer:
         self.actor.train()
         n, m = hp.num_envs, cfg.reward_dim
         gen = torch.Generator().manual_seed(derive_seed(cfg.seed, r, 3))
-        # Preferences uniform on the simplex, rounded once to float32 (what the networks take).
-        sampled = np.asarray(pcrl_core.sample_preferences(n, m, derive_seed(cfg.seed, r, 4)))
-        prefs_np = sampled.astype(np.float32).astype(np.float64)
+        if self.sphere:
+            # One preference for every env, uniform on the positive unit sphere (float32-rounded).
+            prefs_np = np.repeat(sphere_preferences(1, m, derive_seed(cfg.seed, r, 4)), n, axis=0)
+        else:
+            # Preferences uniform on the simplex, rounded once to float32 (what the networks take).
+            sampled = np.asarray(pcrl_core.sample_preferences(n, m, derive_seed(cfg.seed, r, 4)))
+            prefs_np = sampled.astype(np.float32).astype(np.float64)
         prefs = torch.as_tensor(prefs_np, dtype=torch.float32)
         obs_np, _ = self.envs.reset(seed=derive_seed(cfg.seed, r, 2))
         obs = torch.as_tensor(obs_np, dtype=torch.float32)
@@ -388,7 +526,7 @@ class Trainer:
         updates = 0
         augment = self.method.augments_reward
         actor_layers = mlp_layers(self.actor.body)
-        valid_np = episodes_done < hp.episodes_per_preference
+        valid_np = episodes_done < self.episodes_per_env
         while valid_np.any():
             # One batched forward pass chooses every env's action.
             with torch.no_grad():
@@ -427,7 +565,7 @@ class Trainer:
                 discount[ended_np] = 1.0
                 index = torch.as_tensor(np.flatnonzero(ended_np))
                 start_obs[index] = obs[index]
-                valid_np = episodes_done < hp.episodes_per_preference
+                valid_np = episodes_done < self.episodes_per_env
             round_over = not valid_np.any()
             if self.buffer.size == self.steps_per_update or round_over:
                 values = self._group_values(
@@ -456,11 +594,14 @@ def load_agent(config: RunConfig, state: dict[str, Any]) -> Agent:
     hp: PPOConfig = config.algo_config
     obs_dim = int(state["obs_dim"])
     num_actions = int(state["num_actions"])
-    actor = Actor(
+    actor_cls, critic_cls = network_classes(hp)
+    actor = actor_cls(
         obs_dim, config.reward_dim, num_actions, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
     )
     actor.load_state_dict(state["actor"])
-    critic = Critic(obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim))
+    critic = critic_cls(
+        obs_dim, config.reward_dim, hp.hidden_layers, hp.hidden_units, obs_transform_for(config, obs_dim)
+    )
     critic.load_state_dict(state["critic"])
     return Agent(config, actor, critic)
 
@@ -474,6 +615,14 @@ __all__ = [
     "make_envs",
     "final_observations",
     "lam_at",
+    "unit_preferences",
+    "SphereActor",
+    "SphereCritic",
+    "network_classes",
+    "sphere_preferences",
+    "authors_similarity_pull",
+    "authors_preco_coefficients",
+    "authors_preco_direction",
     "update_direction",
     "normalize_direction",
     "actor_objective",
