@@ -271,9 +271,9 @@ class SACDiscreteConfig:
     """Env steps (summed over the envs) per update: 1 is one update per env step, 4 one per four."""
     tau: float = 5e-3
     """Target network update rate (Polyak averaging)."""
-    temperature: float = 0.05
-    """SAC's fixed entropy temperature alpha: alpha times the entropy joins every objective (capql-style: the
-    run's entropy_alpha instead)."""
+    temperature: float = 0.3
+    """SAC's fixed entropy temperature alpha, joining every objective (capql-style: the run's entropy_alpha); 0.3
+    as PPO's Fruit-Tree entropy (0.05 collapsed to one leaf)."""
     value_states: int = 8
     """Episode-start states over which v(p) = E_s0 sum_a pi(a|s0,p) Q(s0,a,p) is averaged (eq. 4)."""
     direction_scale: str = "none"

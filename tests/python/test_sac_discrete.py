@@ -253,7 +253,9 @@ def test_every_method_trains_one_round(method):
     trainer.close()
     assert record["updates"] == 44 and math.isfinite(record["train/actor_loss"])
     assert math.isfinite(record["train/direction_norm"]) and record["train/direction_norm"] > 0
-    assert trainer.alpha == (trainer.config.entropy_alpha if method == "capql-style" else 0.05)
+    assert trainer.alpha == (
+        trainer.config.entropy_alpha if method == "capql-style" else SACDiscreteConfig().temperature
+    )
 
 
 def test_mo_reacher_trains_one_round():
