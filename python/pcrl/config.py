@@ -728,9 +728,19 @@ def add_config_arguments(parser: Any, skip: tuple[str, ...] = ()) -> None:
 
 
 def build_config(env: str, preset: str | None, overrides: dict[str, Any]) -> RunConfig:
-    """Builds a validated config: the defaults, then the preset (the env's paper table when None), then overrides."""
+    """Builds a validated config: the defaults, then the preset (the env's paper table when None), then overrides.
+
+    The paper table is written for the env's default algorithm: with another ``algo`` (sac-discrete on
+    MO-Reacher) its settings that the chosen algorithm does not have are left out. A named preset is
+    applied whole (a setting the algorithm lacks stays an error).
+    """
     settings = preset_settings(env, preset)
-    settings.update({k: v for k, v in overrides.items() if v is not None})
+    given = {k: v for k, v in overrides.items() if v is not None}
+    algo = given.get("algo", settings.get("algo", "auto"))
+    if preset is None and env in PROFILES and algo in ALGO_CONFIGS and algo != get_profile(env).default_algo:
+        keep = set(run_fields()) | {f.name for f in fields(ALGO_CONFIGS[algo])}
+        settings = {k: v for k, v in settings.items() if k in keep}
+    settings.update(given)
     settings["env"] = env
     return make_config(**settings)
 

@@ -17,7 +17,7 @@ import pcrl
 from pcrl import io as pio
 from pcrl.agent import Agent
 from pcrl.algos import sac_discrete, td3
-from pcrl.config import ALGOS, SACDiscreteConfig, make_config
+from pcrl.config import ALGOS, SACDiscreteConfig, build_config, make_config
 from pcrl.evaluate import evaluate_agent
 from pcrl.registry import METHOD_NAMES
 from pcrl.run import train
@@ -314,3 +314,18 @@ def test_q_pensieve_style_baseline_is_ls_soft_actor_critic_with_her_and_the_q_bu
     assert method == "ls" and J.shape == (3, 96 * 2)
     want = (P[columns] * J.T).sum(-1)
     np.testing.assert_allclose(d, want, rtol=1e-5, atol=1e-6)
+
+
+def test_mo_reachers_paper_preset_gives_sac_discrete_its_run_settings_only():
+    config = build_config("mo-reacher", None, {"algo": "sac-discrete", "total_steps": 500})
+    # Table 12's run settings stay; its PPO settings are left out for another algorithm.
+    assert (config.algo, config.max_episode_steps, config.lam_start, config.lam_end) == (
+        "sac-discrete",
+        250,
+        10.0,
+        20.0,
+    )
+    assert config.algo_config.total_steps == 500 and config.eval_episodes == 10
+    assert build_config("mo-reacher", None, {}).algo_config.num_preference_samples == 600
+    with pytest.raises(ValueError, match="num_preference_samples is not a setting of the run or of algo sac-discrete"):
+        build_config("mo-reacher", None, {"algo": "sac-discrete", "num_preference_samples": 3})
