@@ -604,8 +604,19 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """``pcrl reproduce``: one of the paper's studies as a sweep, then its report."""
     from pcrl.sweep_studies import study_grid
 
-    grid = study_grid(args.name, args.budget)
     out = args.out or f"sweeps/{args.name}" + ("" if args.budget == 1.0 else f"-b{args.budget:g}")
+    if args.name == "table2":
+        # Table 2 trains morl-baselines' algorithms through its adapter (the extra pcrl[external]), one run at a time.
+        from pcrl.external.morl_baselines import MissingExtraError, run_table2
+
+        try:
+            paths = run_table2(out, args.budget)
+        except MissingExtraError as error:
+            raise CommandError(f"reproduce table2: {error}") from None
+        for path in paths:
+            print(f"wrote {path}")
+        return 0
+    grid = study_grid(args.name, args.budget)
     return _run_sweep_and_report(out, grid, args, {})
 
 

@@ -94,8 +94,10 @@ STUDIES: dict[str, Study] = {
     ),
     "table2": Study(
         "table2",
-        "Table 2: Fruit-Tree 6-D against external MORL baselines (GPI-LS/PD, Envelope, PCN)",
-        missing="it needs the morl-baselines adapter (issue 19, item 5), which pcrl does not have yet",
+        "Table 2: Fruit-Tree 6-D, morl-baselines' GPI-LS, Envelope and PCN beside PreCo, seeds 0-2, pcrl's "
+        "evaluation (greedy; stochastic 10 episodes where the policy samples); needs pip install 'pcrl[external]'",
+        missing="it is not a sweep: `pcrl reproduce table2` runs it through the morl-baselines adapter "
+        "(pcrl.external.morl_baselines)",
     ),
     "table6": Study(
         "table6",
