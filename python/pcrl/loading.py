@@ -7,6 +7,7 @@ tensors and plain data only, and loading it runs no code from it.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +34,7 @@ def read_config(run_dir: str | os.PathLike) -> RunConfig:
 
 
 def model_path(run_dir: str | os.PathLike, which: str = "final") -> Path:
-    """The model file of a run: model.pt (else the last checkpoint) for "final", best.pt for "best"."""
+    """The model file: model.pt (else the last checkpoint, else the one before it) for "final", best.pt for "best"."""
     if which not in ("final", "best"):
         raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
     run_dir = Path(run_dir)
@@ -48,16 +49,44 @@ def model_path(run_dir: str | os.PathLike, which: str = "final") -> Path:
     path = run_dir / pio.MODEL_FILE
     if path.exists():
         return path
-    path = run_dir / pio.CHECKPOINT_FILE
-    if not path.exists():
-        raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has neither {pio.MODEL_FILE} nor {pio.CHECKPOINT_FILE}")
-    return path
+    # An unfinished run: its last checkpoint (only checkpoint.prev.pt after a kill between the two renames).
+    for name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE):
+        path = run_dir / name
+        if path.exists():
+            return path
+    raise FileNotFoundError(f"run_dir: {str(run_dir)!r} has neither {pio.MODEL_FILE} nor {pio.CHECKPOINT_FILE}")
+
+
+class CheckpointFallbackWarning(UserWarning):
+    """A bad checkpoint.pt was skipped for checkpoint.prev.pt, by a resume or ``load`` (the message says why)."""
+
+
+def _read_model(run_dir: Path, path: Path) -> tuple[Any, Path]:
+    # The model file; an unfinished run's unreadable checkpoint.pt falls back to checkpoint.prev.pt.
+    try:
+        return pio.load_torch(path), path
+    except pio.UnsafeRunFileError:
+        raise
+    except pio.RunFileError as error:
+        prev = run_dir / pio.CHECKPOINT_PREV_FILE
+        if path.name != pio.CHECKPOINT_FILE or not prev.exists():
+            raise
+        try:
+            state = pio.load_torch(prev)
+        except pio.UnsafeRunFileError:
+            raise
+        except pio.RunFileError as second:
+            raise pio.RunFileError(f"no good model file: {error}; {second}") from None
+        warnings.warn(f"{error}; loading {prev} instead (the checkpoint before it)", CheckpointFallbackWarning, 2)
+        return state, prev
 
 
 def load(run_dir: str | os.PathLike, which: str = "final", *, calibrated: bool = False) -> Any:
     """Loads the agent of a run directory.
 
-    ``which="final"``: the agent at the end of training (model.pt, else the last checkpoint).
+    ``which="final"``: the agent at the end of training (model.pt, else the last checkpoint; a
+    checkpoint.pt that cannot be read falls back to checkpoint.prev.pt with a
+    CheckpointFallbackWarning).
     ``which="best"``: the best agent a run trained with ``select_every`` kept (best.pt; its
     round and score are in best.json).
     ``calibrated=True``: the agent wrapped in its App. H calibration (``pcrl calibrate RUN``
@@ -69,9 +98,10 @@ def load(run_dir: str | os.PathLike, which: str = "final", *, calibrated: bool =
         raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
     config = read_config(run_dir)
     path = model_path(run_dir, which)
-    state = pio.load_torch(path)
+    state, path = _read_model(Path(run_dir), path)
     # A checkpoint holds the model under "trainer"; model.pt and best.pt hold it at the top.
-    model = state["trainer"] if path.name == pio.CHECKPOINT_FILE and "trainer" in state else state
+    checkpoint = path.name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE)
+    model = state["trainer"] if checkpoint and "trainer" in state else state
     agent = algo_module(config.algo).load_agent(config, model)
     if not calibrated:
         return agent
@@ -80,4 +110,4 @@ def load(run_dir: str | os.PathLike, which: str = "final", *, calibrated: bool =
     return CalibratedAgent(agent, open_calibration(run_dir, which, path))
 
 
-__all__ = ["read_config", "model_path", "load"]
+__all__ = ["CheckpointFallbackWarning", "read_config", "model_path", "load"]

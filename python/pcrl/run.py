@@ -58,7 +58,7 @@ import numpy as np
 from pcrl import io as pio
 from pcrl.algos import algo_module
 from pcrl.config import ALGOS, SELECT_METRICS, RunConfig
-from pcrl.loading import read_config
+from pcrl.loading import CheckpointFallbackWarning, read_config
 
 #: Checkpoint format version.
 CHECKPOINT_VERSION = 2
@@ -100,10 +100,6 @@ class ConfigMismatchError(RunError):
 
 #: Another process holds the run directory's lock.
 RunLockedError = pio.RunLockedError
-
-
-class CheckpointFallbackWarning(UserWarning):
-    """A resume skipped a bad checkpoint.pt and continued from checkpoint.prev.pt (the message says why)."""
 
 
 class Trainer(Protocol):

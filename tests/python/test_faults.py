@@ -503,6 +503,40 @@ def test_a_kill_between_the_checkpoint_renames_resumes_and_clears_temporaries(cr
     _assert_resumed_equals(crashed, straight)
 
 
+def _probs(agent) -> np.ndarray:
+    """The agent's action probabilities on a fixed batch of observations and preferences."""
+    obs = np.stack([np.array([r, c], dtype=np.float64) for r in range(3) for c in range(2)])
+    p = np.tile(np.array([0.2, 0.3, 0.5]), (len(obs), 1))
+    return agent.action_probs(obs, p)
+
+
+def test_pcrl_load_of_an_unfinished_run_falls_back_to_the_previous_checkpoint(crashed, tmp_path):
+    # The agent of checkpoint.prev.pt alone (a kill between the two renames leaves just it): no warning.
+    only_prev = tmp_path / "only-prev"
+    shutil.copytree(crashed, only_prev)
+    (only_prev / pio.CHECKPOINT_FILE).unlink()
+    previous = _probs(pcrl.load(only_prev))
+    newest = _probs(pcrl.load(crashed))
+    assert not np.array_equal(previous, newest), "rounds 4 and 5 left the same weights: the test could not tell them"
+    # A damaged checkpoint.pt: the same agent as checkpoint.prev.pt's, with a warning that says why.
+    path = crashed / pio.CHECKPOINT_FILE
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.warns(
+        CheckpointFallbackWarning,
+        match=r"checkpoint\.pt: truncated or corrupt.*; loading \S+checkpoint\.prev\.pt instead",
+    ):
+        fallback = _probs(pcrl.load(crashed))
+    np.testing.assert_array_equal(fallback, previous)
+    # Both damaged: an error naming each.
+    prev = crashed / pio.CHECKPOINT_PREV_FILE
+    prev.write_bytes(prev.read_bytes()[:1000])
+    with pytest.raises(
+        pio.RunFileError,
+        match=r"no good model file: \S+/checkpoint\.pt: truncated.*; \S+/checkpoint\.prev\.pt: truncated",
+    ):
+        pcrl.load(crashed)
+
+
 def _offsets(run: Path) -> tuple[int, int]:
     return tuple(
         int(pio.load_torch(run / name)["run"]["metrics_offset"])
