@@ -139,11 +139,59 @@ PAPER_RUN_SETTINGS: dict[str, dict[str, Any]] = {"fruit-tree": {"depth": 6}}
 
 
 def paper_result_for(config: Any) -> dict[str, Any] | None:
-    """``paper_result`` for a run config, or None when the run's settings differ from the paper's (its depth)."""
-    settings = PAPER_RUN_SETTINGS.get(config.env, {})
-    if any(getattr(config, key) != value for key, value in settings.items()):
+    """``paper_result`` for a run config, or None when the run's settings differ from the paper's.
+
+    The settings compared: the env's ``PAPER_RUN_SETTINGS`` (Fruit-Tree's depth), the training
+    algorithm (the env's default one, whose table the paper's number comes from) and the training
+    budget (the paper preset's: Fruit-Tree's 3000 preference samples, MO-Ant's 1M TD3 steps). A
+    run at a tenth of the budget is not shown beside the paper's full-budget number. ``config`` is
+    a RunConfig or a namespace of ``RunConfig.to_dict()``'s keys (the algorithm's part nested).
+    """
+    if paper_difference(config) is not None:
         return None
     return paper_result(config.env, config.reward_dim, config.method)
+
+
+def paper_difference(config: Any) -> str | None:
+    """Why the paper's number for the run's setting is not comparable with the run, or None.
+
+    None also when the paper has no number for the env, number of objectives and method. The text
+    names the setting, the paper's value and the run's: "trained with ppo.num_preference_samples
+    3000 (this run: 300)".
+    """
+    if paper_result(config.env, config.reward_dim, config.method) is None:
+        return None
+    for key, value in PAPER_RUN_SETTINGS.get(config.env, {}).items():
+        if getattr(config, key) != value:
+            return f"measured at {key} {value!r} (this run: {getattr(config, key)!r})"
+    (algo, value), (paper_algo, paper_value) = _budget(config), _paper_budget(config.env, config.reward_dim)
+    if algo != paper_algo:
+        return f"measured with algo {paper_algo} (this run: {algo})"
+    if value != paper_value:
+        from pcrl.config import ALGOS
+
+        return f"trained with {algo}.{ALGOS[algo].budget} {paper_value} (this run: {value})"
+    return None
+
+
+def _budget(config: Any) -> tuple[str, Any]:
+    # The run's algorithm and its budget setting's value (a RunConfig or a namespace of its to_dict()).
+    from pcrl.config import ALGOS
+
+    algo = getattr(config, "algo", None)
+    if algo not in ALGOS:
+        return (str(algo), None)
+    name = ALGOS[algo].budget
+    algo_config = getattr(config, "algo_config", None)
+    value = getattr(algo_config, name) if algo_config is not None else (getattr(config, algo, None) or {}).get(name)
+    return (algo, value)
+
+
+def _paper_budget(env: str, reward_dim: int) -> tuple[str, Any]:
+    # The paper preset's algorithm and budget for the env.
+    from pcrl.config import build_config
+
+    return _budget(build_config(env, None, {"reward_dim": reward_dim}))
 
 
 def paper_settings() -> list[tuple[str, int, str]]:
@@ -158,4 +206,12 @@ def paper_note(env: str) -> str | None:
     return PAPER_NOTES.get(env)
 
 
-__all__ = ["PAPER_NOTES", "PAPER_RUN_SETTINGS", "paper_result", "paper_result_for", "paper_settings", "paper_note"]
+__all__ = [
+    "PAPER_NOTES",
+    "PAPER_RUN_SETTINGS",
+    "paper_result",
+    "paper_result_for",
+    "paper_difference",
+    "paper_settings",
+    "paper_note",
+]

@@ -140,9 +140,14 @@ def _metrics_rows(metrics: dict[str, Any]) -> str:
 
 def _paper_html(config: Any) -> str:
     """The paper's result for the run's setting, or a sentence saying there is none."""
-    from pcrl.paper import paper_note, paper_result_for
+    from pcrl.paper import paper_difference, paper_note, paper_result_for
 
     found = paper_result_for(config)
+    other = paper_difference(config)
+    if other is not None:
+        return (
+            f"<p>The paper's result for this setting is not comparable with this run: it was {html.escape(other)}.</p>"
+        )
     if found is None:
         return "<p>The paper reports no result for this env, number of objectives and method.</p>"
     cells = []

@@ -75,12 +75,19 @@ def protocol_words(config: Any, metrics: dict[str, Any], resolution: float | Non
 
 
 def paper_lines(config: Any) -> list[str]:
-    """The paper's result for the run's env, number of objectives and method, with its caveat; [] if none."""
-    from pcrl.paper import paper_note, paper_result_for
+    """The paper's result for the run's env, number of objectives and method, with its caveat; [] if none.
+
+    A run whose settings are not the paper's (its budget, say) gets one line saying which differ instead.
+    """
+    from pcrl.paper import paper_difference, paper_note, paper_result, paper_result_for
 
     found = paper_result_for(config)
     if found is None:
-        return []
+        other = paper_difference(config)
+        if other is None:
+            return []
+        source = paper_result(config.env, config.reward_dim, config.method)["source"]
+        return [f"  paper ({source}, {config.method}, {config.reward_dim} objectives): not comparable, {other}"]
     parts = []
     for key, label in (("hypervolume", "HV"), ("cosine_similarity", "CS")):
         if key in found:

@@ -85,3 +85,14 @@ def test_paper_result_for_a_run_config_checks_the_papers_settings():
     )
     # The paper's Fruit-Tree is depth 6: a depth-5 run has no paper number.
     assert paper.paper_result_for(make_config(reward_dim=5, depth=5, method="preco")) is None
+    # Nor has a run at a tenth of the paper's budget, or a run of another algorithm.
+    assert paper.paper_result_for(make_config(reward_dim=5, method="preco", num_preference_samples=300)) is None
+    full = make_config(env="mo-ant-2obj", reward_dim=2, method="preco")
+    assert paper.paper_result_for(full) == paper.paper_result("mo-ant-2obj", 2, "preco")
+    short = make_config(env="mo-ant-2obj", reward_dim=2, method="preco", total_steps=20_000)
+    assert paper.paper_result_for(short) is None
+    # The nested to_dict() form the sweep report reads gives the same answers.
+    from types import SimpleNamespace
+
+    for config in (full, short):
+        assert paper.paper_result_for(SimpleNamespace(**config.to_dict())) == paper.paper_result_for(config)

@@ -9,7 +9,7 @@ import pytest
 
 import pcrl_core
 from pcrl import cli, summary
-from pcrl.config import make_config
+from pcrl.config import build_config, make_config
 from pcrl.evaluate import compute_metrics
 from pcrl.oracles import fruit_tree_ceilings, oracle_leaves
 from pcrl.paper import paper_result
@@ -81,7 +81,8 @@ def test_fruit_tree_summary_states_values_meanings_ceilings_and_the_paper():
 
 
 def test_summary_leaves_out_what_does_not_apply():
-    # Depth 5: no paper line (the paper's Fruit-Tree is depth 6). Sampled evaluation: no greedy ceilings.
+    # Depth 5: no paper number, a line saying why (the paper's Fruit-Tree is depth 6). Sampled evaluation: no
+    # greedy ceilings.
     config = make_config(reward_dim=4, depth=5, method="ls")
     metrics = _metrics(config, "aligned")
     metrics["eval/stochastic"] = True
@@ -89,7 +90,8 @@ def test_summary_leaves_out_what_does_not_apply():
     text = summary.summary_text(config, metrics, label="my run")
     assert text.startswith("my run: Fruit-Tree, 4 objectives, method ls")
     assert "sampled actions, the mean return of 10 episodes on each of 286 test preferences" in text
-    assert "paper" not in text.split("\n", 1)[1].replace("the paper describes", "")
+    paper_lines = [line for line in text.splitlines() if line.strip().startswith("paper")]
+    assert paper_lines == ["  paper (Table 1, ls, 4 objectives): not comparable, measured at depth 6 (this run: 5)"]
     assert "perfect LS policy" not in text and "can exceed the best" in " ".join(text.split())
     # A method the paper has no number for.
     assert summary.paper_lines(make_config(reward_dim=6, method="mgda")) == []
@@ -99,7 +101,8 @@ def test_summary_leaves_out_what_does_not_apply():
 
 
 def test_reacher_summary_names_its_reference_point_and_the_papers_caveat():
-    config = make_config(env="mo-reacher", eval_resolution=1.0)
+    # The paper preset (its Table 12 budget): the paper's Table 11 number is shown beside it.
+    config = build_config("mo-reacher", None, {"eval_resolution": 1.0})
     ref = config.profile.reference_point(config)
     words = summary.reference_words(config)
     assert words == f"{ref[0]:.6g} in every objective (the lowest possible return)"
@@ -115,6 +118,13 @@ def test_reacher_summary_names_its_reference_point_and_the_papers_caveat():
     assert "HV  4.5e+09 [eval/hypervolume]; no best reachable HV is known for this env" in text
     assert "Pareto front" not in text and "perfect" not in text
     assert "paper (Table 11, preco, 4 objectives" in text and "reference point" in text
+    # At a tenth of that budget the paper's full-budget number is not put beside the run's.
+    short = build_config("mo-reacher", None, {"eval_resolution": 1.0, "num_preference_samples": 60})
+    assert (
+        "paper (Table 11, preco, 4 objectives): not comparable, trained with ppo.num_preference_samples 600 "
+        "(this run: 60)" in summary.summary_text(short, metrics)
+    )
+    assert "33.1" not in summary.summary_text(short, metrics).split("paper (")[1]
 
 
 def test_train_and_eval_print_the_summary_and_progress(tmp_path, capsys):
@@ -122,7 +132,12 @@ def test_train_and_eval_print_the_summary_and_progress(tmp_path, capsys):
     assert cli.main(["train", "fruit-tree", *TINY, "--run-dir", str(run), "--no-plots"]) == 0
     captured = capsys.readouterr()
     assert f"evaluation of {run}: Fruit-Tree, 3 objectives, method preco" in captured.out
-    for key in ("[eval/hypervolume", "[eval/cosine_similarity]", "[eval/distinct_values]", "paper (Table 1"):
+    for key in (
+        "[eval/hypervolume",
+        "[eval/cosine_similarity]",
+        "[eval/distinct_values]",
+        "paper (Table 1, preco, 3 objectives): not comparable, trained with ppo.num_preference_samples 3000",
+    ):
         assert key in captured.out
     # Progress of the final evaluation on stderr, one line ended by its time.
     assert re.search(r"evaluating the final agent on 6 test preferences x 1 episode \.\.\. \d+\.\d s", captured.err)
