@@ -276,8 +276,9 @@ class SACDiscreteConfig:
     as PPO's Fruit-Tree entropy (0.05 collapsed to one leaf)."""
     value_states: int = 8
     """Episode-start states over which v(p) = E_s0 sum_a pi(a|s0,p) Q(s0,a,p) is averaged (eq. 4)."""
-    direction_scale: str = "none"
-    """Scaling of d: none (the core's d, the paper's) or group (each preference group's part to unit RMS)."""
+    direction_scale: str = "ls"
+    """Scaling of d: ls (each preference group's part to the norm of its LS direction J^T p, pcrl's choice), none
+    (the core's d) or group (unit RMS per group)."""
     her: int = 1
     """HER relabelling: each sampled transition with its own p plus K-1 fresh uniform p (1: off)."""
     q_buffer: int = 0
@@ -307,7 +308,7 @@ class SACDiscreteConfig:
         need(0.0 < self.tau <= 1.0, "tau", "a value in (0, 1]")
         need(self.temperature >= 0, "temperature", ">= 0")
         need(self.value_states >= 1, "value_states", ">= 1")
-        need(self.direction_scale in ("none", "group"), "direction_scale", "none or group")
+        need(self.direction_scale in ("ls", "none", "group"), "direction_scale", "ls, none or group")
         check_tricks(self)
 
 

@@ -329,3 +329,22 @@ def test_mo_reachers_paper_preset_gives_sac_discrete_its_run_settings_only():
     assert build_config("mo-reacher", None, {}).algo_config.num_preference_samples == 600
     with pytest.raises(ValueError, match="num_preference_samples is not a setting of the run or of algo sac-discrete"):
         build_config("mo-reacher", None, {"algo": "sac-discrete", "num_preference_samples": 3})
+
+
+def test_scale_to_ls_gives_each_group_its_ls_directions_norm_and_keeps_its_direction():
+    gen = torch.Generator().manual_seed(7)
+    J = torch.randn(3, 8 * 2, generator=gen)
+    row_groups = torch.tensor([0, 0, 1, 1, 1, 2, 2, 0])
+    group_prefs = td3.uniform_preferences(3, 3, gen)
+    prefs = group_prefs[row_groups]
+    d = torch.randn(8, 2, generator=gen) * 1000.0
+    d[5:7] = 0.0  # group 2 has a zero direction
+    got = sac_discrete.scale_to_ls(d, J.numpy(), prefs, row_groups, 3)
+    ls = (J.T.reshape(8, 2, 3) * prefs.unsqueeze(1)).sum(-1)
+    for g in (0, 1):
+        rows = row_groups == g
+        torch.testing.assert_close(got[rows].norm(), ls[rows].norm())
+        torch.testing.assert_close(got[rows] / got[rows].norm(), d[rows] / d[rows].norm())
+    assert torch.equal(got[5:7], torch.zeros(2, 2))
+    # The LS direction itself keeps its size.
+    torch.testing.assert_close(sac_discrete.scale_to_ls(ls, J.numpy(), prefs, row_groups, 3), ls)

@@ -31,7 +31,11 @@ discrete-action envs in pcrl), read top to bottom:
    v_g = mean over start states s_0 of sum_a pi(a | s_0, p_g) Q(s_0, a, p_g) (eq. 4). The MOO core
    turns J into d (``pcrl.registry.direction``: every registered method, so ``--method preco|ls|...``
    all train), and the actor ascends (logits . d).sum() / B plus alpha times the mean entropy, d held
-   fixed. With LS, d = J^T p and the update is discrete SAC's on p^T Q. Lambda of PreCo and SDMGrad
+   fixed. With LS, d = J^T p and the update is discrete SAC's on p^T Q. By default
+   (``direction_scale="ls"``, pcrl's choice) each group's part of d is scaled to the norm of
+   that group's LS direction J^T p: its direction is the method's, its size SAC's own, so the
+   entropy term weighs the same against every method (unscaled, PreCo's d was ~2000 times LS's
+   norm early on Fruit-Tree, where the values are near zero, and its entropy collapsed). Lambda of PreCo and SDMGrad
    rises linearly over the run's updates (App. D). The target critics follow with rate tau.
 5. ``capql-style`` here is LS with the run's ``entropy_alpha`` as the temperature (the entropy
    already joins every objective); ``pdmorl-style`` is its Python direction on the same J.
@@ -137,6 +141,20 @@ def logits_jacobian(probs: torch.Tensor, q: torch.Tensor) -> np.ndarray:
     baseline = (probs.unsqueeze(-1) * q).sum(1, keepdim=True)
     jac = probs.unsqueeze(-1) * (q - baseline)
     return jac.permute(2, 0, 1).reshape(q.shape[2], -1).contiguous().numpy()
+
+
+def scale_to_ls(
+    d: torch.Tensor, J: np.ndarray, prefs: torch.Tensor, row_groups: torch.Tensor, num_groups: int
+) -> torch.Tensor:
+    """d (R, A) with each group's part scaled to the norm of the group's LS direction J^T p (its direction kept).
+
+    J is (m, R A), prefs (R, m) each row's preference; a group whose d is zero stays zero.
+    """
+    ls = (torch.from_numpy(J).T.reshape(d.shape[0], d.shape[1], -1) * prefs.unsqueeze(1)).sum(-1)
+    ls_square = torch.zeros(num_groups).index_add_(0, row_groups, ls.pow(2).sum(-1))
+    d_square = torch.zeros(num_groups).index_add_(0, row_groups, d.pow(2).sum(-1))
+    factor = torch.where(d_square > 0, (ls_square / d_square.clamp(min=1e-30)).sqrt(), torch.zeros(()))
+    return d * factor[row_groups].unsqueeze(-1)
 
 
 class Trainer:
@@ -290,6 +308,8 @@ class Trainer:
         d = torch.as_tensor(d, dtype=torch.float32).reshape(rows, self.num_actions)
         if hp.direction_scale == "group":
             d = scale_by_group(d, row_groups, num_groups)
+        elif hp.direction_scale == "ls":
+            d = scale_to_ls(d, J, prefs, row_groups, num_groups)
         # Ascent along d (held fixed) plus alpha times the entropy.
         entropy = -(probs * log_pi).sum(-1).mean()
         loss = -(logits * d).sum() / rows - self.alpha * entropy
@@ -445,6 +465,7 @@ __all__ = [
     "DiscreteTwinCritic",
     "soft_values",
     "logits_jacobian",
+    "scale_to_ls",
     "Trainer",
     "SACDiscreteTrainer",
     "build_networks",
