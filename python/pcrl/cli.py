@@ -88,7 +88,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("runs", nargs="+", metavar="RUN", help="run directories")
     ev.add_argument("--episodes", type=_positive_int, help="episodes per test preference (default: the run's)")
-    ev.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mode")
+    how = ev.add_mutually_exclusive_group()
+    how.add_argument("--stochastic", action="store_true", help="sample actions instead of the policy's mode")
+    how.add_argument(
+        "--mode",
+        action="store_true",
+        help="take the policy's mode (argmax action), also for a run that evaluates sampled actions (eval_stochastic)",
+    )
     ev.add_argument("--resolution", type=float, help="grid step of the test preferences (default 0.1)")
     ev.add_argument(
         "--agent",
@@ -310,7 +316,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
                 evaluate(
                     Path(run),
                     episodes=args.episodes,
-                    stochastic=args.stochastic or None,
+                    stochastic=_stochastic(args),
                     resolution=args.resolution,
                     which=args.agent,
                 )
@@ -332,6 +338,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
         if args.calibrated:
             _calibration_comparison(run, result, stem, config, args.agent)
     return 0
+
+
+def _stochastic(args: argparse.Namespace) -> bool | None:
+    # --stochastic: sampled actions; --mode: the mode; neither: the run's own protocol (None).
+    return True if args.stochastic else False if getattr(args, "mode", False) else None
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:

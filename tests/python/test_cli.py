@@ -228,6 +228,26 @@ def test_eval_and_plot_of_a_trained_run(tmp_path, capsys):
         assert path.exists() and path.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_eval_mode_takes_the_mode_of_a_run_that_evaluates_sampled_actions(tmp_path, capsys):
+    run = tmp_path / "run"
+    argv = ["train", "fruit-tree", "--run-dir", str(run), "--reward-dim", "3", "--num-preference-samples", "2"]
+    argv += ["--episodes-per-preference", "1", "--num-envs", "2", "--timesteps-per-update", "4"]
+    argv += ["--hidden-units", "8", "--eval-resolution", "0.5", "--eval-stochastic", "--eval-episodes", "2"]
+    assert cli.main([*argv, "--no-progress", "--no-plots"]) == 0
+    assert json.loads((run / "eval.json").read_text())["eval/stochastic"] is True
+    before = (run / "eval.json").read_bytes()
+    capsys.readouterr()
+    # --mode: the argmax actions, in files of their own; the run's eval.json (sampled) stays.
+    assert cli.main(["eval", "--mode", str(run)]) == 0
+    assert "measured with the mode of the policy" in capsys.readouterr().out
+    mode = json.loads((run / "eval-mode-e2-r0.5.json").read_text())
+    assert mode["eval/stochastic"] is False and mode["eval/episodes_per_preference"] == 2
+    assert (run / "eval.json").read_bytes() == before
+    # Both at once is a usage error.
+    assert _exit_code(["eval", "--mode", "--stochastic", str(run)]) == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+
+
 def test_bench_reports_throughput(capsys):
     assert cli.main(["bench", "--rounds", "1", "--reward-dim", "3"]) == 0
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
