@@ -516,8 +516,14 @@ class RunConfig:
         return self.profile.env_options(self)
 
     def default_run_name(self) -> str:
-        """The run directory name, e.g. ``fruit-tree-6d-preco-s0``."""
-        return f"{self.env}-{self.reward_dim}d-{self.method}-s{self.seed}"
+        """The run directory name, e.g. ``fruit-tree-6d-preco-s0``.
+
+        An algorithm other than the env's default one is named too (``fruit-tree-6d-sac-discrete-preco-s0``),
+        so runs of two trainers of the same setting do not share a directory.
+        """
+        default = get_profile(self.env).default_algo
+        algo = f"{self.algo}-" if self.algo not in ("auto", default) else ""
+        return f"{self.env}-{self.reward_dim}d-{algo}{self.method}-s{self.seed}"
 
     # ---- serialization -----------------------------------------------------------------------
 

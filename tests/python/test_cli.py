@@ -72,6 +72,10 @@ def test_presets_follow_the_paper_tables():
     assert (reacher.max_episode_steps, hp.episodes_per_preference, hp.num_preference_samples) == (250, 40, 600)
     assert (reacher.lam_start, reacher.lam_end, reacher.cagrad_c, reacher.eval_episodes) == (10.0, 20.0, 0.1, 10)
     assert reacher.default_run_name() == "mo-reacher-4d-epo-s1"
+    # Another trainer of the same setting gets a directory of its own.
+    sac = build_config("mo-reacher", None, {"method": "epo", "seed": 1, "algo": "sac-discrete"})
+    assert sac.default_run_name() == "mo-reacher-4d-sac-discrete-epo-s1"
+    assert build_config("mo-reacher", None, {"algo": "ppo"}).default_run_name() == "mo-reacher-4d-preco-s0"
     quick = build_config("fruit-tree", "quick", {"reward_dim": 5})
     assert quick.algo_config.num_preference_samples < tree.num_preference_samples and quick.reward_dim == 5
     quick_reacher = build_config("mo-reacher", "quick", {})
