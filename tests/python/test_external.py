@@ -219,11 +219,19 @@ if importlib.util.find_spec("morl_baselines") is not None:
         chosen = members.members_for(result.prefs)
         np.testing.assert_array_equal(result.values, members.values[chosen])
 
-    def test_envelope_and_gpi_ls_policies_take_the_preference(tmp_path, monkeypatch):
+    def test_envelope_policy_takes_the_preference(tmp_path, monkeypatch):
+        # (GPI-LS goes through the same weight_policy; in 6-D its linear-support step takes minutes, too long here.)
         monkeypatch.chdir(tmp_path)
-        for algo in ("envelope", "gpi-ls"):
-            trained = mb.train_external(algo, 150, 0)
-            assert trained.stochastic is None
-            result = evaluate(trained.greedy, mb.eval_config(0), episodes=1, resolution=0.5)
-            # Every value is a leaf.
-            assert all(np.any(np.all(np.isclose(v, LEAVES), axis=1)) for v in result.values)
+        trained = mb.train_external("envelope", 150, 0)
+        assert trained.stochastic is None
+        result = evaluate(trained.greedy, mb.eval_config(0), episodes=1, resolution=0.5)
+        # Every value is a leaf, and the greedy policy is the library's own eval for each preference.
+        assert all(np.any(np.all(np.isclose(v, LEAVES), axis=1)) for v in result.values)
+        env = mb.make_env(0)
+        for p, v in zip(result.prefs[:5], result.values[:5]):
+            obs, _ = env.reset()
+            total = np.zeros(6)
+            for _ in range(6):
+                obs, reward, terminated, _, _ = env.step(trained.agent.eval(obs, p.astype(np.float32)))
+                total += reward
+            np.testing.assert_allclose(total, v)

@@ -39,6 +39,7 @@ import csv
 import importlib
 import os
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +55,13 @@ EXTRA = "external"
 REQUIREMENT = "morl-baselines==1.3.0"
 #: The morl-baselines algorithms this adapter trains.
 EXTERNAL_ALGOS = ("gpi-ls", "gpi-pd", "envelope", "pcn")
+#: The morl-baselines module of each external algorithm.
+ALGO_MODULES = {
+    "gpi-ls": "morl_baselines.multi_policy.gpi_pd.gpi_pd",
+    "gpi-pd": "morl_baselines.multi_policy.gpi_pd.gpi_pd",
+    "envelope": "morl_baselines.multi_policy.envelope.envelope",
+    "pcn": "morl_baselines.multi_policy.pcn.pcn",
+}
 #: Every method of Table 2 here: the external algorithms and pcrl's PreCo.
 TABLE2_METHODS = (*EXTERNAL_ALGOS, "preco")
 #: The methods ``run_table2`` runs when none are named.
@@ -84,6 +92,11 @@ def require() -> Any:
     """Imports morl-baselines (wandb off) and returns the module; MissingExtraError when it is absent."""
     os.environ.setdefault("WANDB_MODE", "disabled")
     try:
+        # The algorithms' modules, once, with their dependencies' deprecation warnings (wandb's telemetry) quiet.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            for name in ALGO_MODULES.values():
+                importlib.import_module(name)
         return importlib.import_module("morl_baselines")
     except ImportError as error:
         raise MissingExtraError(
