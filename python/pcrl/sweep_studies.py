@@ -43,6 +43,8 @@ class Study:
     """The training algorithm the study needs (checked against ``pcrl.config.ALGOS``)."""
     missing: str | None = None
     """What pcrl lacks for this study (None when it can run, given ``algo``)."""
+    runner: str | None = None
+    """The module that runs the study itself when it is not a sweep (``pcrl reproduce`` calls it), or None."""
 
     def unavailable(self) -> str | None:
         """Why the study cannot run with this pcrl, or None."""
@@ -96,13 +98,30 @@ STUDIES: dict[str, Study] = {
         "table2",
         "Table 2: Fruit-Tree 6-D, morl-baselines' GPI-LS, Envelope and PCN beside PreCo, seeds 0-2, pcrl's "
         "evaluation (greedy; stochastic 10 episodes where the policy samples); needs pip install 'pcrl[external]'",
-        missing="it is not a sweep: `pcrl reproduce table2` runs it through the morl-baselines adapter "
-        "(pcrl.external.morl_baselines)",
+        runner="pcrl.external.morl_baselines",
     ),
     "table6": Study(
         "table6",
-        "Table 6: PreCo with HER and a Q-buffer against Q-Pensieve",
-        missing="it needs hindsight experience replay and a Q-buffer, which pcrl does not have yet",
+        "Table 6 on Fruit-Tree 6-D: off-policy PreCo with HER and a Q-buffer against the Q-Pensieve-style "
+        "baseline (LS + HER + Q-buffer), seeds 0-2, sac-discrete at 30 000 env steps (the paper states no budget; "
+        "bench/RESULTS.md, issue 16)",
+        envs=("fruit-tree",),
+        settings={
+            "algo": ["sac-discrete"],
+            "reward_dim": [6],
+            "method": ["preco", "ls"],
+            "seed": [0, 1, 2],
+            "her": [4],
+            "q_buffer": [5],
+            "q_buffer_every": [500],
+            "total_steps": [30_000],
+            "steps_per_round": [1200],
+            "start_steps": [1200],
+            "steps_per_update": [2],
+            "batch_size": [64],
+            "hidden_units": [64],
+        },
+        algo="sac-discrete",
     ),
     "ls-failure": Study(
         "ls-failure",
@@ -139,19 +158,27 @@ def study_grid(name: str, budget: float = 1.0) -> Grid:
     why = study.unavailable()
     if why:
         raise ValueError(f"study {name} ({study.description}): {why}")
+    if study.runner is not None:
+        raise ValueError(f"study {name}: it is not a sweep; {study.runner} runs it (pcrl reproduce {name})")
     if not (isinstance(budget, (int, float)) and budget > 0):
         raise ValueError(f"budget: expected a number > 0, got {budget!r}")
     settings = {k: list(v) for k, v in study.settings.items()}
     if budget != 1.0:
         # The budget field of each env's algorithm, from the config the study's preset gives.
         for env in study.envs:
-            hp = build_config(env, study.preset, {}).algo_config
+            hp = build_config(env, study.preset, {"algo": study.algo} if study.algo else {}).algo_config
             if hasattr(hp, "num_preference_samples"):
                 key, value = "num_preference_samples", _rounded_budget(hp.num_preference_samples, hp.num_envs, budget)
             elif hasattr(hp, "total_steps"):
                 key, value = "total_steps", _rounded_budget(hp.total_steps, hp.steps_per_round, budget)
             else:
                 raise ValueError(f"budget: the {type(hp).__name__} of {env} has no budget setting to scale")
+            if key in study.settings:
+                # A budget the study fixes itself (table6's 30 000 steps) is scaled from that value.
+                unit = study.settings.get("steps_per_round", [getattr(hp, "steps_per_round", 1)])[0]
+                unit = unit if key == "total_steps" else hp.num_envs
+                settings[key] = [_rounded_budget(study.settings[key][0], unit, budget)]
+                continue
             if key in settings and settings[key] != [value]:
                 raise ValueError(f"budget: the study's envs scale {key} to different values")
             settings[key] = [value]
@@ -163,7 +190,8 @@ def describe_studies() -> str:
     lines = []
     for study in STUDIES.values():
         why = study.unavailable()
-        lines.append(f"{study.name}: {study.description}" + (f" (not yet: {why})" if why else ""))
+        note = f" (not yet: {why})" if why else f" (not a sweep: {study.runner} runs it)" if study.runner else ""
+        lines.append(f"{study.name}: {study.description}{note}")
     return "\n".join(lines)
 
 

@@ -18,7 +18,7 @@ import pytest
 import pcrl_core
 from pcrl.config import make_config
 from pcrl.sweep import Grid, expand, parse_values, read_sweep, read_toml
-from pcrl.sweep_studies import STUDIES, study_grid
+from pcrl.sweep_studies import STUDIES, describe_studies, study_grid
 
 #: Tiny Fruit-Tree runs (depth 5, 3 objectives, 30 rounds of 2 envs, a checkpoint every 2 rounds): ~2 s each.
 SETTINGS = [
@@ -479,11 +479,22 @@ def test_studies_scale_the_budget_to_whole_rounds():
     assert study_grid("table1", 0.1234).settings["num_preference_samples"] == [370]
 
 
+def test_table6_is_a_sac_discrete_sweep_with_her_and_a_q_buffer():
+    grid = study_grid("table6")
+    tasks = expand(grid)
+    assert len(tasks) == 2 * 3 and all(t.error is None for t in tasks)
+    hp = {t.config["method"]: t.config["sac-discrete"] for t in tasks}
+    assert {t.config["algo"] for t in tasks} == {"sac-discrete"} and set(hp) == {"preco", "ls"}
+    assert all((h["her"], h["q_buffer"], h["total_steps"]) == (4, 5, 30_000) for h in hp.values())
+    # The budget scales the study's own 30 000 steps, in whole rounds of 1200.
+    assert study_grid("table6", 0.2).settings["total_steps"] == [6000]
+
+
 def test_studies_pcrl_cannot_run_say_what_they_need():
-    with pytest.raises(ValueError, match="morl-baselines adapter"):
+    with pytest.raises(ValueError, match="study table2: it is not a sweep; pcrl.external.morl_baselines runs it"):
         study_grid("table2")
-    with pytest.raises(ValueError, match="hindsight experience replay"):
-        study_grid("table6")
+    line = next(line for line in describe_studies().splitlines() if line.startswith("table2: "))
+    assert line.endswith("(not a sweep: pcrl.external.morl_baselines runs it)") and "not yet" not in line
     with pytest.raises(ValueError, match="study: expected one of table1, .*got 'table99'"):
         study_grid("table99")
     with pytest.raises(ValueError, match="budget: expected a number > 0, got 0"):
