@@ -143,6 +143,29 @@ class PPOConfig:
         )
 
 
+def check_off_policy(config: Any) -> None:
+    """Checks the fields every off-policy config has, in field order: gamma, lr, the hidden sizes, total_steps,
+    num_envs, steps_per_round, batch_size, buffer_size and start_steps (``TD3Config``, ``SACDiscreteConfig``).
+
+    Raises ValueError naming the first field whose value is out of range.
+    """
+    need = lambda ok, name, expected: _need(config, ok, name, expected)  # noqa: E731
+    need(0.0 < config.gamma <= 1.0, "gamma", "a value in (0, 1]")
+    need(config.lr > 0, "lr", "> 0")
+    need(config.hidden_layers >= 1, "hidden_layers", ">= 1")
+    need(config.hidden_units >= 1, "hidden_units", ">= 1")
+    need(config.total_steps >= 1, "total_steps", ">= 1")
+    need(config.num_envs >= 1, "num_envs", ">= 1")
+    need(
+        config.steps_per_round >= config.num_envs and config.steps_per_round % config.num_envs == 0,
+        "steps_per_round",
+        f"a positive multiple of num_envs ({config.num_envs})",
+    )
+    need(config.batch_size >= 1, "batch_size", ">= 1")
+    need(config.buffer_size >= config.batch_size, "buffer_size", f">= batch_size ({config.batch_size})")
+    need(config.start_steps >= 0, "start_steps", ">= 0")
+
+
 def check_tricks(config: Any) -> None:
     """Checks the off-policy tricks of a config with ``her``, ``q_buffer``, ``q_buffer_every`` (and maybe
     ``preference_groups``).
@@ -214,20 +237,7 @@ class TD3Config:
     def validate(self) -> None:
         """Raises ValueError naming the first field whose value is out of range."""
         need = lambda ok, name, expected: _need(self, ok, name, expected)  # noqa: E731
-        need(0.0 < self.gamma <= 1.0, "gamma", "a value in (0, 1]")
-        need(self.lr > 0, "lr", "> 0")
-        need(self.hidden_layers >= 1, "hidden_layers", ">= 1")
-        need(self.hidden_units >= 1, "hidden_units", ">= 1")
-        need(self.total_steps >= 1, "total_steps", ">= 1")
-        need(self.num_envs >= 1, "num_envs", ">= 1")
-        need(
-            self.steps_per_round >= self.num_envs and self.steps_per_round % self.num_envs == 0,
-            "steps_per_round",
-            f"a positive multiple of num_envs ({self.num_envs})",
-        )
-        need(self.batch_size >= 1, "batch_size", ">= 1")
-        need(self.buffer_size >= self.batch_size, "buffer_size", f">= batch_size ({self.batch_size})")
-        need(self.start_steps >= 0, "start_steps", ">= 0")
+        check_off_policy(self)
         need(self.exploration_noise >= 0, "exploration_noise", ">= 0")
         need(self.policy_noise >= 0, "policy_noise", ">= 0")
         need(self.noise_clip >= 0, "noise_clip", ">= 0")
@@ -290,20 +300,7 @@ class SACDiscreteConfig:
     def validate(self) -> None:
         """Raises ValueError naming the first field whose value is out of range."""
         need = lambda ok, name, expected: _need(self, ok, name, expected)  # noqa: E731
-        need(0.0 < self.gamma <= 1.0, "gamma", "a value in (0, 1]")
-        need(self.lr > 0, "lr", "> 0")
-        need(self.hidden_layers >= 1, "hidden_layers", ">= 1")
-        need(self.hidden_units >= 1, "hidden_units", ">= 1")
-        need(self.total_steps >= 1, "total_steps", ">= 1")
-        need(self.num_envs >= 1, "num_envs", ">= 1")
-        need(
-            self.steps_per_round >= self.num_envs and self.steps_per_round % self.num_envs == 0,
-            "steps_per_round",
-            f"a positive multiple of num_envs ({self.num_envs})",
-        )
-        need(self.batch_size >= 1, "batch_size", ">= 1")
-        need(self.buffer_size >= self.batch_size, "buffer_size", f">= batch_size ({self.batch_size})")
-        need(self.start_steps >= 0, "start_steps", ">= 0")
+        check_off_policy(self)
         need(self.steps_per_update >= 1, "steps_per_update", ">= 1")
         need(0.0 < self.tau <= 1.0, "tau", "a value in (0, 1]")
         need(self.temperature >= 0, "temperature", ">= 0")

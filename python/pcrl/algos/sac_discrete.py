@@ -62,16 +62,12 @@ import numpy as np
 import torch
 from torch import nn
 
-import pcrl_core
 from pcrl.agent import Agent, obs_transform_for
-from pcrl.algos.buffers import QBuffer, best_by_preference
+from pcrl.algos.buffers import best_by_preference
 from pcrl.algos.networks import Actor, ObsTransform, conditioned_inputs
-from pcrl.algos.optim import adam_step, flush_denormals
-from pcrl.algos.ppo import final_observations
+from pcrl.algos.offpolicy import STATE_VERSION, OffPolicyTrainer
+from pcrl.algos.optim import adam_step
 from pcrl.algos.td3 import (
-    START_STATE_CAPACITY,
-    ReplayBuffer,
-    StartStates,
     her_preferences,
     lam_at_update,
     make_envs,
@@ -80,9 +76,6 @@ from pcrl.algos.td3 import (
 from pcrl.config import RunConfig, SACDiscreteConfig
 from pcrl.registry import direction, get_method
 from pcrl.seeding import derive_seed
-
-#: Trainer state format version (inside the run layer's checkpoint).
-STATE_VERSION = 1
 
 
 class DiscreteTwinCritic(nn.Module):
@@ -157,7 +150,7 @@ def scale_to_ls(
     return d * factor[row_groups].unsqueeze(-1)
 
 
-class Trainer:
+class Trainer(OffPolicyTrainer):
     """PCRL-SAC-discrete's loop and update, driven round by round by the run layer (``pcrl.run``)."""
 
     def __init__(self, config: RunConfig):
@@ -178,53 +171,12 @@ class Trainer:
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr, fused=True)
-        #: Rounds of the whole run (the last one may be shorter).
-        self.num_rounds = math.ceil(hp.total_steps / hp.steps_per_round)
-        self.buffer = ReplayBuffer(
-            min(hp.buffer_size, hp.total_steps + hp.num_envs), self.obs_dim, 1, config.reward_dim
-        )
-        self.starts = StartStates(START_STATE_CAPACITY, self.obs_dim)
-        #: The Q-buffer's critic snapshots (None when q_buffer is 0).
-        self.q_buffer = QBuffer(hp.q_buffer) if hp.q_buffer > 0 else None
+        # The action index is one float32 column of the replay buffer.
+        self._init_replay(1)
         #: Updates the whole run will make (the lambda schedule's length).
         self.planned_updates = max(1, (hp.total_steps - hp.start_steps) // hp.steps_per_update)
-        self.total_steps = 0
-        self.total_updates = 0
 
     # ---- the protocol ------------------------------------------------------------------
-
-    def state_dict(self) -> dict[str, Any]:
-        """Networks, target critics, optimizers, the replay buffer, the start states, the Q-buffer, the counters."""
-        return {
-            "version": STATE_VERSION,
-            **self.model_state(),
-            "target_critic": self.target_critic.state_dict(),
-            "actor_opt": self.actor_opt.state_dict(),
-            "critic_opt": self.critic_opt.state_dict(),
-            "buffer": self.buffer.state_dict(),
-            "starts": self.starts.state_dict(),
-            "q_buffer": None if self.q_buffer is None else self.q_buffer.state_dict(),
-            "total_steps": self.total_steps,
-            "total_updates": self.total_updates,
-        }
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores a state written by state_dict()."""
-        if state.get("version") != STATE_VERSION:
-            raise ValueError(f"trainer state: expected version {STATE_VERSION}, got {state.get('version')!r}")
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        self.target_critic.load_state_dict(state["target_critic"])
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
-        self.buffer.load_state_dict(state["buffer"])
-        self.starts.load_state_dict(state["starts"])
-        if self.q_buffer is not None:
-            if state.get("q_buffer") is None:
-                raise ValueError("trainer state: expected the Q-buffer's snapshots (q_buffer > 0), got none")
-            self.q_buffer.load_state_dict(state["q_buffer"])
-        self.total_steps = int(state["total_steps"])
-        self.total_updates = int(state["total_updates"])
 
     def model_state(self) -> dict[str, Any]:
         """What model.pt and best.pt hold: the algorithm, the sizes and both networks."""
@@ -239,10 +191,6 @@ class Trainer:
     def agent(self) -> Agent:
         """The current agent over the live actor (for evaluation between rounds)."""
         return Agent(self.config, self.actor)
-
-    def close(self) -> None:
-        """Closes the envs."""
-        self.envs.close()
 
     # ---- the update --------------------------------------------------------------------
 
@@ -344,13 +292,6 @@ class Trainer:
 
     # ---- the loop ----------------------------------------------------------------------
 
-    def _episode_preferences(self, r: int, episode: int, count: int) -> torch.Tensor:
-        # count preferences uniform on the simplex for the round's next episodes, rounded to float32.
-        sampled = pcrl_core.sample_preferences(
-            count, self.config.reward_dim, derive_seed(self.config.seed, r, 4, episode)
-        )
-        return torch.as_tensor(np.asarray(sampled), dtype=torch.float32)
-
     def _explore(self, obs: torch.Tensor, prefs: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
         # The collection actions: uniform before start_steps, then samples of pi(. | s, p).
         if self.total_steps < self.hp.start_steps:
@@ -359,78 +300,17 @@ class Trainer:
             probs = torch.softmax(self.actor(obs, prefs), dim=-1)
         return torch.multinomial(probs, 1, generator=gen).squeeze(-1)
 
-    def run_round(self, r: int) -> dict[str, Any]:
-        """Round r: fresh episodes for steps_per_round env steps, updates along the way; returns its record.
+    def _stored_actions(self, actions: torch.Tensor) -> torch.Tensor:
+        """The action indices as one float32 column."""
+        return actions.to(torch.float32).unsqueeze(-1)
 
-        The round runs with denormal floats flushed to zero (``pcrl.algos.optim.flush_denormals``),
-        the caller's setting restored after it.
-        """
-        with flush_denormals():
-            return self._run_round(r)
+    def _steps_per_update(self) -> int:
+        """The config's steps_per_update."""
+        return self.hp.steps_per_update
 
-    def _run_round(self, r: int) -> dict[str, Any]:
-        # The round itself (run_round's body).
-        cfg, hp = self.config, self.hp
-        n = hp.num_envs
-        gen = torch.Generator().manual_seed(derive_seed(cfg.seed, r, 3))
-        obs_np, _ = self.envs.reset(seed=derive_seed(cfg.seed, r, 2))
-        obs = torch.as_tensor(obs_np, dtype=torch.float32)
-        self.starts.add(obs)
-        prefs = self._episode_preferences(r, 0, n)
-        episodes_started = n
-        steps = min(hp.steps_per_round, hp.total_steps - self.total_steps)
-        returns_done: list[np.ndarray] = []
-        sums: dict[str, float] = {}
-        count = 0
-        q_sum = np.zeros(cfg.reward_dim)
-        pending = 0
-        for _ in range(math.ceil(steps / n)):
-            actions = self._explore(obs, prefs, gen)
-            next_np, rewards_np, term_np, trunc_np, infos = self.envs.step(actions.numpy())
-            term_np = np.asarray(term_np, dtype=bool)
-            ended_np = term_np | np.asarray(trunc_np, dtype=bool)
-            final = torch.as_tensor(final_observations(next_np, infos, ended_np), dtype=torch.float32)
-            self.buffer.add(
-                obs,
-                actions.to(torch.float32).unsqueeze(-1),
-                torch.as_tensor(np.asarray(rewards_np, dtype=np.float32)),
-                final,
-                torch.as_tensor(term_np, dtype=torch.float32),
-                prefs,
-            )
-            self.total_steps += n
-            obs = torch.as_tensor(next_np, dtype=torch.float32)
-            # Ended episodes: record their returns, start new ones with fresh preferences.
-            if ended_np.any():
-                ended = np.flatnonzero(ended_np)
-                returns_done.extend(self.envs.final_returns[i] for i in ended)
-                prefs = prefs.clone()
-                prefs[torch.as_tensor(ended)] = self._episode_preferences(r, episodes_started, len(ended))
-                episodes_started += len(ended)
-                self.starts.add(obs[torch.as_tensor(ended)])
-            # One update per steps_per_update env steps once the random start steps are over.
-            if self.total_steps >= hp.start_steps and self.buffer.size >= hp.batch_size:
-                pending += n
-                while pending >= hp.steps_per_update:
-                    pending -= hp.steps_per_update
-                    stats = self.update(gen)
-                    q_sum += np.asarray(stats.pop("q_mean"))
-                    for key, value in stats.items():
-                        sums[key] = sums.get(key, 0.0) + value
-                    count += 1
-        record: dict[str, Any] = {
-            "round": r,
-            "steps": self.total_steps,
-            "updates": self.total_updates,
-            "lam": lam_at_update(cfg, self.total_updates, self.planned_updates),
-            "train/episodes": len(returns_done),
-        }
-        if returns_done:
-            record["train/mean_return"] = [float(x) for x in np.mean(returns_done, axis=0)]
-        if count:
-            record.update({f"train/{k}": v / count for k, v in sums.items()})
-            record["train/q_mean"] = [float(x) for x in q_sum / count]
-        return record
+    def _record_lam(self) -> float:
+        """Lambda at the current update."""
+        return lam_at_update(self.config, self.total_updates, self.planned_updates)
 
 
 def build_networks(config: RunConfig, obs_dim: int, num_actions: int) -> tuple[Actor, DiscreteTwinCritic]:

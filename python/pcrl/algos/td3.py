@@ -59,127 +59,20 @@ as the run layer sets it). Every round runs with denormal floats flushed to zero
 from __future__ import annotations
 
 import copy
-import math
 from typing import Any
 
 import numpy as np
 import torch
 
-import pcrl_core
 from pcrl.agent import ContinuousAgent, obs_transform_for
-from pcrl.algos.buffers import QBuffer, best_by_preference
+from pcrl.algos.buffers import best_by_preference
 from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
-from pcrl.algos.optim import adam_step, flush_denormals
-from pcrl.algos.ppo import final_observations
+from pcrl.algos.offpolicy import START_STATE_CAPACITY, STATE_VERSION, OffPolicyTrainer, ReplayBuffer, StartStates
+from pcrl.algos.optim import adam_step
 from pcrl.algos.sac import soft_actor_objective, soft_target_values
 from pcrl.config import RunConfig, TD3Config
 from pcrl.registry import direction, get_method
 from pcrl.seeding import derive_seed
-
-#: Trainer state format version (inside the run layer's checkpoint).
-STATE_VERSION = 1
-
-#: Episode-start observations kept for the value estimate (the most recent ones).
-START_STATE_CAPACITY = 1000
-
-
-class ReplayBuffer:
-    """A ring buffer of transitions (s, a, r, s', terminated, p) as preallocated float32 tensors."""
-
-    FIELDS = ("obs", "actions", "rewards", "next_obs", "terminated", "prefs")
-
-    def __init__(self, capacity: int, obs_dim: int, action_dim: int, reward_dim: int):
-        self.capacity = int(capacity)
-        self.obs = torch.zeros(self.capacity, obs_dim)
-        self.actions = torch.zeros(self.capacity, action_dim)
-        self.rewards = torch.zeros(self.capacity, reward_dim)
-        self.next_obs = torch.zeros(self.capacity, obs_dim)
-        self.terminated = torch.zeros(self.capacity)
-        self.prefs = torch.zeros(self.capacity, reward_dim)
-        self.pos = 0
-        self.size = 0
-
-    def add(
-        self,
-        obs: torch.Tensor,
-        actions: torch.Tensor,
-        rewards: torch.Tensor,
-        next_obs: torch.Tensor,
-        terminated: torch.Tensor,
-        prefs: torch.Tensor,
-    ) -> None:
-        """Appends n transitions (one row each), overwriting the oldest once full."""
-        n = obs.shape[0]
-        idx = (self.pos + torch.arange(n)) % self.capacity
-        for name, value in zip(self.FIELDS, (obs, actions, rewards, next_obs, terminated, prefs)):
-            getattr(self, name)[idx] = value.to(torch.float32)
-        self.pos = (self.pos + n) % self.capacity
-        self.size = min(self.size + n, self.capacity)
-
-    def sample(self, batch_size: int, generator: torch.Generator) -> tuple[torch.Tensor, ...]:
-        """A uniform batch (with replacement): obs, actions, rewards, next_obs, terminated, prefs."""
-        idx = torch.randint(self.size, (batch_size,), generator=generator)
-        return tuple(getattr(self, name)[idx] for name in self.FIELDS)
-
-    def state_dict(self) -> dict[str, Any]:
-        """The filled rows and the write position (tensors and plain data)."""
-        state: dict[str, Any] = {"capacity": self.capacity, "pos": self.pos, "size": self.size}
-        state.update({name: getattr(self, name)[: self.size].clone() for name in self.FIELDS})
-        return state
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores a state written by state_dict() into a buffer of the same shapes and at least its capacity.
-
-        The same capacity restores the ring as it was (a resume continues bit for bit). A larger one (a run
-        extended to a larger budget, whose buffer grows with it) takes the rows oldest first, so that the
-        next writes append after the newest and overwrite the oldest only once the larger ring is full.
-        """
-        stored = int(state["capacity"])
-        if stored > self.capacity:
-            raise ValueError(f"replay buffer: expected a capacity of at most {self.capacity}, got {stored}")
-        size, pos = int(state["size"]), int(state["pos"])
-        order = None
-        if stored < self.capacity and size == stored and pos != 0:
-            # A full ring: its oldest row sits at pos.
-            order = torch.cat([torch.arange(pos, size), torch.arange(0, pos)])
-        self.size = size
-        self.pos = pos if stored == self.capacity else size % self.capacity
-        for name in self.FIELDS:
-            target = getattr(self, name)
-            target.zero_()
-            target[: self.size] = state[name] if order is None else state[name][order]
-
-
-class StartStates:
-    """The most recent episode-start observations (a ring), sampled by the value estimate of eq. 4."""
-
-    def __init__(self, capacity: int, obs_dim: int):
-        self.obs = torch.zeros(capacity, obs_dim)
-        self.pos = 0
-        self.size = 0
-
-    def add(self, obs: torch.Tensor) -> None:
-        """Appends observations (n, obs_dim)."""
-        capacity = self.obs.shape[0]
-        idx = (self.pos + torch.arange(obs.shape[0])) % capacity
-        self.obs[idx] = obs.to(torch.float32)
-        self.pos = (self.pos + obs.shape[0]) % capacity
-        self.size = min(self.size + obs.shape[0], capacity)
-
-    def sample(self, count: int, generator: torch.Generator) -> torch.Tensor:
-        """``count`` start states drawn uniformly (with replacement)."""
-        return self.obs[torch.randint(self.size, (count,), generator=generator)]
-
-    def state_dict(self) -> dict[str, Any]:
-        """The stored rows and the write position."""
-        return {"obs": self.obs[: self.size].clone(), "pos": self.pos, "size": self.size}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores a state written by state_dict()."""
-        self.size = int(state["size"])
-        self.pos = int(state["pos"])
-        self.obs.zero_()
-        self.obs[: self.size] = state["obs"]
 
 
 def make_envs(config: RunConfig, num_envs: int, seed: int) -> Any:
@@ -261,8 +154,15 @@ def scale_by_group(d: torch.Tensor, row_groups: torch.Tensor, num_groups: int) -
     return d / (rms[row_groups].unsqueeze(-1) + 1e-12)
 
 
-class Trainer:
+class Trainer(OffPolicyTrainer):
     """PCRL-TD3's loop and update, driven round by round by the run layer (``pcrl.run``)."""
+
+    #: The round record's per-objective statistic (the actor updates' Q_1 mean).
+    vector_stat = "q1_mean"
+    #: The record reports lambda itself, at the round's end.
+    skipped_stats = ("lam",)
+    #: The record holds the finished episodes' mean length.
+    records_lengths = True
 
     def __init__(self, config: RunConfig):
         config.validate()
@@ -290,58 +190,23 @@ class Trainer:
         # Fused Adam: one kernel per parameter for the whole step (a third of foreach's time here).
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.lr, fused=True)
-        #: Rounds of the whole run (the last one may be shorter).
-        self.num_rounds = math.ceil(hp.total_steps / hp.steps_per_round)
-        self.buffer = ReplayBuffer(
-            min(hp.buffer_size, hp.total_steps + hp.num_envs), self.obs_dim, self.action_dim, config.reward_dim
-        )
-        self.starts = StartStates(START_STATE_CAPACITY, self.obs_dim)
-        #: The Q-buffer's critic snapshots (None when q_buffer is 0).
-        self.q_buffer = QBuffer(hp.q_buffer) if hp.q_buffer > 0 else None
+        self._init_replay(self.action_dim)
         #: Actor updates the whole run will make (the lambda schedule's length).
         self.planned_actor_updates = max(1, (hp.total_steps - hp.start_steps) // hp.policy_delay)
-        self.total_steps = 0
-        self.total_updates = 0
         self.actor_updates = 0
 
     # ---- the protocol ------------------------------------------------------------------
 
-    def state_dict(self) -> dict[str, Any]:
-        """Networks, targets, optimizers, the replay buffer, the start states and the counters."""
-        return {
-            "version": STATE_VERSION,
-            **self.model_state(),
-            "target_actor": None if self.target_actor is None else self.target_actor.state_dict(),
-            "target_critic": self.target_critic.state_dict(),
-            "actor_opt": self.actor_opt.state_dict(),
-            "critic_opt": self.critic_opt.state_dict(),
-            "buffer": self.buffer.state_dict(),
-            "starts": self.starts.state_dict(),
-            "q_buffer": None if self.q_buffer is None else self.q_buffer.state_dict(),
-            "total_steps": self.total_steps,
-            "total_updates": self.total_updates,
-            "actor_updates": self.actor_updates,
-        }
+    def _extra_targets(self) -> dict[str, torch.nn.Module | None]:
+        """The target actor (None for capql-style, whose Gaussian actor has none)."""
+        return {"target_actor": self.target_actor}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restores a state written by state_dict()."""
-        if state.get("version") != STATE_VERSION:
-            raise ValueError(f"trainer state: expected version {STATE_VERSION}, got {state.get('version')!r}")
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        if self.target_actor is not None:
-            self.target_actor.load_state_dict(state["target_actor"])
-        self.target_critic.load_state_dict(state["target_critic"])
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
-        self.buffer.load_state_dict(state["buffer"])
-        self.starts.load_state_dict(state["starts"])
-        if self.q_buffer is not None:
-            if state.get("q_buffer") is None:
-                raise ValueError("trainer state: expected the Q-buffer's snapshots (q_buffer > 0), got none")
-            self.q_buffer.load_state_dict(state["q_buffer"])
-        self.total_steps = int(state["total_steps"])
-        self.total_updates = int(state["total_updates"])
+    def _counter_state(self) -> dict[str, Any]:
+        """The actor updates (the lambda schedule's position)."""
+        return {"actor_updates": self.actor_updates}
+
+    def _load_counter_state(self, state: dict[str, Any]) -> None:
+        """Restores the actor updates."""
         self.actor_updates = int(state["actor_updates"])
 
     def model_state(self) -> dict[str, Any]:
@@ -360,10 +225,6 @@ class Trainer:
     def agent(self) -> ContinuousAgent:
         """The current agent over the live networks (for evaluation between rounds)."""
         return ContinuousAgent(self.config, self.actor, self.critic, self.hp.exploration_noise)
-
-    def close(self) -> None:
-        """Closes the envs."""
-        self.envs.close()
 
     # ---- the update --------------------------------------------------------------------
 
@@ -506,13 +367,6 @@ class Trainer:
 
     # ---- the loop ----------------------------------------------------------------------
 
-    def _episode_preferences(self, r: int, episode: int, count: int) -> torch.Tensor:
-        """``count`` preferences uniform on the simplex for the round's next episodes, rounded to float32."""
-        sampled = np.asarray(
-            pcrl_core.sample_preferences(count, self.config.reward_dim, derive_seed(self.config.seed, r, 4, episode))
-        )
-        return torch.as_tensor(sampled, dtype=torch.float32)
-
     def _explore(self, obs: torch.Tensor, prefs: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
         """The collection actions: uniform before start_steps, then mu + N(0, sigma^2) clipped (or a SAC sample)."""
         n = obs.shape[0]
@@ -527,82 +381,13 @@ class Trainer:
             noise = torch.randn(n, self.action_dim, generator=gen) * (self.hp.exploration_noise * self.action_scale)
             return torch.maximum(torch.minimum(self.actor(obs, prefs) + noise, self.action_high), self.action_low)
 
-    def run_round(self, r: int) -> dict[str, Any]:
-        """Round r: fresh episodes for steps_per_round env steps, one update per env step; returns its record.
+    def _steps_per_update(self) -> int:
+        """One update per env step."""
+        return 1
 
-        The round runs with denormal floats flushed to zero (``pcrl.algos.optim.flush_denormals``),
-        the caller's setting restored after it.
-        """
-        with flush_denormals():
-            return self._run_round(r)
-
-    def _run_round(self, r: int) -> dict[str, Any]:
-        # The round itself (run_round's body).
-        cfg, hp = self.config, self.hp
-        n = hp.num_envs
-        gen = torch.Generator().manual_seed(derive_seed(cfg.seed, r, 3))
-        obs_np, _ = self.envs.reset(seed=derive_seed(cfg.seed, r, 2))
-        obs = torch.as_tensor(obs_np, dtype=torch.float32)
-        self.starts.add(obs)
-        prefs = self._episode_preferences(r, 0, n)
-        episodes_started = n
-        steps = min(hp.steps_per_round, hp.total_steps - self.total_steps)
-        finished_returns: list[np.ndarray] = []
-        finished_lengths: list[int] = []
-        sums: dict[str, float] = {}
-        counts: dict[str, int] = {}
-        q1_sum = np.zeros(cfg.reward_dim)
-        for _ in range(math.ceil(steps / n)):
-            actions = self._explore(obs, prefs, gen)
-            next_np, rewards_np, term_np, trunc_np, infos = self.envs.step(actions.numpy())
-            term_np = np.asarray(term_np, dtype=bool)
-            ended_np = term_np | np.asarray(trunc_np, dtype=bool)
-            final = torch.as_tensor(final_observations(next_np, infos, ended_np), dtype=torch.float32)
-            self.buffer.add(
-                obs,
-                actions,
-                torch.as_tensor(np.asarray(rewards_np, dtype=np.float32)),
-                final,
-                torch.as_tensor(term_np, dtype=torch.float32),
-                prefs,
-            )
-            self.total_steps += n
-            obs = torch.as_tensor(next_np, dtype=torch.float32)
-            # Ended episodes: record their returns, start new ones with fresh preferences.
-            if ended_np.any():
-                ended = np.flatnonzero(ended_np)
-                returns, lengths = self.envs.final_returns, self.envs.final_lengths
-                finished_returns.extend(returns[i] for i in ended)
-                finished_lengths.extend(int(lengths[i]) for i in ended)
-                prefs = prefs.clone()
-                prefs[torch.as_tensor(ended)] = self._episode_preferences(r, episodes_started, len(ended))
-                episodes_started += len(ended)
-                self.starts.add(obs[torch.as_tensor(ended)])
-            # One update per env step once the random start steps are over.
-            if self.total_steps >= hp.start_steps and self.buffer.size >= hp.batch_size:
-                for _ in range(n):
-                    stats = self.update(gen)
-                    for key, value in stats.items():
-                        if key == "q1_mean":
-                            q1_sum += np.asarray(value)
-                            counts[key] = counts.get(key, 0) + 1
-                        elif key != "lam":
-                            sums[key] = sums.get(key, 0.0) + value
-                            counts[key] = counts.get(key, 0) + 1
-        record: dict[str, Any] = {
-            "round": r,
-            "steps": self.total_steps,
-            "updates": self.total_updates,
-            "lam": lam_at_update(cfg, self.actor_updates, self.planned_actor_updates),
-            "train/episodes": len(finished_returns),
-        }
-        if finished_returns:
-            record["train/mean_return"] = [float(x) for x in np.mean(finished_returns, axis=0)]
-            record["train/mean_episode_length"] = float(np.mean(finished_lengths))
-        record.update({f"train/{k}": v / counts[k] for k, v in sums.items()})
-        if counts.get("q1_mean"):
-            record["train/q1_mean"] = [float(x) for x in q1_sum / counts["q1_mean"]]
-        return record
+    def _record_lam(self) -> float:
+        """Lambda at the current actor update."""
+        return lam_at_update(self.config, self.actor_updates, self.planned_actor_updates)
 
 
 def build_networks(
