@@ -42,6 +42,7 @@ worker process, and the CLI turns them into messages and exit codes.
 
 from __future__ import annotations
 
+import copy
 import os
 import random
 import shutil
@@ -270,6 +271,15 @@ def _differences_but_budget(
     return _differences(a, b, where=where), key, old, new
 
 
+def _with_defaults(saved: Any) -> Any:
+    # A checkpoint's config as this pcrl reads it: settings added since it was written take their defaults
+    # (each new setting's default is the behaviour before it existed). Left as it is when it does not parse.
+    try:
+        return RunConfig.from_dict(copy.deepcopy(saved)).to_dict()
+    except (TypeError, ValueError, AttributeError, KeyError):
+        return saved
+
+
 def _grows(old: Any, new: Any) -> bool:
     # Whether a budget goes from old to a larger new (both whole numbers).
     return isinstance(old, int) and isinstance(new, int) and new > old
@@ -421,6 +431,7 @@ class Run:
             raise pio.RunFileError(f"{path}: expected a checkpoint of version {CHECKPOINT_VERSION}, got {version!r}")
         # The config the resume was given (config.json for `pcrl train --resume`) must be the one it was written with.
         # Only the budget may differ, and only upward (the run was extended after the checkpoint was written).
+        state["config"] = _with_defaults(state["config"])
         diff, key, old, new = _differences_but_budget(
             state["config"], self.config.to_dict(), where=(f"in {path.name}", "in config.json")
         )

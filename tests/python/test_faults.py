@@ -37,7 +37,7 @@ import pcrl
 from pcrl import cli
 from pcrl import io as pio
 from pcrl.config import make_config
-from pcrl.run import CheckpointFallbackWarning, train
+from pcrl.run import CheckpointFallbackWarning, ConfigMismatchError, train
 
 #: The seed of the kill moments.
 FAULT_SEED = int(os.environ.get("PCRL_FAULT_SEED", "18"))
@@ -476,6 +476,29 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_one(damage, crashed, st
         result = _resume(crashed)
     assert result.resumed
     _assert_resumed_equals(crashed, straight)
+
+
+def test_a_checkpoint_of_an_older_pcrl_resumes_with_the_new_settings_defaults(crashed, straight):
+    """A checkpoint written before settings were added (authors_code, ppo.similarity_term, ...) still resumes."""
+    path = crashed / pio.CHECKPOINT_FILE
+    state = pio.load_torch(path)
+    for key in ("authors_code",):
+        del state["config"][key]
+    for key in ("similarity_term", "entropy_sign", "preference_sampling"):
+        del state["config"]["ppo"][key]
+    torch.save(state, path)
+    result = _resume(crashed)
+    assert result.resumed
+    _assert_resumed_equals(crashed, straight)
+
+
+def test_a_checkpoint_of_another_setting_still_stops_the_resume(crashed):
+    path = crashed / pio.CHECKPOINT_FILE
+    state = pio.load_torch(path)
+    state["config"]["ppo"]["entropy_sign"] = -1
+    torch.save(state, path)
+    with pytest.raises(ConfigMismatchError, match=r"ppo\.entropy_sign \(-1 in checkpoint\.pt, 1 in config\.json\)"):
+        _resume(crashed)
 
 
 def test_no_good_checkpoint_is_an_error_naming_each_file(crashed):
