@@ -23,6 +23,7 @@ parts, so a run resumed from a round-end checkpoint repeats the uninterrupted on
 
 from __future__ import annotations
 
+import abc
 import math
 from typing import Any
 
@@ -141,8 +142,8 @@ class StartStates:
         self.obs[: self.size] = state["obs"]
 
 
-class OffPolicyTrainer:
-    """The round loop and the shared trainer state of an off-policy PCRL trainer (subclassed, never used alone)."""
+class OffPolicyTrainer(abc.ABC):
+    """The round loop and the shared trainer state of an off-policy PCRL trainer (abstract: subclasses give hooks)."""
 
     #: The update statistic that is a per-objective vector, averaged element-wise into ``train/<name>``.
     vector_stat = "q_mean"
@@ -153,29 +154,29 @@ class OffPolicyTrainer:
 
     # ---- hooks -------------------------------------------------------------------------
 
+    @abc.abstractmethod
     def _explore(self, obs: torch.Tensor, prefs: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
         """The collection actions for a batch of observations and episode preferences."""
-        raise NotImplementedError
 
     def _stored_actions(self, actions: torch.Tensor) -> torch.Tensor:
         """The actions as the replay buffer stores them (n, action width); as they are by default."""
         return actions
 
+    @abc.abstractmethod
     def _steps_per_update(self) -> int:
         """Env steps (summed over the envs) per update."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def _record_lam(self) -> float:
         """The lambda of the schedule the round record reports."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def update(self, gen: torch.Generator) -> dict[str, Any]:
         """One update from a replay batch; returns its statistics (floats, and ``vector_stat`` a list)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def model_state(self) -> dict[str, Any]:
         """What model.pt and best.pt hold: the algorithm, the sizes and both networks (``actor``, ``critic``)."""
-        raise NotImplementedError
 
     def _extra_targets(self) -> dict[str, Any]:
         """Target networks beyond the target critics, by state key (a None one is stored as None; none by default)."""
@@ -187,6 +188,7 @@ class OffPolicyTrainer:
 
     def _load_counter_state(self, state: dict[str, Any]) -> None:
         """Restores what ``_counter_state`` wrote (nothing by default)."""
+        del state
 
     # ---- construction ------------------------------------------------------------------
 
