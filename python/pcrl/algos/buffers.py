@@ -19,6 +19,8 @@ from typing import Any
 import torch
 from torch.func import functional_call
 
+from pcrl.algos.networks import mlp_forward, mlp_layers
+
 
 def compute_gae(
     rewards: torch.Tensor,
@@ -100,6 +102,21 @@ class RolloutBuffer:
         self.terminated = torch.zeros(shape, dtype=torch.bool)
         self.ended = torch.zeros(shape, dtype=torch.bool)
         self.valid = torch.zeros(shape, dtype=torch.bool)
+        # numpy views of the same storage, in add()'s argument order: a step is written with numpy's cheaper copies.
+        self._arrays = [
+            t.numpy()
+            for t in (
+                self.obs,
+                self.prefs,
+                self.actions,
+                self.probs,
+                self.rewards,
+                self.next_obs,
+                self.terminated,
+                self.ended,
+                self.valid,
+            )
+        ]
         self.size = 0
 
     def clear(self) -> None:
@@ -118,19 +135,13 @@ class RolloutBuffer:
         ended: torch.Tensor,
         valid: torch.Tensor,
     ) -> None:
-        """Stores one step of every env."""
+        """Stores one step of every env (CPU tensors or numpy arrays, converted to the buffer's dtypes)."""
         if self.size >= self.steps:
             raise RuntimeError(f"RolloutBuffer.add: the buffer holds {self.steps} steps and is full")
         t = self.size
-        self.obs[t] = obs
-        self.prefs[t] = prefs
-        self.actions[t] = actions
-        self.probs[t] = probs
-        self.rewards[t] = rewards
-        self.next_obs[t] = next_obs
-        self.terminated[t] = terminated
-        self.ended[t] = ended
-        self.valid[t] = valid
+        values = (obs, prefs, actions, probs, rewards, next_obs, terminated, ended, valid)
+        for array, value in zip(self._arrays, values):
+            array[t] = value.numpy() if isinstance(value, torch.Tensor) else value
         self.size += 1
 
     def batch(self, critic: torch.nn.Module, gamma: float, lam: float) -> Batch:
@@ -142,8 +153,16 @@ class RolloutBuffer:
         n = self.size
         obs, prefs = self.obs[:n], self.prefs[:n]
         with torch.no_grad():
-            values = critic(obs, prefs)
-            next_values = critic(self.next_obs[:n], prefs)
+            if hasattr(critic, "body") and hasattr(critic, "inputs"):
+                # A pcrl Critic (body(inputs(s, p))), run without module calls: the same values bit for bit.
+                layers = mlp_layers(critic.body)
+                values, next_values = (
+                    mlp_forward(layers, x.reshape(-1, x.shape[-1]))[0].reshape(n, self.num_envs, -1)
+                    for x in (critic.inputs(obs, prefs), critic.inputs(self.next_obs[:n], prefs))
+                )
+            else:
+                values = critic(obs, prefs)
+                next_values = critic(self.next_obs[:n], prefs)
         ended = self.ended[:n].clone()
         advantages, returns = compute_gae(self.rewards[:n], values, next_values, self.terminated[:n], ended, gamma, lam)
         mask = self.valid[:n]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -28,9 +29,22 @@ def mlp(in_dim: int, out_dim: int, hidden_layers: int, hidden_units: int) -> nn.
     return nn.Sequential(*layers)
 
 
-def mlp_layers(body: nn.Sequential) -> list[tuple[torch.Tensor, torch.Tensor]]:
+class MLPLayers(list):
+    """The (weight, bias) pairs of an ``mlp`` body, with ``transposed``: each weight's transposed view, made once.
+
+    The views follow the parameters' in-place updates (Adam, ``load_state_dict``), so a list made
+    once per round serves every forward pass of the round.
+    """
+
+    def __init__(self, pairs: list[tuple[torch.Tensor, torch.Tensor]]):
+        super().__init__(pairs)
+        #: weight.t() of each layer, in order.
+        self.transposed = [weight.t() for weight, _ in pairs]
+
+
+def mlp_layers(body: nn.Sequential) -> MLPLayers:
     """The (weight, bias) parameters of an ``mlp`` body's linear layers, in order (what the written-out passes read)."""
-    return [(layer.weight, layer.bias) for layer in body if isinstance(layer, nn.Linear)]
+    return MLPLayers([(layer.weight, layer.bias) for layer in body if isinstance(layer, nn.Linear)])
 
 
 def mlp_forward(
@@ -42,16 +56,19 @@ def mlp_forward(
     ``mlp_backward`` reads). One ``addmm`` per layer, what ``nn.Linear`` computes, with in-place
     ReLUs, so the output equals ``body(x)`` bit for bit.
     """
+    if torch.is_grad_enabled():
+        with torch.no_grad():
+            return mlp_forward(layers, x, keep)
     inputs: list[torch.Tensor] = []
     h = x
     last = len(layers) - 1
-    with torch.no_grad():
-        for i, (weight, bias) in enumerate(layers):
-            if keep:
-                inputs.append(h)
-            h = torch.addmm(bias, h, weight.t())
-            if i < last:
-                h = h.clamp_min_(0.0)
+    transposed = getattr(layers, "transposed", None) or [weight.t() for weight, _ in layers]
+    for i, ((_, bias), weight_t) in enumerate(zip(layers, transposed)):
+        if keep:
+            inputs.append(h)
+        h = torch.addmm(bias, h, weight_t)
+        if i < last:
+            h = h.clamp_min_(0.0)
     return h, inputs
 
 
@@ -63,16 +80,26 @@ def mlp_backward(
     ``inputs`` are the layer inputs kept by ``mlp_forward(layers, x, keep=True)``. The gradients are
     those of autograd through the body (the tests compare): weight g^T h, bias the column sums of
     g, then g W through ReLU's derivative (``threshold_backward``: zero where the layer's output is
-    zero) for the layer below; the first layer's input gradient is not formed.
+    zero) for the layer below; the first layer's input gradient is not formed. Gradient tensors
+    already there (the previous step's) are written in place.
     """
+    if torch.is_grad_enabled():
+        with torch.no_grad():
+            return mlp_backward(layers, inputs, grad_output)
     g = grad_output
-    with torch.no_grad():
-        for i in range(len(layers) - 1, -1, -1):
-            weight, bias = layers[i]
+    for i in range(len(layers) - 1, -1, -1):
+        weight, bias = layers[i]
+        if weight.grad is not None and bias.grad is not None:
+            # The previous step's gradient tensors are overwritten in place (no new allocation).
+            torch.mm(g.t(), inputs[i], out=weight.grad)
+            torch.sum(g, 0, out=bias.grad)
+        else:
             weight.grad = torch.mm(g.t(), inputs[i])
             bias.grad = g.sum(0)
-            if i > 0:
-                g = torch.ops.aten.threshold_backward(torch.mm(g, weight), inputs[i], 0.0)
+        if i > 0:
+            g = torch.mm(g, weight)
+            # ReLU's derivative in place: zero where the layer's output is zero.
+            g = torch.ops.aten.threshold_backward.grad_input(g, inputs[i], 0.0, grad_input=g)
 
 
 def conditioned_inputs(transform: nn.Module, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -104,6 +131,15 @@ class ObsTransform(nn.Module):
         self.depth = int(depth)
         self.in_dim = int(obs_dim)
         self.register_buffer("levels", torch.arange(self.depth, dtype=torch.float32), persistent=False)
+        #: fruit-tree-path: every node's [row, col] (float32) and its transformed row, for the lookup in ``forward``.
+        self._nodes: np.ndarray | None = None
+        self._table: np.ndarray | None = None
+        if self.kind == "fruit-tree-path" and self.depth <= self.TABLE_MAX_DEPTH:
+            rows = np.concatenate([np.full(1 << r, r) for r in range(self.depth + 1)])
+            cols = np.concatenate([np.arange(1 << r) for r in range(self.depth + 1)])
+            nodes = torch.as_tensor(np.stack((rows, cols), axis=1), dtype=torch.float32)
+            self._nodes = nodes.numpy()
+            self._table = self._formula(nodes).numpy()
 
     @property
     def out_dim(self) -> int:
@@ -111,7 +147,36 @@ class ObsTransform(nn.Module):
         return {"identity": self.in_dim, "fruit-tree": 2, "fruit-tree-path": self.depth + 1}[self.kind]
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        """Returns the transformed observation batch (float32, same leading shape)."""
+        """Returns the transformed observation batch (float32, same leading shape).
+
+        fruit-tree-path on a batch of tree nodes (CPU, no autograd) reads each node's row from a
+        table the formula computed once for every node (the same bits, a few numpy calls instead
+        of about twenty tensor ops); any other batch goes through the formula.
+        """
+        if self.kind == "identity":
+            return obs.to(torch.float32)
+        if self._table is not None and obs.device.type == "cpu" and not obs.requires_grad and obs.shape[-1] == 2:
+            found = self._lookup(obs.to(torch.float32).numpy())
+            if found is not None:
+                return torch.from_numpy(found)
+        return self._formula(obs)
+
+    #: Deepest tree whose nodes (2^(depth+1) - 1 rows) the fruit-tree-path lookup table holds.
+    TABLE_MAX_DEPTH = 12
+
+    def _lookup(self, obs: np.ndarray) -> np.ndarray | None:
+        """The table rows of float32 nodes [row, col] (..., 2), or None if any entry is not a node of the tree."""
+        # Node (row, col) is table row 2^row - 1 + col; the stored node there must equal the input.
+        # fmax / fmin drop NaN and bound infinities (such an input then fails the comparison, not the cast).
+        with np.errstate(over="ignore", invalid="ignore"):
+            index = np.fmin(np.fmax(np.exp2(obs[..., 0]) + obs[..., 1] - 1.0, 0.0), self._table.shape[0] - 1)
+        index = index.astype(np.int64)
+        if not (self._nodes.take(index, axis=0) == obs).all():
+            return None
+        return self._table.take(index, axis=0)
+
+    def _formula(self, obs: torch.Tensor) -> torch.Tensor:
+        """The transform computed from [row, col] with tensor ops (any obs; ``forward`` without the lookup)."""
         obs = obs.to(torch.float32)
         if self.kind == "identity":
             return obs
@@ -348,7 +413,7 @@ class TwinCritic(nn.Module):
         for i, (w, b) in enumerate(layers):
             h = torch.baddbmm(b, h, w)
             if i < last:
-                h = torch.relu(h)
+                h = h.clamp_min_(0.0)
         return h
 
     def q1(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -359,7 +424,7 @@ class TwinCritic(nn.Module):
         for i, (w, b) in enumerate(layers):
             h = torch.addmm(b[0], h, w[0])
             if i < last:
-                h = torch.relu(h)
+                h = h.clamp_min_(0.0)
         return h
 
     @torch.no_grad()
@@ -391,10 +456,16 @@ class TwinCritic(nn.Module):
         g = error.mul_(2.0 / batch)
         for i in range(count - 1, -1, -1):
             w, b = layers[i]
-            w.grad = torch.bmm(inputs[i].transpose(1, 2), g)
-            b.grad = g.sum(1, keepdim=True)
+            if w.grad is not None and b.grad is not None:
+                # The previous step's gradient tensors are overwritten in place (no new allocation).
+                torch.bmm(inputs[i].transpose(1, 2), g, out=w.grad)
+                torch.sum(g, 1, keepdim=True, out=b.grad)
+            else:
+                w.grad = torch.bmm(inputs[i].transpose(1, 2), g)
+                b.grad = g.sum(1, keepdim=True)
             if i > 0:
-                g = torch.ops.aten.threshold_backward(torch.bmm(g, w.transpose(1, 2)), inputs[i], 0.0)
+                g = torch.bmm(g, w.transpose(1, 2))
+                g = torch.ops.aten.threshold_backward.grad_input(g, inputs[i], 0.0, grad_input=g)
         return loss
 
     @torch.no_grad()
@@ -436,6 +507,7 @@ class TwinCritic(nn.Module):
 
 __all__ = [
     "mlp",
+    "MLPLayers",
     "mlp_layers",
     "mlp_forward",
     "mlp_backward",

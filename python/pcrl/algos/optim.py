@@ -1,9 +1,10 @@
 """The optimizer step and the float environment of pcrl's trainers.
 
 ``adam_step`` is ``torch.optim.Adam.step`` for the trainers' fused Adam with fewer Python round
-trips: the same functional kernel on the optimizer's own state tensors, without the step wrapper's
-hooks, profiler records and per-step state initialisation (bit for bit the same result; the tests
-compare). ``flush_denormals`` is the scope in which a trainer runs its rounds (see its doc).
+trips: the fused kernel called directly on the optimizer's own state tensors, without the step
+wrapper's hooks, profiler records, per-step state initialisation and device grouping (bit for bit
+the same result; the tests compare). ``adam_steps`` steps several optimizers (PPO's actor and
+critic) in one kernel call. ``flush_denormals`` is the scope in which a trainer runs its rounds (see its doc).
 """
 
 from __future__ import annotations
@@ -12,46 +13,86 @@ import contextlib
 from collections.abc import Iterator
 
 import torch
-from torch.optim.adam import adam as _functional_adam
+
+
+def _fused_group_lists(opt: torch.optim.Adam) -> list[tuple[dict, list[torch.Tensor], list[dict]]] | None:
+    """Each param group of ``opt`` with its parameters and their states, or None where ``opt.step()`` must run.
+
+    None: the optimizer is not fused, uses amsgrad or decoupled weight decay, has no state yet for
+    a parameter (its first step), or a parameter has no gradient.
+    """
+    groups = []
+    for group in opt.param_groups:
+        params = group["params"]
+        if not group["fused"] or group["amsgrad"] or group["decoupled_weight_decay"]:
+            return None
+        states = [opt.state.get(p) for p in params]
+        if any(s is None or "exp_avg" not in s for s in states) or any(p.grad is None for p in params):
+            return None
+        groups.append((group, params, states))
+    return groups
+
+
+def adam_steps(*opts: torch.optim.Adam) -> None:
+    """One step of each fused ``torch.optim.Adam`` in ``opts``, as their ``opt.step()`` compute it, in one kernel call.
+
+    Param groups with equal hyper-parameters (lr, betas, eps, weight decay, maximize) across the
+    optimizers share one ``torch._fused_adam_`` call (and one step-counter increment): the kernel
+    updates every element on its own, so the result is each ``opt.step()``'s bit for bit (the
+    tests compare). An optimizer that cannot take this path (see ``_fused_group_lists``) runs
+    ``opt.step()`` itself.
+    """
+    # Param groups keyed by their hyper-parameters; each key becomes one kernel call.
+    calls: dict[tuple, tuple[list, list, list, list, list]] = {}
+    for opt in opts:
+        groups = _fused_group_lists(opt)
+        if groups is None:
+            opt.step()
+            continue
+        for group, params, states in groups:
+            beta1, beta2 = group["betas"]
+            key = (
+                float(group["lr"]),
+                float(beta1),
+                float(beta2),
+                group["eps"],
+                group["weight_decay"],
+                group["maximize"],
+            )
+            lists = calls.setdefault(key, ([], [], [], [], []))
+            lists[0].extend(params)
+            lists[1].extend(p.grad for p in params)
+            lists[2].extend(s["exp_avg"] for s in states)
+            lists[3].extend(s["exp_avg_sq"] for s in states)
+            lists[4].extend(s["step"] for s in states)
+    for (lr, beta1, beta2, eps, weight_decay, maximize), (params, grads, avgs, avg_sqs, steps) in calls.items():
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(
+            params,
+            grads,
+            avgs,
+            avg_sqs,
+            [],
+            steps,
+            amsgrad=False,
+            lr=lr,
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=weight_decay,
+            eps=eps,
+            maximize=maximize,
+            grad_scale=None,
+            found_inf=None,
+        )
 
 
 def adam_step(opt: torch.optim.Adam) -> None:
     """One step of a fused ``torch.optim.Adam`` (every parameter with a gradient), as ``opt.step()`` computes it.
 
     Before the optimizer has state for every parameter (its first step, or a parameter without a
-    gradient) this is ``opt.step()`` itself.
+    gradient) this is ``opt.step()`` itself. ``adam_steps(opt)``.
     """
-    for group in opt.param_groups:
-        params = group["params"]
-        states = [opt.state.get(p) for p in params]
-        if (
-            not group["fused"]
-            or any(s is None or "exp_avg" not in s for s in states)
-            or any(p.grad is None for p in params)
-        ):
-            opt.step()
-            return
-    for group in opt.param_groups:
-        params = group["params"]
-        states = [opt.state[p] for p in params]
-        beta1, beta2 = group["betas"]
-        _functional_adam(
-            params,
-            [p.grad for p in params],
-            [s["exp_avg"] for s in states],
-            [s["exp_avg_sq"] for s in states],
-            [s["max_exp_avg_sq"] for s in states] if group["amsgrad"] else [],
-            [s["step"] for s in states],
-            fused=True,
-            amsgrad=group["amsgrad"],
-            beta1=beta1,
-            beta2=beta2,
-            lr=group["lr"],
-            weight_decay=group["weight_decay"],
-            eps=group["eps"],
-            maximize=group["maximize"],
-            decoupled_weight_decay=group["decoupled_weight_decay"],
-        )
+    adam_steps(opt)
 
 
 def denormals_flushed() -> bool:
@@ -82,4 +123,4 @@ def flush_denormals() -> Iterator[bool]:
         torch.set_flush_denormal(before)
 
 
-__all__ = ["adam_step", "denormals_flushed", "flush_denormals"]
+__all__ = ["adam_step", "adam_steps", "denormals_flushed", "flush_denormals"]
