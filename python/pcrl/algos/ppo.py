@@ -74,8 +74,9 @@ import pcrl_core
 from pcrl.agent import Agent, obs_transform_for
 from pcrl.algos.baselines import entropy_augmented_rewards
 from pcrl.algos.buffers import Batch, RolloutBuffer
+from pcrl.algos.fast import sample_categorical
 from pcrl.algos.networks import Actor, Critic, mlp_backward, mlp_forward, mlp_layers
-from pcrl.algos.optim import adam_step, flush_denormals
+from pcrl.algos.optim import adam_step, adam_steps, flush_denormals
 from pcrl.config import PPOConfig, RunConfig
 from pcrl.registry import direction, get_method
 from pcrl.seeding import derive_seed
@@ -477,9 +478,11 @@ class Trainer:
                     if train_actor:
                         torch.nn.utils.clip_grad_norm_(actor_params, hp.max_grad_norm)
                     torch.nn.utils.clip_grad_norm_(critic_params, hp.max_grad_norm)
+                # Both networks' Adam steps in one fused kernel call (the same bits as two steps).
                 if train_actor:
-                    adam_step(self.actor_opt)
-                adam_step(self.critic_opt)
+                    adam_steps(self.actor_opt, self.critic_opt)
+                else:
+                    adam_step(self.critic_opt)
                 stats["actor_objective"] += float(objective)
                 stats["critic_loss"] += float(critic_loss)
                 stats["entropy"] += float(entropy)
@@ -493,9 +496,10 @@ class Trainer:
         """Round r: one preference per env, E episodes each, updates every few steps; returns its record.
 
         The round runs with denormal floats flushed to zero (``pcrl.algos.optim.flush_denormals``),
-        the caller's setting restored after it.
+        the caller's setting restored after it, and without autograd (every pass is written out).
         """
-        with flush_denormals():
+        # No autograd graph anywhere in a round: every pass is written out.
+        with flush_denormals(), torch.no_grad():
             return self._run_round(r)
 
     def _run_round(self, r: int) -> dict[str, Any]:
@@ -532,7 +536,7 @@ class Trainer:
             with torch.no_grad():
                 logits, _ = mlp_forward(actor_layers, self.actor.inputs(obs, prefs))
                 probs_all = torch.softmax(logits, dim=-1)
-                actions = torch.multinomial(probs_all, 1, generator=gen).squeeze(-1)
+                actions = sample_categorical(probs_all, gen)
                 probs = probs_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
             next_obs_np, rewards_np, term_np, trunc_np, infos = self.envs.step(actions.numpy())
             term_np = np.asarray(term_np, dtype=bool)
@@ -541,17 +545,7 @@ class Trainer:
             final_obs = torch.as_tensor(final_observations(next_obs_np, infos, ended_np), dtype=torch.float32)
             # capql-style, eq. 20: alpha * H(pi(.|s, p)) joins every objective's reward.
             train_rewards = entropy_augmented_rewards(rewards, probs_all, cfg.entropy_alpha) if augment else rewards
-            self.buffer.add(
-                obs,
-                prefs,
-                actions,
-                probs,
-                train_rewards,
-                final_obs,
-                torch.as_tensor(term_np),
-                torch.as_tensor(ended_np),
-                torch.as_tensor(valid_np),
-            )
+            self.buffer.add(obs, prefs, actions, probs, train_rewards, final_obs, term_np, ended_np, valid_np)
             self.total_steps += int(valid_np.sum())
             # Discounted returns estimate v^{pi_p} (eq. 5).
             disc_return += discount[:, None] * train_rewards.numpy()
