@@ -667,3 +667,29 @@ def test_her_and_q_buffer_resume_equals_uninterrupted_run(method, tmp_path):
 def test_bad_trick_settings_are_clear_errors(settings, message):
     with pytest.raises(ValueError, match=message):
         make_config(env="mo-hopper-2obj", **settings)
+
+
+def test_polyak_step_moves_every_target_parameter_toward_its_online_one():
+    """The cached Polyak lists pair each target parameter with its online one; one actor update lerps all by tau."""
+    trainer = td3.Trainer(make_config(**TINY, method="ls"))
+    try:
+        targets, onlines = trainer._polyak_lists()
+        want_t = list(trainer.target_critic.parameters()) + list(trainer.target_actor.parameters())
+        want_o = list(trainer.critic.parameters()) + list(trainer.actor.parameters())
+        assert all(a is b for a, b in zip(targets, want_t)) and len(targets) == len(want_t)
+        assert all(a is b for a, b in zip(onlines, want_o)) and len(onlines) == len(want_o)
+        assert trainer._polyak_lists()[0] is targets
+        with torch.no_grad():
+            for p in onlines:
+                p.add_(1.0)
+        before = [t.clone() for t in targets]
+        gen = torch.Generator().manual_seed(0)
+        obs = torch.randn(8, trainer.obs_dim)
+        prefs = td3.uniform_preferences(8, trainer.config.reward_dim, gen)
+        trainer._actor_update(obs, prefs, prefs[:1], torch.zeros(8, dtype=torch.int64), gen)
+        tau = trainer.hp.tau
+        for t, b, o in zip(targets, before, onlines):
+            assert torch.allclose(t, b + tau * (o - b), atol=1e-6)
+            assert not torch.equal(t, b)
+    finally:
+        trainer.close()

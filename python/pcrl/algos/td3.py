@@ -332,19 +332,31 @@ class Trainer(OffPolicyTrainer):
             self.actor.backward_actions(kept, squashed, d * (-1.0 / batch))
         adam_step(self.actor_opt)
         self.actor_updates += 1
-        # Polyak averaging of the targets: one fused lerp over each parameter list.
+        # Polyak averaging of the targets: one fused lerp over all target parameters.
         with torch.no_grad():
-            pairs = [(self.target_critic, self.critic)]
-            if self.target_actor is not None:
-                pairs.append((self.target_actor, self.actor))
-            for target, online in pairs:
-                torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), hp.tau)
+            targets, onlines = self._polyak_lists()
+            torch._foreach_lerp_(targets, onlines, hp.tau)
         return {
             "actor_loss": float(loss.detach()),
             "lam": lam,
             "direction_norm": float(d.norm()),
             "q1_mean": q1.mean(0).tolist(),
         }
+
+    def _polyak_lists(self) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """The target networks' parameters and the online ones they follow, in matching order (made once).
+
+        The parameters are updated in place (Adam, Polyak, ``load_state_dict``), so the lists stay valid.
+        """
+        if getattr(self, "_polyak", None) is None:
+            pairs = [(self.target_critic, self.critic)]
+            if self.target_actor is not None:
+                pairs.append((self.target_actor, self.actor))
+            self._polyak = (
+                [p for target, _ in pairs for p in target.parameters()],
+                [p for _, online in pairs for p in online.parameters()],
+            )
+        return self._polyak
 
     def update(self, gen: torch.Generator) -> dict[str, Any]:
         """One TD3 update from a replay batch: the critics, and every policy_delay-th time the actor."""
@@ -379,7 +391,8 @@ class Trainer(OffPolicyTrainer):
                 actions, _ = self.actor.sample(obs, prefs, gen)
                 return actions
             noise = torch.randn(n, self.action_dim, generator=gen) * (self.hp.exploration_noise * self.action_scale)
-            return torch.maximum(torch.minimum(self.actor(obs, prefs) + noise, self.action_high), self.action_low)
+            # act: forward's values without module calls.
+            return torch.maximum(torch.minimum(self.actor.act(obs, prefs) + noise, self.action_high), self.action_low)
 
     def _steps_per_update(self) -> int:
         """One update per env step."""
