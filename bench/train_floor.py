@@ -28,14 +28,17 @@ Cases (``--quick`` shrinks each to a few seconds for a check):
     hopper-td3     TD3, ``pcrl train mo-hopper-2obj --preset quick`` with 3000 steps: 2000 updates (quick: 300)
 
 ``--minibatch`` times one PPO minibatch step in the variants the changes went through
-(``minibatch_variants``). ``--denormals RUN`` measures instead what denormal floats in Adam's
-state cost: an element-wise op on denormal and normal floats, then a (shortened) round
-continued from RUN's PPO checkpoint with flush-to-zero off and on (``denormal_effect``).
+(``minibatch_variants``). ``--compile`` times ``torch.compile`` against eager on TD3's TD pass and
+PPO's minibatch step, with the compile time and whether the bits stay (``compile_check``).
+``--denormals RUN`` measures instead what denormal floats in Adam's state cost: an element-wise
+op on denormal and normal floats, then a (shortened) round continued from RUN's PPO checkpoint
+with flush-to-zero off and on (``denormal_effect``).
 
 Usage:
     python bench/train_floor.py [--case fruit-tree mo-reacher hopper-td3] [--repeats 3] [--threads 1] [--quick]
     python bench/train_floor.py --denormals runs/mo-reacher-4d-preco-s0 [--repeats 3] [--denormal-steps 100]
     python bench/train_floor.py --minibatch [--repeats 9]
+    python bench/train_floor.py --compile [--repeats 3]
 """
 
 from __future__ import annotations
@@ -350,6 +353,101 @@ def minibatch_variants(repeats: int, calls: int = 50) -> None:
         print(f"  {name:14s} {med * 1e3:7.3f} ms  {med / floor:5.2f} x floor")
 
 
+def _td_pass(weights: list, biases: list, x: torch.Tensor, target: torch.Tensor) -> tuple:
+    """TwinCritic.squared_error_backward's products and element-wise ops as a pure function (what compile sees)."""
+    batch = x.shape[0]
+    h = x.unsqueeze(0).expand(2, *x.shape)
+    inputs = [h]
+    for i, (w, b) in enumerate(zip(weights, biases)):
+        h = torch.baddbmm(b, h, w)
+        if i < len(weights) - 1:
+            h = torch.relu(h)
+            inputs.append(h)
+    error = h - target
+    g = error * (2.0 / batch)
+    grads = []
+    for i in range(len(weights) - 1, -1, -1):
+        grads += [torch.bmm(inputs[i].transpose(1, 2), g), g.sum(1, keepdim=True)]
+        if i > 0:
+            g = torch.ops.aten.threshold_backward(torch.bmm(g, weights[i].transpose(1, 2)), inputs[i], 0.0)
+    return (error.pow(2).sum() / batch, *grads)
+
+
+def _ppo_step(actor_layers: list, critic_layers: list, x: torch.Tensor, batch: tuple) -> tuple:
+    """PPO's written-out minibatch step without Adam (forwards, objective gradient, both backwards), pure."""
+    from pcrl.algos.networks import mlp_forward
+    from pcrl.algos.ppo import actor_objective_grad
+
+    actions, probs_old, d, returns = batch
+
+    def grads_of(layers: list, kept: list, g: torch.Tensor) -> list:
+        # mlp_backward's products, returned instead of stored.
+        out = []
+        for i in range(len(layers) - 1, -1, -1):
+            out += [g.t() @ kept[i], g.sum(0)]
+            if i > 0:
+                g = torch.ops.aten.threshold_backward(g @ layers[i][0], kept[i], 0.0)
+        return out
+
+    logits, actor_in = mlp_forward(actor_layers, x, keep=True)
+    _, _, grad_logits = actor_objective_grad(logits, actions, probs_old, d, 0.001, 0.3)
+    values, critic_in = mlp_forward(critic_layers, x, keep=True)
+    error = values - returns
+    return (
+        *grads_of(critic_layers, critic_in, error * (2.0 / x.shape[0])),
+        *grads_of(actor_layers, actor_in, -grad_logits),
+    )
+
+
+def compile_check(repeats: int, calls: int = 200) -> None:
+    """torch.compile against eager on the two fixed-shape hot spots: compile seconds, ms per call, same bits?
+
+    TD3: the twin critics' TD pass (Hopper: 256 rows, 3 x 256). PPO: the minibatch step of Fruit-Tree
+    quick's networks (100 rows). Both without Adam. The break-even is the number of calls whose saving
+    pays for the compile time.
+    """
+    from pcrl.algos.networks import Actor, Critic, ObsTransform, TwinCritic, mlp_layers
+
+    torch.manual_seed(0)
+    critic = TwinCritic(11, 2, 3, 3, 256)
+    td_args = (
+        [w.detach() for w in critic.weights],
+        [b.detach() for b in critic.biases],
+        critic.inputs(torch.randn(256, 11), torch.randn(256, 3), torch.rand(256, 2)),
+        torch.randn(256, 2),
+    )
+    transform = ObsTransform("fruit-tree-path", depth=6)
+    actor, value = Actor(2, 6, 2, 3, 256, transform), Critic(2, 6, 3, 256, transform)
+    detached = [[(w.detach(), b.detach()) for w, b in mlp_layers(net.body)] for net in (actor, value)]
+    ppo_args = (
+        *detached,
+        torch.randn(100, actor.body[0].in_features),
+        (torch.randint(0, 2, (100,)), torch.full((100,), 0.5), torch.randn(100), torch.randn(100, 6)),
+    )
+    for name, fn, args in (("td3 TD pass", _td_pass, td_args), ("ppo minibatch step", _ppo_step, ppo_args)):
+        with torch.no_grad():
+            start = time.perf_counter()
+            compiled = torch.compile(fn, fullgraph=True, dynamic=False)
+            compiled(*args)
+            compile_s = time.perf_counter() - start
+            same = all(torch.equal(a, b) for a, b in zip(fn(*args), compiled(*args)))
+            times: dict[str, list[float]] = {"eager": [], "compiled": []}
+            for _ in range(repeats):
+                for variant, call in (("eager", fn), ("compiled", compiled)):
+                    start = time.process_time()
+                    for _ in range(calls):
+                        call(*args)
+                    times[variant].append((time.process_time() - start) / calls)
+        eager, comp = (statistics.median(times[v]) for v in ("eager", "compiled"))
+        gain = eager - comp
+        even = f"{compile_s / gain:.0f} calls" if gain > 0 else "never"
+        print(
+            f"{name:19s} compile {compile_s:5.1f} s  eager {eager * 1e3:6.3f} ms  compiled {comp * 1e3:6.3f} ms  "
+            f"same bits {same}  break-even {even}",
+            flush=True,
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", nargs="+", default=list(CASES), choices=list(CASES), help="cases to run")
@@ -359,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--denormals", metavar="RUN", help="instead: the denormal effect from RUN's PPO checkpoint")
     parser.add_argument("--denormal-steps", type=int, default=100, help="steps per env of the --denormals round")
     parser.add_argument("--minibatch", action="store_true", help="instead: one PPO minibatch step, four variants")
+    parser.add_argument("--compile", action="store_true", help="instead: torch.compile against eager, two hot spots")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.use_deterministic_algorithms(True)
@@ -367,6 +466,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.minibatch:
         minibatch_variants(max(args.repeats, 5))
+        return 0
+    if args.compile:
+        compile_check(args.repeats)
         return 0
     load = os.getloadavg()[0]
     print(f"torch {torch.__version__}, {args.threads} thread(s), load {load:.2f}, repeats {args.repeats}")
