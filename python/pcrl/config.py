@@ -44,7 +44,13 @@ OBS_FEATURES = ("auto", "identity", "fruit-tree", "fruit-tree-path")
 DIRECTION_NORMALIZATIONS = ("group", "batch", "none")
 
 #: PreCo's similarity terms in PCRL-PPO: pcrl's (eq. 44 / eq. 38) and the authors' published code's.
-SIMILARITY_TERMS = ("eq44", "authors")
+SIMILARITY_TERMS = ("eq44", "authors", "outcome")
+
+#: Schedules of PCRL-PPO's entropy coefficient over the rounds of a run.
+ENTROPY_SCHEDULES = ("constant", "linear")
+
+#: Which value estimate PCRL-PPO gives the methods that read v (PreCo's similarity, EPO, CAGrad).
+SIMILARITY_VALUES = ("mean", "mode")
 
 #: How PCRL-PPO draws its training preferences: pcrl's and the authors' published code's.
 PREFERENCE_SAMPLINGS = ("simplex", "sphere-one-per-batch")
@@ -86,6 +92,18 @@ class PPOConfig:
     """Trust-region width epsilon of eq. 33: pi(a|s,p) is clipped to pi_old(a|s,p) +- epsilon."""
     entropy_coef: float = 0.3
     """Weight of the policy-entropy bonus (Table 13 says 0.001; with group-normalized d pcrl uses 0.3, see RESULTS)."""
+    entropy_schedule: str = "constant"
+    """How the entropy coefficient moves over the run: constant (entropy_coef throughout) or linear (from
+    entropy_coef at the first round to entropy_coef_end at the fraction entropy_decay_end of the rounds, then held)."""
+    entropy_coef_end: float = 0.0
+    """The entropy coefficient at the end of a linear schedule (ignored by constant)."""
+    entropy_decay_end: float = 1.0
+    """Fraction of the rounds, in (0, 1], after which a linear schedule holds entropy_coef_end."""
+    similarity_value: str = "mean"
+    """The value estimate v of each preference for the methods that read it (PreCo, EPO, CAGrad): mean (the mean
+    discounted return of the episodes the round has finished, eq. 5) or mode (the discounted return of one episode
+    of the policy's mode, argmax actions, run from the round's start state before the round: the value a greedy
+    evaluation scores; the extra episode is not trained on and not counted in the run's steps)."""
     direction_normalization: str = "group"
     """Shift/scale d to zero mean and unit deviation per preference group (pcrl's default), per batch, or none."""
     critic_warmup_rounds: int = 0
@@ -97,7 +115,9 @@ class PPOConfig:
     similarity_term: str = "eq44"
     """PreCo's pull toward p: eq44 (pcrl's, the paper's eq. 44 or eq. 38 with psi_eta) or authors (the authors'
     published code: the unit vector of clamp(batch mean of p/|p| - R_t/|R_t|, -0.2) with R_t the returns-to-go,
-    min-norm over (g_i + lambda g_Psi)/(1 + lambda)); other methods ignore it."""
+    min-norm over (g_i + lambda g_Psi)/(1 + lambda)) or outcome (the similarity of each sample's own return: PreCo's
+    min-norm with the policy gradient of E[cos(p, R)] scaled by |v| in place of the gradient of Psi(p, v), see
+    ``pcrl.algos.ppo.outcome_preco_direction``); other methods ignore it."""
     entropy_sign: int = 1
     """Sign of the entropy term: 1 (pcrl's and the paper's: entropy_coef rewards entropy) or -1 (the authors'
     published code: it penalizes entropy)."""
@@ -122,6 +142,14 @@ class PPOConfig:
         need(self.update_epochs >= 1, "update_epochs", ">= 1")
         need(self.clip_eps > 0, "clip_eps", "> 0")
         need(self.entropy_coef >= 0, "entropy_coef", ">= 0")
+        need(self.entropy_schedule in ENTROPY_SCHEDULES, "entropy_schedule", " or ".join(ENTROPY_SCHEDULES))
+        need(
+            math.isfinite(self.entropy_coef_end) and self.entropy_coef_end >= 0,
+            "entropy_coef_end",
+            "a finite value >= 0",
+        )
+        need(0.0 < self.entropy_decay_end <= 1.0, "entropy_decay_end", "a value in (0, 1]")
+        need(self.similarity_value in SIMILARITY_VALUES, "similarity_value", " or ".join(SIMILARITY_VALUES))
         need(
             self.direction_normalization in DIRECTION_NORMALIZATIONS,
             "direction_normalization",
@@ -698,6 +726,8 @@ SETTING_CHOICES: dict[str, tuple[str, ...]] = {
     "direction_normalization": DIRECTION_NORMALIZATIONS,
     "select_metric": tuple(SELECT_METRICS),
     "similarity_term": SIMILARITY_TERMS,
+    "entropy_schedule": ENTROPY_SCHEDULES,
+    "similarity_value": SIMILARITY_VALUES,
     "preference_sampling": PREFERENCE_SAMPLINGS,
 }
 
@@ -754,6 +784,8 @@ __all__ = [
     "SELECT_METRICS",
     "OBS_FEATURES",
     "DIRECTION_NORMALIZATIONS",
+    "ENTROPY_SCHEDULES",
+    "SIMILARITY_VALUES",
     "SIMILARITY_TERMS",
     "PREFERENCE_SAMPLINGS",
     "AUTHORS_CODE",

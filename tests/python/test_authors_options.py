@@ -74,7 +74,7 @@ def test_defaults_are_pcrls_choices():
 @pytest.mark.parametrize(
     "field, value, message",
     [
-        ("similarity_term", "paper", "similarity_term: expected eq44 or authors, got 'paper'"),
+        ("similarity_term", "paper", "similarity_term: expected eq44 or authors or outcome, got 'paper'"),
         ("entropy_sign", 0, "entropy_sign: expected 1 (bonus) or -1 (penalty), got 0"),
         ("entropy_sign", True, "entropy_sign: expected 1 (bonus) or -1 (penalty), got True"),
         (

@@ -167,6 +167,15 @@ def lam_at(config: RunConfig, round_index: int, num_rounds: int) -> float:
     return config.lam_start + (config.lam_end - config.lam_start) * frac
 
 
+def entropy_coef_at(hp: PPOConfig, round_index: int, num_rounds: int) -> float:
+    """The entropy coefficient of a round: ``entropy_coef``, or for ``entropy_schedule="linear"`` linear from it
+    at round 0 to ``entropy_coef_end`` at the fraction ``entropy_decay_end`` of the rounds, and that value after."""
+    if hp.entropy_schedule == "constant" or num_rounds <= 1:
+        return hp.entropy_coef
+    frac = min(1.0, round_index / ((num_rounds - 1) * hp.entropy_decay_end))
+    return hp.entropy_coef + (hp.entropy_coef_end - hp.entropy_coef) * frac
+
+
 def authors_similarity_pull(p: np.ndarray, returns: np.ndarray) -> np.ndarray:
     """The authors' code's pull toward p (m,): the unit vector of clamp(mean_t(p/|p| - R_t/|R_t|), -0.2, inf).
 
@@ -209,6 +218,35 @@ def authors_preco_direction(
     return np.einsum("mb,bm->b", J.astype(np.float64), coeffs[groups])
 
 
+def outcome_preco_direction(
+    J: np.ndarray, groups: np.ndarray, P: np.ndarray, V: np.ndarray, returns: np.ndarray, lam: float
+) -> np.ndarray:
+    """PreCo with the similarity of each sample's own outcome (``similarity_term="outcome"``): d (B,) float64.
+
+    Per group g (preference p, value estimate v): the similarity "gradient" is the per-sample policy-gradient
+    weight s_b = |v| (cos(p, R_b) - mean over the group's samples of cos(p, R_b)), R_b the sample's return, so
+    it ascends E[cos(p, R)] (the similarity of the outcomes, which only a policy concentrated on outcomes near
+    the ray of p scores well) rather than cos(p, E[R]) (which a mixture of outcomes on both sides of the ray
+    satisfies); |v| gives it the scale of eq. 44's gradient. Then PreCo's eq. 6-7 in sample space:
+    w* = argmin over the simplex of ||J_g^T w + lam s||, d_g = J_g^T w* + lam s. The core's ``min_norm`` solves
+    it from G = J_g J_g^T and the u with G u = J_g s (u = pinv(G) J_g s, exact since J_g s lies in G's range).
+    """
+    d = np.empty(J.shape[1], dtype=np.float64)
+    J64 = J.astype(np.float64)
+    for g in range(P.shape[0]):
+        cols = np.flatnonzero(groups == g)
+        Jg = np.ascontiguousarray(J64[:, cols])
+        R = returns[cols].astype(np.float64)
+        norms = np.linalg.norm(R, axis=1)
+        cos = np.divide(R @ P[g], norms * np.linalg.norm(P[g]), out=np.zeros(len(cols)), where=norms > 0)
+        s = np.linalg.norm(V[g]) * (cos - cos.mean())
+        G = Jg @ Jg.T
+        u = np.linalg.pinv(G) @ (Jg @ s)
+        w = np.asarray(pcrl_core.min_norm(G, u, lam).w)
+        d[cols] = Jg.T @ w + lam * s
+    return d
+
+
 def update_direction(
     config: RunConfig,
     batch: Batch,
@@ -241,6 +279,9 @@ def update_direction(
         V = np.ascontiguousarray(group_values[present])
     if config.method == "preco" and config.algo_config.similarity_term == "authors":
         d = authors_preco_direction(J, groups, P, batch.returns.numpy(), lam)
+        return torch.as_tensor(d, dtype=torch.float32), J, groups
+    if config.method == "preco" and config.algo_config.similarity_term == "outcome":
+        d = outcome_preco_direction(J, groups, P, V, batch.returns.numpy(), lam)
         return torch.as_tensor(d, dtype=torch.float32), J, groups
     d = direction(
         config.method,
@@ -369,6 +410,12 @@ class Trainer:
         self.buffer = RolloutBuffer(self.steps_per_update, hp.num_envs, self.obs_dim, config.reward_dim)
         self.total_steps = 0
         self.total_updates = 0
+        #: The entropy coefficient of the round being run (``entropy_coef_at``).
+        self.entropy_coef = hp.entropy_coef
+        #: similarity_value="mode": envs that replay each round's start states under the policy's mode.
+        self.mode_envs = None
+        if hp.similarity_value == "mode" and self.method.uses_values:
+            self.mode_envs = make_envs(config, hp.num_envs, derive_seed(config.seed, 0, 1))
 
     # ---- the protocol ------------------------------------------------------------------
 
@@ -411,6 +458,8 @@ class Trainer:
     def close(self) -> None:
         """Closes the envs."""
         self.envs.close()
+        if self.mode_envs is not None:
+            self.mode_envs.close()
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -431,6 +480,32 @@ class Trainer:
         done = episodes_done > 0
         values = torch.where(done.unsqueeze(-1), return_sum / episodes_done.clamp(min=1).unsqueeze(-1), critic_v)
         return values.numpy().astype(np.float64)
+
+    def _mode_values(self, prefs: torch.Tensor, reset_seed: int) -> np.ndarray:
+        """v of each env's preference under the policy's mode: the discounted return (gamma) of one episode of argmax
+        actions from the start state the round's own reset gives (``reset_seed``); (n, m) float64.
+
+        With sphere-one-per-batch every row is the mean over the envs (they share p).
+        """
+        hp = self.hp
+        n, m = hp.num_envs, self.config.reward_dim
+        obs_np, _ = self.mode_envs.reset(seed=reset_seed)
+        layers = mlp_layers(self.actor.body)
+        running = np.ones(n, dtype=bool)
+        values = np.zeros((n, m), dtype=np.float64)
+        discount = np.ones(n, dtype=np.float64)
+        while running.any():
+            with torch.no_grad():
+                obs = torch.as_tensor(np.asarray(obs_np), dtype=torch.float32)
+                logits, _ = mlp_forward(layers, self.actor.inputs(obs, prefs))
+            obs_np, rewards, term, trunc, _ = self.mode_envs.step(logits.argmax(-1).numpy())
+            # Only each env's first episode counts; an env that has ended keeps stepping its next one unread.
+            values[running] += discount[running, None] * np.asarray(rewards, dtype=np.float64)[running]
+            discount *= hp.gamma
+            running &= ~(np.asarray(term, dtype=bool) | np.asarray(trunc, dtype=bool))
+        if self.sphere:
+            values[:] = values.mean(0)
+        return values
 
     def _update(
         self, prefs_np: np.ndarray, values: np.ndarray, lam: float, gen: torch.Generator, train_actor: bool = True
@@ -454,7 +529,7 @@ class Trainer:
         critic_params = list(self.critic.parameters())
         actor_layers, critic_layers = mlp_layers(self.actor.body), mlp_layers(self.critic.body)
         # entropy_sign -1 (the authors' code) turns the bonus into a penalty.
-        entropy_coef = hp.entropy_sign * hp.entropy_coef
+        entropy_coef = hp.entropy_sign * self.entropy_coef
         stats = {"actor_objective": 0.0, "critic_loss": 0.0, "entropy": 0.0}
         count = 0
         for _ in range(hp.update_epochs):
@@ -516,10 +591,15 @@ class Trainer:
             sampled = np.asarray(pcrl_core.sample_preferences(n, m, derive_seed(cfg.seed, r, 4)))
             prefs_np = sampled.astype(np.float32).astype(np.float64)
         prefs = torch.as_tensor(prefs_np, dtype=torch.float32)
+        mode_values = None
+        if self.mode_envs is not None:
+            # similarity_value="mode": v of each preference is its greedy episode's return, read once per round.
+            mode_values = self._mode_values(prefs, derive_seed(cfg.seed, r, 2))
         obs_np, _ = self.envs.reset(seed=derive_seed(cfg.seed, r, 2))
         obs = torch.as_tensor(obs_np, dtype=torch.float32)
         start_obs = obs.clone()
         lam = lam_at(cfg, r, self.num_rounds)
+        self.entropy_coef = entropy_coef_at(hp, r, self.num_rounds)
         # Episode bookkeeping in numpy (float32, the same element-wise ops as torch: the same bits, less overhead).
         episodes_done = np.zeros(n, dtype=np.int64)
         return_sum = np.zeros((n, m), dtype=np.float32)
@@ -562,9 +642,12 @@ class Trainer:
                 valid_np = episodes_done < self.episodes_per_env
             round_over = not valid_np.any()
             if self.buffer.size == self.steps_per_update or round_over:
-                values = self._group_values(
-                    prefs, start_obs, torch.as_tensor(return_sum), torch.as_tensor(episodes_done)
-                )
+                if mode_values is not None:
+                    values = mode_values
+                else:
+                    values = self._group_values(
+                        prefs, start_obs, torch.as_tensor(return_sum), torch.as_tensor(episodes_done)
+                    )
                 stats = self._update(prefs_np, values, lam, gen, train_actor=r >= hp.critic_warmup_rounds)
                 for key, value in stats.items():
                     stats_sum[key] = stats_sum.get(key, 0.0) + value
@@ -580,6 +663,8 @@ class Trainer:
             "train/episodes": int(done.sum()),
         }
         record.update({f"train/{k}": v / max(updates, 1) for k, v in stats_sum.items()})
+        if hp.entropy_schedule != "constant":
+            record["entropy_coef"] = self.entropy_coef
         return record
 
 
