@@ -30,3 +30,12 @@ def test_sample_categorical_follows_the_probabilities():
     counts = torch.bincount(draws, minlength=3).double() / draws.numel()
     assert counts[0] == 0.0
     assert abs(float(counts[1]) - 0.25) < 0.02 and abs(float(counts[2]) - 0.75) < 0.02
+
+
+def test_sample_categorical_refuses_non_finite_probabilities():
+    """A NaN or infinite entry (a diverged policy) is a ValueError naming probs, as multinomial refuses it."""
+    gen = torch.Generator().manual_seed(0)
+    for bad in (float("nan"), float("inf")):
+        probs = torch.tensor([[0.5, 0.5], [bad, 0.5]])
+        with pytest.raises(ValueError, match="probs: expected finite probabilities, got 1 non-finite"):
+            sample_categorical(probs, gen)
