@@ -104,3 +104,16 @@ def test_twin_critic_pass_overwrites_existing_gradients_with_the_fresh_values():
     assert torch.equal(loss, want)
     for q, q_fresh, g in zip(critic.parameters(), fresh.parameters(), held):
         assert q.grad is g and torch.equal(q.grad, q_fresh.grad)
+
+
+@pytest.mark.parametrize("kind", ["identity", "fruit-tree", "fruit-tree-path"])
+def test_numpy_rows_equal_forward(kind):
+    """numpy_rows of float64 numpy observations is forward of the same observations, bit for bit (nodes or not)."""
+    transform = ObsTransform(kind, depth=6, obs_dim=2)
+    nodes = _nodes(6).numpy()
+    gen = np.random.default_rng(0)
+    for obs in (nodes[gen.integers(0, nodes.shape[0], 10)], np.array([[3.0, 1.5], [2.0, 1.0]]), gen.random((7, 2))):
+        got = transform.numpy_rows(obs)
+        want = transform(torch.as_tensor(obs)).numpy()
+        assert got.dtype == np.float32 and got.shape == want.shape
+        assert np.array_equal(got, want)

@@ -161,6 +161,17 @@ class ObsTransform(nn.Module):
                 return torch.from_numpy(found)
         return self._formula(obs)
 
+    def numpy_rows(self, obs: np.ndarray) -> np.ndarray:
+        """``forward`` of raw observations (..., obs_dim) given as numpy: float32 rows (..., out_dim), the same bits."""
+        obs = np.asarray(obs).astype(np.float32)
+        if self.kind == "identity":
+            return obs
+        if self._table is not None and obs.shape[-1] == 2:
+            found = self._lookup(obs)
+            if found is not None:
+                return found
+        return self._formula(torch.from_numpy(obs)).numpy()
+
     #: Deepest tree whose nodes (2^(depth+1) - 1 rows) the fruit-tree-path lookup table holds.
     TABLE_MAX_DEPTH = 12
 

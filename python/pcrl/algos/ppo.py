@@ -472,7 +472,8 @@ class Trainer:
         episodes, else the mean of v(s_0, p) over the envs.
         """
         with torch.no_grad():
-            critic_v = self.critic(start_obs, prefs)
+            # The critic's forward written out (the same values, no module calls).
+            critic_v = mlp_forward(mlp_layers(self.critic.body), self.critic.inputs(start_obs, prefs))[0]
         if self.sphere:
             count = int(episodes_done.sum())
             shared = return_sum.sum(0) / count if count > 0 else critic_v.mean(0)
@@ -610,14 +611,18 @@ class Trainer:
         updates = 0
         augment = self.method.augments_reward
         actor_layers = mlp_layers(self.actor.body)
+        # The actor's input rows, rewritten in place each step: the observation columns from the transform
+        # (numpy), the preference columns as actor.inputs made them once for the round.
+        transform, width = self.actor.transform, self.actor.transform.out_dim
+        x_np = self.actor.inputs(obs, prefs).numpy().copy()
+        actor_x = torch.from_numpy(x_np)
         valid_np = episodes_done < self.episodes_per_env
         while valid_np.any():
-            # One batched forward pass chooses every env's action.
-            with torch.no_grad():
-                logits, _ = mlp_forward(actor_layers, self.actor.inputs(obs, prefs))
-                probs_all = torch.softmax(logits, dim=-1)
-                actions = sample_categorical(probs_all, gen)
-                probs = probs_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+            # One batched forward pass chooses every env's action (the round runs without autograd).
+            logits, _ = mlp_forward(actor_layers, actor_x)
+            probs_all = torch.softmax(logits, dim=-1)
+            actions = sample_categorical(probs_all, gen)
+            probs = probs_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
             next_obs_np, rewards_np, term_np, trunc_np, infos = self.envs.step(actions.numpy())
             term_np = np.asarray(term_np, dtype=bool)
             ended_np = term_np | np.asarray(trunc_np, dtype=bool)
@@ -631,6 +636,7 @@ class Trainer:
             disc_return += discount[:, None] * train_rewards.numpy()
             discount *= gamma
             obs = torch.as_tensor(next_obs_np, dtype=torch.float32)
+            x_np[:, :width] = transform.numpy_rows(next_obs_np)
             if ended_np.any():
                 finished = ended_np & valid_np
                 return_sum[finished] += disc_return[finished]
