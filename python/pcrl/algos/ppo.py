@@ -24,6 +24,13 @@ This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
 ``psi_eta`` > 0 gives PreCo, EPO and CAGrad the similarity gradient of App. F.2 (eq. 38) in
 place of eq. 44.
 
+Three options aim at the greedy (mode) evaluation (bench/RESULTS.md, issue 15; defaults off):
+``entropy_schedule="linear"`` moves the entropy coefficient from ``entropy_coef`` to
+``entropy_coef_end`` (``entropy_coef_at``); ``similarity_value="mode"`` gives the methods that read v
+the return of one greedy episode per preference (``Trainer._mode_values``) instead of the sampled
+episodes' mean; ``similarity_term="outcome"`` gives PreCo the similarity of each sample's own outcome
+(``outcome_preco_direction``).
+
 Three choices of the authors' published code, which differs from the paper's equations, are
 options (defaults: pcrl's, as above; ``authors_code`` in the run config switches them on by name):
 ``similarity_term="authors"`` (PreCo's pull toward p is the unit vector of
