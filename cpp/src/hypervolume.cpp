@@ -1427,7 +1427,9 @@ void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, E
         for (int j = 0; j < t; ++j) best_other = std::max(best_other, others[j]);
         value = std::max(0.0, in(r, 0) - best_other);
       } else {
-        value = detail::exclusive(in.row(r).data(), others.data(), t, d, d, ws);
+        // A contribution is never negative; the box-minus-overlap sum can round a zero one
+        // to about -1e-16 of the HV (found by tests/fuzz), which is reported as 0.
+        value = std::max(0.0, detail::exclusive(in.row(r).data(), others.data(), t, d, d, ws));
       }
       out[inside[static_cast<std::size_t>(r)]] = value;
     }

@@ -29,8 +29,8 @@ double hypervolume(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, int 
 
 /// Writes into out[i] the exclusive contribution of row i, HV(P) - HV(P without row i):
 /// zero for a point that does not strictly dominate ref, that is weakly dominated by another
-/// row, or that has a duplicate. `out` must have points.rows() entries. Same checks and
-/// `threads` meaning as hypervolume().
+/// row, or that has a duplicate; never negative (a rounding below zero is reported as 0).
+/// `out` must have points.rows() entries. Same checks and `threads` meaning as hypervolume().
 void hv_contributions(PointsRef points, Eigen::Ref<const Eigen::VectorXd> ref, Eigen::Ref<Eigen::VectorXd> out,
                       int threads = 0);
 
