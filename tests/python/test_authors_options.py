@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 from scipy.optimize import minimize
+from tiny_configs import TINY_TREE
 
 import pcrl_core
 from pcrl.algos import ppo
@@ -17,18 +18,7 @@ from pcrl.sweep_grid import expand
 from pcrl.sweep_studies import study_grid
 
 #: A tiny Fruit-Tree PPO config: 2 envs, 2 episodes per preference, a small network.
-TINY = dict(
-    reward_dim=3,
-    num_preference_samples=4,
-    episodes_per_preference=2,
-    num_envs=2,
-    timesteps_per_update=6,
-    minibatch_size=1000,
-    update_epochs=1,
-    hidden_units=16,
-    hidden_layers=2,
-    progress=False,
-)
+TINY = TINY_TREE
 
 
 def _pull_by_hand(p: np.ndarray, returns: np.ndarray) -> np.ndarray:

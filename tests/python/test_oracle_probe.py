@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from tiny_configs import TINY_TREE
 
 from pcrl.algos import ppo
 from pcrl.config import make_config
@@ -51,16 +52,7 @@ def test_bad_score_names_the_argument():
 
 def test_the_trainer_runs_on_the_oracle_direction(monkeypatch):
     monkeypatch.setattr(ppo, "update_direction", probe.oracle_direction(LEAVES, "dist", "aligned"))
-    config = make_config(
-        reward_dim=3,
-        num_preference_samples=4,
-        episodes_per_preference=2,
-        num_envs=2,
-        timesteps_per_update=6,
-        hidden_units=16,
-        hidden_layers=2,
-        progress=False,
-    )
+    config = make_config(**TINY_TREE)
     trainer = ppo.Trainer(config)
     before = [p.detach().clone() for p in trainer.actor.parameters()]
     record = trainer.run_round(0)

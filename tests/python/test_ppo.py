@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from tiny_configs import TINY_TREE
 
 import pcrl_core
 from pcrl import io as pio
@@ -404,21 +405,7 @@ def test_direction_of_a_real_update_equals_the_core(method, norm, eta, monkeypat
     monkeypatch.setattr(ppo.torch, "randperm", spy_randperm)
     monkeypatch.setattr(ppo, "update_direction", spy_update_direction)
     monkeypatch.setattr(ppo, "actor_objective_grad", spy_objective)
-    config = make_config(
-        method=method,
-        reward_dim=3,
-        num_preference_samples=4,
-        episodes_per_preference=2,
-        num_envs=2,
-        timesteps_per_update=6,
-        minibatch_size=1000,
-        update_epochs=1,
-        hidden_units=16,
-        hidden_layers=2,
-        progress=False,
-        direction_normalization=norm,
-        psi_eta=eta,
-    )
+    config = make_config(**TINY_TREE, method=method, direction_normalization=norm, psi_eta=eta)
     trainers = []
     train(
         config,

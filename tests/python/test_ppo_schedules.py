@@ -5,24 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from tiny_configs import TINY_TREE
 
 import pcrl_core
 from pcrl.algos import ppo
 from pcrl.config import PPOConfig, make_config
 
-#: A tiny Fruit-Tree PPO config: 2 envs, 2 episodes per preference, 4 rounds, a small network.
-TINY = dict(
-    reward_dim=3,
-    num_preference_samples=8,
-    episodes_per_preference=2,
-    num_envs=2,
-    timesteps_per_update=6,
-    minibatch_size=1000,
-    update_epochs=1,
-    hidden_units=16,
-    hidden_layers=2,
-    progress=False,
-)
+#: A tiny Fruit-Tree PPO config with 4 rounds (8 preferences over 2 envs).
+TINY = {**TINY_TREE, "num_preference_samples": 8}
 
 
 def test_constant_schedule_keeps_the_coefficient():
