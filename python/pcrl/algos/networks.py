@@ -202,7 +202,32 @@ class ObsTransform(nn.Module):
         return torch.cat(((row / self.depth).unsqueeze(-1), above * (2.0 * bits - 1.0)), dim=-1)
 
 
-class Actor(nn.Module):
+class ConditionedMLP(nn.Module):
+    """An MLP from [scaled s, p] to ``out_dim`` outputs: the body of the PPO actor and critic."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        reward_dim: int,
+        out_dim: int,
+        hidden_layers: int = 3,
+        hidden_units: int = 256,
+        transform: ObsTransform | None = None,
+    ):
+        super().__init__()
+        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
+        self.body = mlp(self.transform.out_dim + reward_dim, out_dim, hidden_layers, hidden_units)
+
+    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """The network's input rows [scaled s, p] (..., in); ``body(inputs(s, p))`` is ``forward(s, p)``."""
+        return conditioned_inputs(self.transform, obs, p)
+
+    def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """Returns the outputs (..., out_dim) for observations and preferences."""
+        return self.body(self.inputs(obs, p))
+
+
+class Actor(ConditionedMLP):
     """Categorical policy pi(a | s, p): an MLP from [scaled s, p] to the action logits."""
 
     def __init__(
@@ -214,20 +239,10 @@ class Actor(nn.Module):
         hidden_units: int = 256,
         transform: ObsTransform | None = None,
     ):
-        super().__init__()
-        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
-        self.body = mlp(self.transform.out_dim + reward_dim, num_actions, hidden_layers, hidden_units)
-
-    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """The network's input rows [scaled s, p] (..., in); ``body(inputs(s, p))`` is ``forward(s, p)``."""
-        return conditioned_inputs(self.transform, obs, p)
-
-    def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """Returns the logits (..., num_actions) for observations and preferences."""
-        return self.body(self.inputs(obs, p))
+        super().__init__(obs_dim, reward_dim, num_actions, hidden_layers, hidden_units, transform)
 
 
-class Critic(nn.Module):
+class Critic(ConditionedMLP):
     """Multi-objective value v(s, p): an MLP from [scaled s, p] to m values."""
 
     def __init__(
@@ -238,17 +253,7 @@ class Critic(nn.Module):
         hidden_units: int = 256,
         transform: ObsTransform | None = None,
     ):
-        super().__init__()
-        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
-        self.body = mlp(self.transform.out_dim + reward_dim, reward_dim, hidden_layers, hidden_units)
-
-    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """The network's input rows [scaled s, p] (..., in); ``body(inputs(s, p))`` is ``forward(s, p)``."""
-        return conditioned_inputs(self.transform, obs, p)
-
-    def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """Returns the value vectors (..., m)."""
-        return self.body(self.inputs(obs, p))
+        super().__init__(obs_dim, reward_dim, reward_dim, hidden_layers, hidden_units, transform)
 
 
 class SquashedActionScale(nn.Module):
@@ -374,6 +379,36 @@ class GaussianActor(nn.Module):
         return self.bounds(squashed), log_prob
 
 
+def stacked_twin_layers(widths: list[int]) -> tuple[nn.ParameterList, nn.ParameterList]:
+    """Two MLPs' layers stacked: weights (2, in, out) and biases (2, 1, out) for each consecutive pair of widths.
+
+    The initialization is ``nn.Linear``'s (uniform in +-1/sqrt(in)), drawn for critic 1 then critic 2,
+    weights then biases, layer by layer, from torch's global generator.
+    """
+    weights, biases = nn.ParameterList(), nn.ParameterList()
+    for width_in, width_out in zip(widths, widths[1:]):
+        bound = 1.0 / math.sqrt(width_in)
+        weights.append(nn.Parameter(torch.empty(2, width_in, width_out).uniform_(-bound, bound)))
+        biases.append(nn.Parameter(torch.empty(2, 1, width_out).uniform_(-bound, bound)))
+    return weights, biases
+
+
+def stacked_twin_forward(
+    layers: list[tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor, inplace: bool
+) -> torch.Tensor:
+    """Both stacked MLPs on the same rows x (B, in): (2, B, out), one batched matmul per layer, ReLU between.
+
+    ``inplace`` clamps each hidden output in place (no autograd graph through it); otherwise ``torch.relu``.
+    """
+    h = x.unsqueeze(0).expand(2, *x.shape)
+    last = len(layers) - 1
+    for i, (w, b) in enumerate(layers):
+        h = torch.baddbmm(b, h, w)
+        if i < last:
+            h = h.clamp_min_(0.0) if inplace else torch.relu(h)
+    return h
+
+
 class TwinCritic(nn.Module):
     """TD3's twin critics Q_1, Q_2 (s, a, p), each with m outputs, as one stacked network.
 
@@ -399,13 +434,7 @@ class TwinCritic(nn.Module):
         self.action_dim = int(action_dim)
         self.obs_width = self.transform.out_dim
         widths = [self.obs_width + self.action_dim + self.reward_dim] + [hidden_units] * hidden_layers + [reward_dim]
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
-        # nn.Linear's default init, drawn for critic 1 then critic 2, layer by layer.
-        for width_in, width_out in zip(widths, widths[1:]):
-            bound = 1.0 / math.sqrt(width_in)
-            self.weights.append(nn.Parameter(torch.empty(2, width_in, width_out).uniform_(-bound, bound)))
-            self.biases.append(nn.Parameter(torch.empty(2, 1, width_out).uniform_(-bound, bound)))
+        self.weights, self.biases = stacked_twin_layers(widths)
 
     def inputs(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """The critics' input rows [scaled s, a, p] (B, in)."""
@@ -417,15 +446,7 @@ class TwinCritic(nn.Module):
 
     def forward(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns both critics' values (2, B, m) for a batch of (s, a, p)."""
-        x = self.inputs(obs, a, p)
-        h = x.unsqueeze(0).expand(2, *x.shape)
-        layers = self.layers()
-        last = len(layers) - 1
-        for i, (w, b) in enumerate(layers):
-            h = torch.baddbmm(b, h, w)
-            if i < last:
-                h = h.clamp_min_(0.0)
-        return h
+        return stacked_twin_forward(self.layers(), self.inputs(obs, a, p), inplace=True)
 
     def q1(self, obs: torch.Tensor, a: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the first critic's values (B, m)."""
@@ -524,6 +545,7 @@ __all__ = [
     "mlp_backward",
     "conditioned_inputs",
     "ObsTransform",
+    "ConditionedMLP",
     "Actor",
     "Critic",
     "SquashedActionScale",
@@ -531,5 +553,7 @@ __all__ = [
     "LOG_STD_MIN",
     "LOG_STD_MAX",
     "GaussianActor",
+    "stacked_twin_layers",
+    "stacked_twin_forward",
     "TwinCritic",
 ]

@@ -55,7 +55,6 @@ repeats the uninterrupted one bit for bit. Every round runs with denormals flush
 from __future__ import annotations
 
 import copy
-import math
 from typing import Any
 
 import numpy as np
@@ -64,7 +63,7 @@ from torch import nn
 
 from pcrl.agent import Agent, obs_transform_for
 from pcrl.algos.buffers import best_by_preference
-from pcrl.algos.networks import Actor, ObsTransform, conditioned_inputs
+from pcrl.algos.networks import Actor, ObsTransform, conditioned_inputs, stacked_twin_forward, stacked_twin_layers
 from pcrl.algos.offpolicy import STATE_VERSION, OffPolicyTrainer
 from pcrl.algos.optim import adam_step
 from pcrl.algos.td3 import (
@@ -100,23 +99,12 @@ class DiscreteTwinCritic(nn.Module):
         self.num_actions = int(num_actions)
         widths = [self.transform.out_dim + self.reward_dim] + [hidden_units] * hidden_layers
         widths.append(self.num_actions * self.reward_dim)
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
-        # nn.Linear's default init, drawn for critic 1 then critic 2, layer by layer.
-        for width_in, width_out in zip(widths, widths[1:]):
-            bound = 1.0 / math.sqrt(width_in)
-            self.weights.append(nn.Parameter(torch.empty(2, width_in, width_out).uniform_(-bound, bound)))
-            self.biases.append(nn.Parameter(torch.empty(2, 1, width_out).uniform_(-bound, bound)))
+        self.weights, self.biases = stacked_twin_layers(widths)
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns both critics' values (2, B, |A|, m) for a batch of (s, p)."""
         x = conditioned_inputs(self.transform, obs, p)
-        h = x.unsqueeze(0).expand(2, *x.shape)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            h = torch.baddbmm(b, h, w)
-            if i < last:
-                h = torch.relu(h)
+        h = stacked_twin_forward(list(zip(self.weights, self.biases)), x, inplace=False)
         return h.reshape(2, x.shape[0], self.num_actions, self.reward_dim)
 
 
