@@ -252,7 +252,8 @@ class TD3Config:
     value_states: int = 8
     """Episode-start states per preference group over which v = Q_1(s_0, mu(s_0, p), p) is averaged (eq. 4)."""
     direction_scale: str = "none"
-    """Scaling of d: none (the core's d, the paper's) or group (each preference group's part to unit RMS)."""
+    """Scaling of d: none (the core's d, the paper's), group (each preference group's part to unit RMS) or ls
+    (each group's part to the norm of its LS direction J^T p)."""
     her: int = 1
     """HER relabelling: each sampled transition with its own p plus K-1 fresh uniform p (1: off; needs
     preference_groups 0)."""
@@ -277,7 +278,7 @@ class TD3Config:
             f"0 (each transition's own p) or 1..batch_size ({self.batch_size})",
         )
         need(self.value_states >= 1, "value_states", ">= 1")
-        need(self.direction_scale in ("none", "group"), "direction_scale", "none or group")
+        need(self.direction_scale in ("none", "group", "ls"), "direction_scale", "none, group or ls")
         check_tricks(self)
 
 

@@ -14,6 +14,7 @@ settings matter for it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -121,6 +122,27 @@ def direction(
     return pdmorl_style_direction(J, groups, P, V, cos_weight)
 
 
+def config_direction(
+    config: Any, J: np.ndarray, groups: np.ndarray, P: np.ndarray, V: np.ndarray, lam: float
+) -> np.ndarray:
+    """``direction`` for the run's method with the settings its config holds (epo_eps, cagrad_c, psi_eta, cos_weight).
+
+    ``config`` is a ``pcrl.config.RunConfig``; lambda is the caller's (each trainer has its own schedule).
+    """
+    return direction(
+        config.method,
+        J,
+        groups,
+        P,
+        V,
+        lam=lam,
+        eps=config.epo_eps,
+        c=config.cagrad_c,
+        eta=config.psi_eta,
+        cos_weight=config.cos_weight,
+    )
+
+
 def pdmorl_style_coefficients(P: np.ndarray, V: np.ndarray, weight: float) -> np.ndarray:
     """pdmorl-style: c_g = p_g + weight * |v_g| * dcos(p_g, v_g)/dv for each group (G, m).
 
@@ -147,6 +169,7 @@ __all__ = [
     "METHOD_NAMES",
     "get_method",
     "direction",
+    "config_direction",
     "pdmorl_style_coefficients",
     "pdmorl_style_direction",
 ]

@@ -307,11 +307,11 @@ def test_q_pensieve_style_baseline_is_ls_soft_actor_critic_with_her_and_the_q_bu
     trainer = _trained_trainer(method="ls", her=3, q_buffer=2, q_buffer_every=5)
     assert len(trainer.q_buffer) == 2
     seen = []
-    real = sac_discrete.direction
-    monkeypatch.setattr(sac_discrete, "direction", lambda *a, **k: seen.append((a, real(*a, **k))) or seen[-1][1])
+    real = sac_discrete.config_direction
+    monkeypatch.setattr(sac_discrete, "config_direction", lambda *a: seen.append((a, real(*a))) or seen[-1][1])
     trainer.update(torch.Generator().manual_seed(2))
-    (method, J, columns, P, _), d = seen[0]
-    assert method == "ls" and J.shape == (3, 96 * 2)
+    (config, J, columns, P, _, _), d = seen[0]
+    assert config.method == "ls" and J.shape == (3, 96 * 2)
     want = (P[columns] * J.T).sum(-1)
     np.testing.assert_allclose(d, want, rtol=1e-5, atol=1e-6)
 

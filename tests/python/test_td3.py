@@ -18,7 +18,7 @@ import torch
 import pcrl
 import pcrl_core
 from pcrl import io as pio
-from pcrl.algos import td3
+from pcrl.algos import offpolicy, td3
 from pcrl.algos.buffers import best_by_preference
 from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
 from pcrl.algos.optim import denormals_flushed
@@ -286,6 +286,34 @@ def test_scale_by_group_gives_every_group_unit_rms():
         torch.testing.assert_close(block / block.norm(), d[rows == g] / d[rows == g].norm())
 
 
+def test_scale_direction_modes():
+    gen = torch.Generator().manual_seed(3)
+    rows = td3.relabel_groups(12, 3)
+    d = torch.randn(12, 4, generator=gen) * 1e4
+    J = torch.randn(2, 12 * 4, generator=gen).numpy()
+    prefs = td3.uniform_preferences(3, 2, gen)[rows]
+    assert offpolicy.scale_direction("none", d, J, prefs, rows, 3) is d
+    torch.testing.assert_close(offpolicy.scale_direction("group", d, J, prefs, rows, 3), td3.scale_by_group(d, rows, 3))
+    out = offpolicy.scale_direction("ls", d, J, prefs, rows, 3)
+    # ls: each group's part has the norm of its LS direction J^T p, seed 3.
+    ls = (torch.from_numpy(J).T.reshape(12, 4, 2) * prefs.unsqueeze(1)).sum(-1)
+    for g in range(3):
+        assert float(out[rows == g].norm()) == pytest.approx(float(ls[rows == g].norm()), rel=1e-5), g
+        torch.testing.assert_close(out[rows == g] / out[rows == g].norm(), d[rows == g] / d[rows == g].norm())
+    with pytest.raises(ValueError, match="direction_scale: expected none, group or ls, got 'unit'"):
+        offpolicy.scale_direction("unit", d, J, prefs, rows, 3)
+
+
+def test_ls_scaled_preco_trains_and_differs_from_unscaled(tmp_path):
+    runs = {}
+    for scale in ("none", "ls"):
+        result = train(make_config(**{**TINY, "direction_scale": scale}), tmp_path / scale, plots=False)
+        assert math.isfinite(result.metrics["eval/hypervolume"])
+        runs[scale] = pio.load_torch(tmp_path / scale / "model.pt")["actor"]
+    # The scaling reaches the actor's update: the same seed trains another actor.
+    assert any(not torch.equal(runs["none"][k], runs["ls"][k]) for k in runs["none"])
+
+
 def test_group_values_average_q1_over_start_states():
     torch.manual_seed(0)
     actor = DeterministicActor(7, 3, -torch.ones(4), torch.ones(4), 2, 16)
@@ -493,7 +521,7 @@ def test_paper_presets_and_defaults():
         ({"num_envs": 3}, "steps_per_round: expected a positive multiple of num_envs"),
         ({"preference_groups": 300}, "preference_groups: expected 0 .* or 1..batch_size"),
         ({"value_states": 0}, "value_states: expected >= 1"),
-        ({"direction_scale": "batch"}, "direction_scale: expected none or group, got 'batch'"),
+        ({"direction_scale": "batch"}, "direction_scale: expected none, group or ls, got 'batch'"),
         ({"tau": 0.0}, r"tau: expected a value in \(0, 1\]"),
         ({"buffer_size": 10}, "buffer_size: expected >= batch_size"),
         ({"policy_delay": 0}, "policy_delay: expected >= 1"),

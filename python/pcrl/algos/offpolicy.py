@@ -43,6 +43,41 @@ STATE_VERSION = 1
 START_STATE_CAPACITY = 1000
 
 
+def scale_by_group(d: torch.Tensor, row_groups: torch.Tensor, num_groups: int) -> torch.Tensor:
+    """d (B, A) with each group's rows divided by their root mean square (every group then weighs the same)."""
+    square = torch.zeros(num_groups).index_add_(0, row_groups, d.pow(2).sum(-1))
+    count = torch.bincount(row_groups, minlength=num_groups).clamp(min=1).to(d.dtype) * d.shape[1]
+    rms = (square / count).sqrt()
+    return d / (rms[row_groups].unsqueeze(-1) + 1e-12)
+
+
+def scale_to_ls(
+    d: torch.Tensor, J: np.ndarray, prefs: torch.Tensor, row_groups: torch.Tensor, num_groups: int
+) -> torch.Tensor:
+    """d (R, A) with each group's part scaled to the norm of the group's LS direction J^T p (its direction kept).
+
+    J is (m, R A), prefs (R, m) each row's preference; a group whose d is zero stays zero.
+    """
+    ls = (torch.from_numpy(J).T.reshape(d.shape[0], d.shape[1], -1) * prefs.unsqueeze(1)).sum(-1)
+    ls_square = torch.zeros(num_groups).index_add_(0, row_groups, ls.pow(2).sum(-1))
+    d_square = torch.zeros(num_groups).index_add_(0, row_groups, d.pow(2).sum(-1))
+    factor = torch.where(d_square > 0, (ls_square / d_square.clamp(min=1e-30)).sqrt(), torch.zeros(()))
+    return d * factor[row_groups].unsqueeze(-1)
+
+
+def scale_direction(
+    mode: str, d: torch.Tensor, J: np.ndarray, prefs: torch.Tensor, row_groups: torch.Tensor, num_groups: int
+) -> torch.Tensor:
+    """The off-policy trainers' ``direction_scale`` of d (R, A): none (d as the core gave it), group or ls."""
+    if mode == "group":
+        return scale_by_group(d, row_groups, num_groups)
+    if mode == "ls":
+        return scale_to_ls(d, J, prefs, row_groups, num_groups)
+    if mode != "none":
+        raise ValueError(f"direction_scale: expected none, group or ls, got {mode!r}")
+    return d
+
+
 class ReplayBuffer:
     """A ring buffer of transitions (s, a, r, s', terminated, p) as preallocated float32 tensors."""
 
@@ -364,4 +399,13 @@ class _StatsSum:
         return out
 
 
-__all__ = ["STATE_VERSION", "START_STATE_CAPACITY", "ReplayBuffer", "StartStates", "OffPolicyTrainer"]
+__all__ = [
+    "STATE_VERSION",
+    "START_STATE_CAPACITY",
+    "scale_by_group",
+    "scale_to_ls",
+    "scale_direction",
+    "ReplayBuffer",
+    "StartStates",
+    "OffPolicyTrainer",
+]

@@ -85,7 +85,7 @@ from pcrl.algos.fast import sample_categorical
 from pcrl.algos.networks import Actor, Critic, mlp_backward, mlp_forward, mlp_layers
 from pcrl.algos.optim import adam_step, adam_steps, flush_denormals
 from pcrl.config import PPOConfig, RunConfig
-from pcrl.registry import direction, get_method
+from pcrl.registry import config_direction, get_method
 from pcrl.seeding import derive_seed
 
 #: Trainer state format version (inside the run layer's checkpoint).
@@ -290,18 +290,7 @@ def update_direction(
     if config.method == "preco" and config.algo_config.similarity_term == "outcome":
         d = outcome_preco_direction(J, groups, P, V, batch.returns.numpy(), lam)
         return torch.as_tensor(d, dtype=torch.float32), J, groups
-    d = direction(
-        config.method,
-        J,
-        groups,
-        P,
-        V,
-        lam=lam,
-        eps=config.epo_eps,
-        c=config.cagrad_c,
-        eta=config.psi_eta,
-        cos_weight=config.cos_weight,
-    )
+    d = config_direction(config, J, groups, P, V, lam)
     if sphere and get_method(config.method).core == "ls":
         # LS is linear in p: J^T p of the unit p.
         d = d * np.asarray(scale, dtype=d.dtype)

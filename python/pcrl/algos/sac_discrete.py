@@ -64,16 +64,15 @@ from torch import nn
 from pcrl.agent import Agent, obs_transform_for
 from pcrl.algos.buffers import best_by_preference
 from pcrl.algos.networks import Actor, ObsTransform, conditioned_inputs, stacked_twin_forward, stacked_twin_layers
-from pcrl.algos.offpolicy import STATE_VERSION, OffPolicyTrainer
+from pcrl.algos.offpolicy import STATE_VERSION, OffPolicyTrainer, scale_direction, scale_to_ls
 from pcrl.algos.optim import adam_step
 from pcrl.algos.td3 import (
     her_preferences,
     lam_at_update,
     make_envs,
-    scale_by_group,
 )
 from pcrl.config import RunConfig, SACDiscreteConfig
-from pcrl.registry import direction, get_method
+from pcrl.registry import config_direction, get_method
 from pcrl.seeding import derive_seed
 
 
@@ -122,20 +121,6 @@ def logits_jacobian(probs: torch.Tensor, q: torch.Tensor) -> np.ndarray:
     baseline = (probs.unsqueeze(-1) * q).sum(1, keepdim=True)
     jac = probs.unsqueeze(-1) * (q - baseline)
     return jac.permute(2, 0, 1).reshape(q.shape[2], -1).contiguous().numpy()
-
-
-def scale_to_ls(
-    d: torch.Tensor, J: np.ndarray, prefs: torch.Tensor, row_groups: torch.Tensor, num_groups: int
-) -> torch.Tensor:
-    """d (R, A) with each group's part scaled to the norm of the group's LS direction J^T p (its direction kept).
-
-    J is (m, R A), prefs (R, m) each row's preference; a group whose d is zero stays zero.
-    """
-    ls = (torch.from_numpy(J).T.reshape(d.shape[0], d.shape[1], -1) * prefs.unsqueeze(1)).sum(-1)
-    ls_square = torch.zeros(num_groups).index_add_(0, row_groups, ls.pow(2).sum(-1))
-    d_square = torch.zeros(num_groups).index_add_(0, row_groups, d.pow(2).sum(-1))
-    factor = torch.where(d_square > 0, (ls_square / d_square.clamp(min=1e-30)).sqrt(), torch.zeros(()))
-    return d * factor[row_groups].unsqueeze(-1)
 
 
 class Trainer(OffPolicyTrainer):
@@ -229,23 +214,11 @@ class Trainer(OffPolicyTrainer):
         num_groups = group_prefs.shape[0]
         V = self._group_values(group_prefs, gen) if self.method.uses_values else np.zeros((num_groups, cfg.reward_dim))
         lam = lam_at_update(cfg, self.total_updates, self.planned_updates)
-        d = direction(
-            cfg.method,
-            J,
-            row_groups.repeat_interleave(self.num_actions).numpy(),
-            group_prefs.double().numpy(),
-            V,
-            lam=lam,
-            eps=cfg.epo_eps,
-            c=cfg.cagrad_c,
-            eta=cfg.psi_eta,
-            cos_weight=cfg.cos_weight,
+        d = config_direction(
+            cfg, J, row_groups.repeat_interleave(self.num_actions).numpy(), group_prefs.double().numpy(), V, lam
         )
         d = torch.as_tensor(d, dtype=torch.float32).reshape(rows, self.num_actions)
-        if hp.direction_scale == "group":
-            d = scale_by_group(d, row_groups, num_groups)
-        elif hp.direction_scale == "ls":
-            d = scale_to_ls(d, J, prefs, row_groups, num_groups)
+        d = scale_direction(hp.direction_scale, d, J, prefs, row_groups, num_groups)
         # Ascent along d (held fixed) plus alpha times the entropy.
         entropy = -(probs * log_pi).sum(-1).mean()
         loss = -(logits * d).sum() / rows - self.alpha * entropy

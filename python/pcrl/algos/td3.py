@@ -67,11 +67,19 @@ import torch
 from pcrl.agent import ContinuousAgent, obs_transform_for
 from pcrl.algos.buffers import best_by_preference
 from pcrl.algos.networks import DeterministicActor, GaussianActor, TwinCritic
-from pcrl.algos.offpolicy import START_STATE_CAPACITY, STATE_VERSION, OffPolicyTrainer, ReplayBuffer, StartStates
+from pcrl.algos.offpolicy import (
+    START_STATE_CAPACITY,
+    STATE_VERSION,
+    OffPolicyTrainer,
+    ReplayBuffer,
+    StartStates,
+    scale_by_group,
+    scale_direction,
+)
 from pcrl.algos.optim import adam_step
 from pcrl.algos.sac import soft_actor_objective, soft_target_values
 from pcrl.config import RunConfig, TD3Config
-from pcrl.registry import direction, get_method
+from pcrl.registry import config_direction, get_method
 from pcrl.seeding import derive_seed
 
 
@@ -144,14 +152,6 @@ def group_values(
     with torch.no_grad():
         values = critic.q1(obs, actor(obs, prefs), prefs)
     return values.reshape(groups, count, -1).mean(1).double().numpy()
-
-
-def scale_by_group(d: torch.Tensor, row_groups: torch.Tensor, num_groups: int) -> torch.Tensor:
-    """d (B, A) with each group's rows divided by their root mean square (every group then weighs the same)."""
-    square = torch.zeros(num_groups).index_add_(0, row_groups, d.pow(2).sum(-1))
-    count = torch.bincount(row_groups, minlength=num_groups).clamp(min=1).to(d.dtype) * d.shape[1]
-    rms = (square / count).sqrt()
-    return d / (rms[row_groups].unsqueeze(-1) + 1e-12)
 
 
 class Trainer(OffPolicyTrainer):
@@ -307,21 +307,9 @@ class Trainer(OffPolicyTrainer):
         lam = lam_at_update(cfg, self.actor_updates, self.planned_actor_updates)
         column_groups = row_groups.repeat_interleave(self.action_dim).numpy()
         P = group_prefs.double().numpy()
-        d = direction(
-            cfg.method,
-            J,
-            column_groups,
-            P,
-            V,
-            lam=lam,
-            eps=cfg.epo_eps,
-            c=cfg.cagrad_c,
-            eta=cfg.psi_eta,
-            cos_weight=cfg.cos_weight,
-        )
+        d = config_direction(cfg, J, column_groups, P, V, lam)
         d = torch.as_tensor(d, dtype=torch.float32).reshape(batch, self.action_dim)
-        if hp.direction_scale == "group":
-            d = scale_by_group(d, row_groups, num_groups)
+        d = scale_direction(hp.direction_scale, d, J, prefs, row_groups, num_groups)
         # Ascent along d with d held fixed (eq. 25 with one step per batch); SAC adds its entropy term.
         if self.soft:
             loss = soft_actor_objective(actions, log_prob, d, cfg.entropy_alpha)
