@@ -275,7 +275,28 @@ class SquashedActionScale(nn.Module):
         return self.centre + self.scale * squashed
 
 
-class DeterministicActor(nn.Module):
+class BoxActor(ConditionedMLP):
+    """A policy over an action box: an MLP from [scaled s, p] to ``outputs_per_action`` values per action dimension,
+    with the box's ``bounds`` (``SquashedActionScale``) mapping tanh outputs onto [low, high]."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        reward_dim: int,
+        low: torch.Tensor,
+        high: torch.Tensor,
+        outputs_per_action: int,
+        hidden_layers: int = 3,
+        hidden_units: int = 256,
+        transform: ObsTransform | None = None,
+    ):
+        action_dim = int(torch.as_tensor(low).numel())
+        super().__init__(obs_dim, reward_dim, outputs_per_action * action_dim, hidden_layers, hidden_units, transform)
+        self.bounds = SquashedActionScale(low, high)
+        self.action_dim = action_dim
+
+
+class DeterministicActor(BoxActor):
     """TD3's deterministic policy mu(s, p): an MLP from [scaled s, p] to tanh-squashed actions in the box."""
 
     def __init__(
@@ -288,15 +309,7 @@ class DeterministicActor(nn.Module):
         hidden_units: int = 256,
         transform: ObsTransform | None = None,
     ):
-        super().__init__()
-        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
-        self.bounds = SquashedActionScale(low, high)
-        self.action_dim = int(self.bounds.scale.numel())
-        self.body = mlp(self.transform.out_dim + reward_dim, self.action_dim, hidden_layers, hidden_units)
-
-    def inputs(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """The network's input rows [scaled s, p] (B, in)."""
-        return conditioned_inputs(self.transform, obs, p)
+        super().__init__(obs_dim, reward_dim, low, high, 1, hidden_layers, hidden_units, transform)
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the actions (..., action_dim), inside [low, high]."""
@@ -329,7 +342,7 @@ class DeterministicActor(nn.Module):
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
-class GaussianActor(nn.Module):
+class GaussianActor(BoxActor):
     """A tanh-squashed Gaussian policy pi(a | s, p) (SAC): an MLP from [scaled s, p] to mean and log std."""
 
     def __init__(
@@ -342,11 +355,7 @@ class GaussianActor(nn.Module):
         hidden_units: int = 256,
         transform: ObsTransform | None = None,
     ):
-        super().__init__()
-        self.transform = transform if transform is not None else ObsTransform(obs_dim=obs_dim)
-        self.bounds = SquashedActionScale(low, high)
-        self.action_dim = int(self.bounds.scale.numel())
-        self.body = mlp(self.transform.out_dim + reward_dim, 2 * self.action_dim, hidden_layers, hidden_units)
+        super().__init__(obs_dim, reward_dim, low, high, 2, hidden_layers, hidden_units, transform)
 
     def distribution(self, obs: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns the pre-squash mean and log std (..., action_dim); the log std lies in [LOG_STD_MIN, LOG_STD_MAX]."""
@@ -549,6 +558,7 @@ __all__ = [
     "Actor",
     "Critic",
     "SquashedActionScale",
+    "BoxActor",
     "DeterministicActor",
     "LOG_STD_MIN",
     "LOG_STD_MAX",
