@@ -2,10 +2,13 @@
 
 For every test preference of the run's grid (0.1) this reads the greedy leaf from the run's
 eval.csv and compares it with the perfect-LS leaf (argmax p . v) and the aligned leaf (the
-non-dominated leaf nearest the ray of p, ``pcrl.oracles``). It then computes the agent's exact
-leaf distribution under sampling (all 2^depth action paths, their probabilities multiplied along
-the path): the mass on the aligned and on the LS leaf, the mass of the most likely leaf, the
-entropy of the leaf distribution (nats) and the CS of the exact mean return.
+non-dominated leaf nearest the ray of p, ``pcrl.oracles``), and counts the greedy leaves that
+are supported (maximizers of w . v for some w >= 0, ``pcrl.oracles.supported_leaves``) and those
+that are unsupported with a better mixture on their own ray (``hull_ray_factor`` > 1). It then
+computes the agent's exact leaf distribution under sampling (all 2^depth action paths, their
+probabilities multiplied along the path): the mass on the aligned and on the LS leaf, the mass
+of the most likely leaf, the entropy of the leaf distribution (nats) and the CS of the exact mean
+return.
 
 Usage:
     python bench/fruit_tree_leaf_report.py RUN [RUN ...]
@@ -23,7 +26,7 @@ import numpy as np
 import pcrl
 import pcrl_core
 from pcrl.envs.profiles import get_profile
-from pcrl.oracles import oracle_leaves
+from pcrl.oracles import hull_ray_factor, oracle_leaves, supported_leaves
 
 
 def greedy_leaves(run: Path, leaves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         leaves = np.asarray(get_profile("fruit-tree").leaves(settings), dtype=np.float64)
         prefs, got = greedy_leaves(run, leaves)
         picks = oracle_leaves(leaves, prefs, ("ls", "aligned"))
+        supported = supported_leaves(leaves)
+        beyond = np.array([not supported[j] and hull_ray_factor(leaves, j) > 1 + 1e-6 for j in range(len(leaves))])
         env = config.profile.make_vec(config, 1 << config.depth, 0)
         try:
             mass = leaf_distribution(agent, env, prefs, leaves, config.depth)
@@ -80,7 +85,9 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{run.name}: k={config.reward_dim} greedy distinct {np.unique(got).size} "
             f"(aligned {np.unique(picks['aligned']).size}), greedy = aligned leaf {hit_aligned:.2f}, "
-            f"= LS leaf {hit_ls:.2f}; sampling: mass on aligned {on_aligned:.3f}, on LS {on_ls:.3f}, "
+            f"= LS leaf {hit_ls:.2f}, on a supported leaf {supported[got].mean():.3f}, "
+            f"on an unsupported leaf below a mixture on its ray {beyond[got].mean():.3f}; "
+            f"sampling: mass on aligned {on_aligned:.3f}, on LS {on_ls:.3f}, "
             f"top leaf {mass.max(1).mean():.3f}, leaf entropy {entropy.mean():.2f} nats, "
             f"CS of the exact mean return {cs:.4f}"
         )

@@ -7,7 +7,16 @@ in one leaf. A perfect policy of each kind picks, for each p:
 - ``cs``: the leaf maximizing cos(p, v) over all leaves;
 - ``aligned``: the non-dominated leaf maximizing cos(p, v), the Pareto leaf nearest the ray along
   p (what PreCo's Pareto-improving, similarity-seeking update aims at);
-- ``psi``: the non-dominated leaf maximizing Psi(p, v) of eq. 8.
+- ``psi``: the non-dominated leaf maximizing Psi(p, v) of eq. 8;
+- ``supported``: the supported leaf maximizing cos(p, v). A leaf is supported when some
+  non-negative weight w makes it a maximizer of w . v over all leaves (``supported_leaves``).
+  A policy that samples its path has as its value the mean of its leaf distribution, a point of
+  the convex hull of the leaves, and by LP duality a leaf is unsupported exactly when some such
+  mixture is better in every objective. For most unsupported Fruit-Tree leaves that mixture can be
+  taken on the leaf's own ray (``hull_ray_factor`` > 1: t L with t > 1, as aligned and better
+  everywhere), so a method that aligns and improves the *expected* return (PreCo's eq. 4-5 value,
+  LS, every method of the core) prefers the mixture to the leaf, and its mode is then a
+  supported leaf. This kind is the greedy ceiling of policies whose modes are supported leaves.
 
 The set of chosen leaves is scored as ``pcrl eval`` scores an agent: HV against the origin, the
 mean cosine similarity over the grid and the number of distinct values. ``leaves`` is the HV of
@@ -26,7 +35,7 @@ import numpy as np
 import pcrl_core
 
 #: The kinds of perfect policy, in the order reports list them.
-ORACLE_KINDS = ("ls", "cs", "aligned", "psi")
+ORACLE_KINDS = ("ls", "cs", "aligned", "psi", "supported")
 
 
 def oracle_leaves(
@@ -55,12 +64,66 @@ def oracle_leaves(
             out[kind] = np.argmax(cos, axis=1)
         elif kind == "aligned":
             out[kind] = np.argmax(np.where(nd, cos, -np.inf), axis=1)
+        elif kind == "supported":
+            out[kind] = np.argmax(np.where(supported_leaves(values), cos, -np.inf), axis=1)
         else:
             # Psi of every preference against the non-dominated leaves only.
             front = np.flatnonzero(nd)
             psi = np.array([[pcrl_core.psi(p, values[j]) for j in front] for p in prefs])
             out[kind] = front[np.argmax(psi, axis=1)]
     return out
+
+
+def supported_leaves(values: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """(n,) bool: whether each row of ``values`` maximizes w . v over all rows for some weight w on the simplex.
+
+    One linear programme per row (scipy's HiGHS): maximize t subject to w . (v_j - v_l) >= t for every
+    other row l, w >= 0, sum w = 1; row j is supported when the optimum is >= -tol (ties count as
+    supported). Duplicated rows are supported together or not at all.
+    """
+    from scipy.optimize import linprog
+
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 2 or values.shape[0] < 1:
+        raise ValueError(f"values: expected an (n, m) array with n >= 1, got shape {values.shape}")
+    n, m = values.shape
+    out = np.ones(n, dtype=bool)
+    if n == 1:
+        return out
+    cost = np.r_[np.zeros(m), -1.0]
+    a_eq, b_eq = np.r_[np.ones(m), 0.0][None, :], [1.0]
+    bounds = [(0.0, None)] * m + [(None, None)]
+    for j in range(n):
+        diff = values[j] - np.delete(values, j, axis=0)
+        a_ub = np.hstack([-diff, np.ones((n - 1, 1))])
+        res = linprog(cost, A_ub=a_ub, b_ub=np.zeros(n - 1), A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+        if res.status != 0:
+            raise RuntimeError(f"supported_leaves: the linear programme of row {j} failed: {res.message}")
+        out[j] = -res.fun >= -tol
+    return out
+
+
+def hull_ray_factor(values: np.ndarray, index: int) -> float:
+    """The largest t such that t * values[index] is a convex combination of the rows of ``values``.
+
+    1 for a row on the hull's boundary along its own ray, > 1 where a mixture of rows lies beyond it
+    on the same ray (an unsupported Pareto row with positive entries). One linear programme: maximize t
+    subject to t v = sum_l lambda_l v_l, lambda >= 0, sum lambda = 1.
+    """
+    from scipy.optimize import linprog
+
+    values = np.asarray(values, dtype=np.float64)
+    n, m = values.shape
+    if not 0 <= index < n:
+        raise ValueError(f"index: expected 0 <= index < {n}, got {index}")
+    v = values[index]
+    # Variables (lambda_1..n, t): t v - V^T lambda = 0, sum lambda = 1.
+    a_eq = np.vstack([np.hstack([-values.T, v[:, None]]), np.r_[np.ones(n), 0.0][None, :]])
+    b_eq = np.r_[np.zeros(m), 1.0]
+    res = linprog(np.r_[np.zeros(n), -1.0], A_eq=a_eq, b_eq=b_eq, bounds=[(0.0, None)] * (n + 1), method="highs")
+    if res.status != 0:
+        raise RuntimeError(f"hull_ray_factor: the linear programme of row {index} failed: {res.message}")
+    return float(-res.fun)
 
 
 def score_choice(values: np.ndarray, prefs: np.ndarray, chosen: np.ndarray, ref: np.ndarray) -> dict[str, float]:
@@ -105,4 +168,11 @@ def fruit_tree_ceilings(
     return out
 
 
-__all__ = ["ORACLE_KINDS", "oracle_leaves", "score_choice", "fruit_tree_ceilings"]
+__all__ = [
+    "ORACLE_KINDS",
+    "oracle_leaves",
+    "supported_leaves",
+    "hull_ray_factor",
+    "score_choice",
+    "fruit_tree_ceilings",
+]
