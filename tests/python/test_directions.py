@@ -213,6 +213,28 @@ def test_preco_lam0_is_mgda_and_ls_coeffs_are_p(seed):
     np.testing.assert_allclose(d, J.T @ p, rtol=1e-13, atol=1e-14)
 
 
+@pytest.mark.parametrize("seed", range(20))
+def test_preco_sdmgrad_mgda_coefficients_are_non_negative_on_the_open_simplex(seed):
+    # Why greedy agents of these methods end on supported leaves (bench/RESULTS.md, issue 15): for p in the open
+    # simplex every update ascends c . v with c >= 0, whatever the sign of v.
+    rng = np.random.default_rng(1000 + seed)
+    m = int(rng.integers(2, 7))
+    J = rng.normal(size=(m, int(rng.integers(1, 40))))
+    p = rng.dirichlet(np.ones(m))
+    v = rng.normal(scale=10.0, size=m)
+    lam = float(rng.uniform(0.0, 20.0))
+    for name, (_, c) in {
+        "preco": pc.preco_direction(J, p, lam, v, return_coeffs=True),
+        "sdmgrad": pc.sdmgrad_direction(J, p, lam, return_coeffs=True),
+        "mgda": pc.mgda_direction(J, return_coeffs=True),
+    }.items():
+        assert (np.asarray(c) >= -1e-12).all(), f"seed {seed}, {name}: {c}"
+    # A zero entry of p lets u, and so PreCo's c, go negative there: u_i = -v_i.
+    p0 = np.r_[0.0, p[1:] / p[1:].sum()]
+    u = pc.psi_grad(p0, np.abs(v) + 1.0)
+    assert u[0] < 0, f"seed {seed}: {u}"
+
+
 def test_epo_switches_on_cosine_threshold():
     J, p, _ = instance(3, m=3)
     v = np.array([3.0, 1.0, 0.2])
