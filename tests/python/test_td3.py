@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from tiny_configs import TINY_TD3
 
 import pcrl
 import pcrl_core
@@ -29,24 +30,7 @@ from pcrl.registry import METHOD_NAMES, direction
 from pcrl.run import train
 
 #: A tiny MO-Hopper budget: 3 rounds of 100 steps, 16-unit networks, 50-step episodes, a 3-point test grid.
-TINY = dict(
-    env="mo-hopper-2obj",
-    seed=0,
-    total_steps=300,
-    steps_per_round=100,
-    start_steps=50,
-    batch_size=32,
-    hidden_units=16,
-    hidden_layers=2,
-    max_episode_steps=50,
-    eval_resolution=0.5,
-    eval_episodes=1,
-    eval_envs=8,
-    progress=False,
-    checkpoint_every=1,
-    value_states=2,
-    preference_groups=4,
-)
+TINY = TINY_TD3
 
 #: Command-line flags of a 6-round tiny run (the kill test's).
 TINY_FLAGS = [

@@ -6,6 +6,7 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+from tiny_configs import TINY_TD3
 
 from pcrl.config import make_config
 from pcrl.run import train
@@ -15,25 +16,7 @@ _SPEC = importlib.util.spec_from_file_location("td3_direction_probe", _PATH)
 probe = importlib.util.module_from_spec(_SPEC)
 _SPEC.loader.exec_module(probe)
 
-TINY = dict(
-    env="mo-hopper-2obj",
-    method="preco",
-    seed=0,
-    total_steps=300,
-    steps_per_round=100,
-    start_steps=50,
-    batch_size=32,
-    hidden_units=16,
-    hidden_layers=2,
-    max_episode_steps=50,
-    eval_resolution=0.5,
-    eval_episodes=1,
-    eval_envs=8,
-    progress=False,
-    checkpoint_every=1,
-    value_states=2,
-    preference_groups=4,
-)
+TINY = {**TINY_TD3, "method": "preco"}
 
 
 @pytest.fixture(scope="module")

@@ -276,8 +276,12 @@ class SquashedActionScale(nn.Module):
 
 
 class BoxActor(ConditionedMLP):
-    """A policy over an action box: an MLP from [scaled s, p] to ``outputs_per_action`` values per action dimension,
-    with the box's ``bounds`` (``SquashedActionScale``) mapping tanh outputs onto [low, high]."""
+    """A policy over an action box: an MLP from [scaled s, p] to ``outputs_per_action`` values per action dimension
+    (a subclass's class attribute), with the box's ``bounds`` (``SquashedActionScale``) mapping tanh outputs onto
+    [low, high]."""
+
+    #: Network outputs per action dimension (1: the action itself; 2: a mean and a log std).
+    outputs_per_action = 1
 
     def __init__(
         self,
@@ -285,13 +289,13 @@ class BoxActor(ConditionedMLP):
         reward_dim: int,
         low: torch.Tensor,
         high: torch.Tensor,
-        outputs_per_action: int,
         hidden_layers: int = 3,
         hidden_units: int = 256,
         transform: ObsTransform | None = None,
     ):
         action_dim = int(torch.as_tensor(low).numel())
-        super().__init__(obs_dim, reward_dim, outputs_per_action * action_dim, hidden_layers, hidden_units, transform)
+        outputs = self.outputs_per_action * action_dim
+        super().__init__(obs_dim, reward_dim, outputs, hidden_layers, hidden_units, transform)
         self.bounds = SquashedActionScale(low, high)
         self.action_dim = action_dim
 
@@ -299,17 +303,7 @@ class BoxActor(ConditionedMLP):
 class DeterministicActor(BoxActor):
     """TD3's deterministic policy mu(s, p): an MLP from [scaled s, p] to tanh-squashed actions in the box."""
 
-    def __init__(
-        self,
-        obs_dim: int,
-        reward_dim: int,
-        low: torch.Tensor,
-        high: torch.Tensor,
-        hidden_layers: int = 3,
-        hidden_units: int = 256,
-        transform: ObsTransform | None = None,
-    ):
-        super().__init__(obs_dim, reward_dim, low, high, 1, hidden_layers, hidden_units, transform)
+    outputs_per_action = 1
 
     def forward(self, obs: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """Returns the actions (..., action_dim), inside [low, high]."""
@@ -345,17 +339,7 @@ LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 class GaussianActor(BoxActor):
     """A tanh-squashed Gaussian policy pi(a | s, p) (SAC): an MLP from [scaled s, p] to mean and log std."""
 
-    def __init__(
-        self,
-        obs_dim: int,
-        reward_dim: int,
-        low: torch.Tensor,
-        high: torch.Tensor,
-        hidden_layers: int = 3,
-        hidden_units: int = 256,
-        transform: ObsTransform | None = None,
-    ):
-        super().__init__(obs_dim, reward_dim, low, high, 2, hidden_layers, hidden_units, transform)
+    outputs_per_action = 2
 
     def distribution(self, obs: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns the pre-squash mean and log std (..., action_dim); the log std lies in [LOG_STD_MIN, LOG_STD_MAX]."""
