@@ -10,13 +10,12 @@ in one leaf. A perfect policy of each kind picks, for each p:
 - ``psi``: the non-dominated leaf maximizing Psi(p, v) of eq. 8;
 - ``supported``: the supported leaf maximizing cos(p, v). A leaf is supported when some
   non-negative weight w makes it a maximizer of w . v over all leaves (``supported_leaves``).
-  A policy that samples its path has as its value the mean of its leaf distribution, a point of
-  the convex hull of the leaves, and by LP duality a leaf is unsupported exactly when some such
-  mixture is better in every objective. For most unsupported Fruit-Tree leaves that mixture can be
-  taken on the leaf's own ray (``hull_ray_factor`` > 1: t L with t > 1, as aligned and better
-  everywhere), so a method that aligns and improves the *expected* return (PreCo's eq. 4-5 value,
-  LS, every method of the core) prefers the mixture to the leaf, and its mode is then a
-  supported leaf. This kind is the greedy ceiling of policies whose modes are supported leaves.
+  This kind is the greedy ceiling of the core's methods: for p in the open simplex their
+  coefficients c are >= 0 (PreCo's w* + lambda u with eq. 44's u >= 0, LS's p, MGDA's and SDMGrad's
+  weights), so a policy at which the update stops maximizes c . E[R] and its mode is a maximizer of
+  c . R, a supported leaf. Seen from the values: a sampling policy's value is a mixture of leaves,
+  and by LP duality a leaf is unsupported exactly when some mixture is better in every objective
+  (``hull_ray_factor`` > 1 where that mixture lies on the leaf's own ray).
 
 The set of chosen leaves is scored as ``pcrl eval`` scores an agent: HV against the origin, the
 mean cosine similarity over the grid and the number of distinct values. ``leaves`` is the HV of
