@@ -28,7 +28,6 @@ rays (Fig. 16; m = 2 and 3), and each test preference's cosine before against af
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -49,6 +48,7 @@ from pcrl.evaluate import (
     rollout_values,
     write_eval,
 )
+from pcrl.preferences import sample_preferences
 from pcrl.seeding import derive_seed
 
 #: The round key of calibration's random streams (4: the sampled preferences, 5: the envs, 6: the
@@ -70,38 +70,6 @@ def default_samples(m: int) -> int:
 def default_candidate_samples(m: int) -> int:
     """The observed candidates ``pcrl calibrate`` adds for an agent with discrete outcomes: 4000 m."""
     return CANDIDATE_SAMPLES_PER_OBJECTIVE * m
-
-
-def sample_preferences(m: int, n: int, seed: int, resolution: float, *, faces: bool = False) -> np.ndarray:
-    """n preferences for the calibration's rollouts: uniform on the simplex and, with ``faces``, on its faces.
-
-    ``faces=False`` (the default): Dirichlet(1) on the open simplex (``pcrl_core.sample_preferences``),
-    App. H's choice. ``faces=True``: a sample has k >= 2 non-zero entries as often as
-    the test grid of step ``resolution`` has such points (C(m, k) C(K - 1, k - 1) of them, K =
-    1 / resolution), its support is drawn uniformly among the C(m, k) faces and its weights are
-    uniform on that face. The test grid puts most of its points on faces (96 % for m = 6, 45 %
-    for m = 3), where an agent may reach outcomes that interior samples never show; eq. 42 can
-    only steer towards outcomes the samples contain. Measured (bench/RESULTS.md), neither choice
-    was better on every Fruit-Tree run: which outcomes a given sample happens to contain mattered more.
-    """
-    if not faces or m == 2:
-        return np.asarray(pcrl_core.sample_preferences(n, m, seed))
-    steps = int(round(1.0 / resolution))
-    sizes = np.arange(2, m + 1)
-    weights = np.array([math.comb(m, k) * math.comb(steps - 1, k - 1) for k in sizes], dtype=np.float64)
-    rng = np.random.default_rng(seed)
-    counts = rng.multinomial(n, weights / weights.sum())
-    rows = []
-    # Per support size: random faces, uniform weights on each.
-    for k, count in zip(sizes, counts):
-        if count == 0:
-            continue
-        weights_on_face = np.asarray(pcrl_core.sample_preferences(int(count), int(k), int(rng.integers(0, 2**31))))
-        block = np.zeros((count, m))
-        for row, w in zip(block, weights_on_face):
-            row[np.sort(rng.choice(m, size=k, replace=False))] = w
-        rows.append(block)
-    return np.concatenate(rows)
 
 
 @dataclass

@@ -53,7 +53,7 @@ ENTROPY_SCHEDULES = ("constant", "linear")
 SIMILARITY_VALUES = ("mean", "mode")
 
 #: How PCRL-PPO draws its training preferences: pcrl's and the authors' published code's.
-PREFERENCE_SAMPLINGS = ("simplex", "sphere-one-per-batch")
+PREFERENCE_SAMPLINGS = ("simplex", "faces", "sphere-one-per-batch")
 
 
 def _need(config: Any, ok: bool, name: str, expected: str) -> None:
@@ -122,7 +122,9 @@ class PPOConfig:
     """Sign of the entropy term: 1 (pcrl's and the paper's: entropy_coef rewards entropy) or -1 (the authors'
     published code: it penalizes entropy)."""
     preference_sampling: str = "simplex"
-    """Training preferences: simplex (pcrl's: one uniform p per env, E episodes each) or sphere-one-per-batch (the
+    """Training preferences: simplex (pcrl's: one uniform p per env, E episodes each), faces (one p per env on the
+    simplex and its faces, each face size as often as the test grid of step eval_resolution has points there:
+    ``pcrl.preferences.sample_preferences(faces=True)``) or sphere-one-per-batch (the
     authors' published code: one p per round, uniform on the positive unit sphere, its E episodes spread over the
     envs, every network input p L2-normalized, evaluation too)."""
 

@@ -70,7 +70,7 @@ def test_defaults_are_pcrls_choices():
         (
             "preference_sampling",
             "sphere",
-            "preference_sampling: expected simplex or sphere-one-per-batch, got 'sphere'",
+            "preference_sampling: expected simplex or faces or sphere-one-per-batch, got 'sphere'",
         ),
     ],
 )

@@ -158,7 +158,7 @@ def test_observed_candidates_move_p_only_to_a_better_observed_outcome(leaves3):
 
 
 def test_observed_candidates_on_the_faces_keep_the_outcomes_only_faces_reach(leaves3):
-    from pcrl.calibrate import sample_preferences
+    from pcrl.preferences import sample_preferences
 
     grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
     before = _leaf_agent(grid)
@@ -425,7 +425,7 @@ def test_comparison_evaluates_the_uncalibrated_agent_when_its_file_is_missing(ti
 
 
 def test_face_samples_follow_the_test_grids_zero_patterns():
-    from pcrl.calibrate import sample_preferences
+    from pcrl.preferences import sample_preferences
 
     prefs = sample_preferences(6, 3000, 4, 0.1, faces=True)
     assert prefs.shape == (3000, 6) and np.all(prefs >= 0) and np.allclose(prefs.sum(axis=1), 1.0)

@@ -2,7 +2,7 @@
 
 This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
 
-1. A *round* samples one preference per parallel env, uniformly from the simplex, and each
+1. A *round* samples one preference per parallel env, uniformly from the simplex (``preference_sampling="faces"``: on it and its faces, as the test grid), and each
    env runs E episodes with its preference (the native vector env steps all of them with
    one batched forward pass per step).
 2. Every ``timesteps_per_update`` steps the rollout becomes a batch: the critic v(s, p)
@@ -85,6 +85,7 @@ from pcrl.algos.fast import sample_categorical
 from pcrl.algos.networks import Actor, Critic, mlp_backward, mlp_forward, mlp_layers
 from pcrl.algos.optim import adam_step, adam_steps, flush_denormals
 from pcrl.config import PPOConfig, RunConfig
+from pcrl.preferences import sample_preferences
 from pcrl.registry import config_direction, get_method
 from pcrl.seeding import derive_seed
 
@@ -584,8 +585,9 @@ class Trainer:
             # One preference for every env, uniform on the positive unit sphere (float32-rounded).
             prefs_np = np.repeat(sphere_preferences(1, m, derive_seed(cfg.seed, r, 4)), n, axis=0)
         else:
-            # Preferences uniform on the simplex, rounded once to float32 (what the networks take).
-            sampled = np.asarray(pcrl_core.sample_preferences(n, m, derive_seed(cfg.seed, r, 4)))
+            # Preferences uniform on the simplex (or on it and its faces), rounded once to float32 (what the networks take).
+            faces = hp.preference_sampling == "faces"
+            sampled = sample_preferences(m, n, derive_seed(cfg.seed, r, 4), cfg.eval_resolution, faces=faces)
             prefs_np = sampled.astype(np.float32).astype(np.float64)
         prefs = torch.as_tensor(prefs_np, dtype=torch.float32)
         mode_values = None
