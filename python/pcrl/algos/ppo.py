@@ -2,8 +2,8 @@
 
 This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
 
-1. A *round* samples one preference per parallel env, uniformly from the simplex (``preference_sampling="faces"``: on it and its faces, as the test grid), and each
-   env runs E episodes with its preference (the native vector env steps all of them with
+1. A *round* samples one preference per parallel env, uniformly from the simplex
+   (``preference_sampling="faces"``: on it and its faces, as the test grid), and each env runs E episodes with its preference (the native vector env steps all of them with
    one batched forward pass per step).
 2. Every ``timesteps_per_update`` steps the rollout becomes a batch: the critic v(s, p)
    gives the multi-objective advantages A = R - v(s, p) (eq. 27), and the policy-level
@@ -585,7 +585,8 @@ class Trainer:
             # One preference for every env, uniform on the positive unit sphere (float32-rounded).
             prefs_np = np.repeat(sphere_preferences(1, m, derive_seed(cfg.seed, r, 4)), n, axis=0)
         else:
-            # Preferences uniform on the simplex (or on it and its faces), rounded once to float32 (what the networks take).
+            # Preferences uniform on the simplex (or on it and its faces), rounded once to float32 (what the
+            # networks take).
             faces = hp.preference_sampling == "faces"
             sampled = sample_preferences(m, n, derive_seed(cfg.seed, r, 4), cfg.eval_resolution, faces=faces)
             prefs_np = sampled.astype(np.float32).astype(np.float64)
