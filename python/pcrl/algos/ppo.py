@@ -3,8 +3,9 @@
 This is the paper's Algorithm 2 for PPO (App. E, eq. 27-37), read top to bottom:
 
 1. A *round* samples one preference per parallel env, uniformly from the simplex
-   (``preference_sampling="faces"``: on it and its faces, as the test grid), and each env runs E episodes with its preference (the native vector env steps all of them with
-   one batched forward pass per step).
+   (``preference_sampling="faces"``: on it and its faces, as the test grid), and each env runs
+   E episodes with its preference (the native vector env steps all of them with one batched
+   forward pass per step).
 2. Every ``timesteps_per_update`` steps the rollout becomes a batch: the critic v(s, p)
    gives the multi-objective advantages A = R - v(s, p) (eq. 27), and the policy-level
    gradient is J = A^T, an m x B matrix, one column per transition (eq. 37).
