@@ -70,6 +70,19 @@ _ANT_TABLE8: dict[str, Any] = {**_HOPPER_TABLE10, "lam_start": 1.0, "lam_end": 5
 #: The quick locomotion budget: 5000 env steps (1000 of them random), 2 evaluation episodes per preference.
 _LOCOMOTION_QUICK: dict[str, Any] = {"total_steps": 5000, "start_steps": 1000, "eval_episodes": 2}
 
+#: Fruit-Tree's greedy-controllability setting (issue 15, bench/RESULTS.md): PreCo with the per-outcome
+#: similarity, lr 1e-3, the entropy bonus annealed linearly to 0.1, 3x Table 13's preference samples, lambda
+#: 5 -> 20 (measured best at k = 3; k = 4-6 measured best with --lam-start 10 --lam-end 40).
+_TREE_CONTROLLABLE: dict[str, Any] = {
+    "similarity_term": "outcome",
+    "lr": 1e-3,
+    "lam_start": 5.0,
+    "lam_end": 20.0,
+    "entropy_schedule": "linear",
+    "entropy_coef_end": 0.1,
+    "num_preference_samples": 9000,
+}
+
 #: Every preset, by name.
 PRESETS: dict[str, Preset] = {
     "fruit-tree": Preset(
@@ -81,6 +94,12 @@ PRESETS: dict[str, Preset] = {
         "fruit-tree-table13",
         "Table 13 exactly (entropy 0.001, d as the core gives it): collapses to one leaf here",
         {"fruit-tree": {"entropy_coef": 0.001, "direction_normalization": "none"}},
+    ),
+    "fruit-tree-controllable": Preset(
+        "fruit-tree-controllable",
+        "greedy controllability (issue 15): outcome similarity, lr 1e-3, entropy annealed to 0.1, 9000 "
+        "preferences, lambda 5 -> 20 (k >= 4: add --lam-start 10 --lam-end 40); then pcrl calibrate --faces",
+        {"fruit-tree": dict(_TREE_CONTROLLABLE)},
     ),
     "mo-reacher": Preset("mo-reacher", "the paper's Table 12", {"mo-reacher": dict(_REACHER_TABLE12)}),
     "mo-hopper": Preset(

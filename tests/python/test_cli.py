@@ -80,7 +80,21 @@ def test_presets_follow_the_paper_tables():
     assert quick.algo_config.num_preference_samples < tree.num_preference_samples and quick.reward_dim == 5
     quick_reacher = build_config("mo-reacher", "quick", {})
     assert (quick_reacher.max_episode_steps, quick_reacher.algo_config.num_preference_samples) == (250, 40)
-    assert set(PRESETS) == {"fruit-tree", "fruit-tree-table13", "mo-reacher", "mo-hopper", "mo-ant", "quick"}
+    controllable = build_config("fruit-tree", "fruit-tree-controllable", {"reward_dim": 4, "lam_end": 40.0})
+    hp = controllable.algo_config
+    assert (hp.similarity_term, hp.lr, hp.entropy_schedule, hp.entropy_coef_end) == ("outcome", 1e-3, "linear", 0.1)
+    assert hp.num_preference_samples == 3 * tree.num_preference_samples and hp.episodes_per_preference == 20
+    # Explicit flags over the preset.
+    assert (controllable.lam_start, controllable.lam_end, controllable.reward_dim) == (5.0, 40.0, 4)
+    assert set(PRESETS) == {
+        "fruit-tree",
+        "fruit-tree-table13",
+        "fruit-tree-controllable",
+        "mo-reacher",
+        "mo-hopper",
+        "mo-ant",
+        "quick",
+    }
 
 
 def test_presets_command_lists_what_each_preset_sets(capsys):
