@@ -99,6 +99,7 @@ def calibrate_run(
     faces: bool = False,
     similarity: str = "cosine",
     candidates: str = "auto",
+    nondominated: bool = False,
     restarts: int = 3,
     mc_samples: int = 128,
     candidate_samples: int | None = None,
@@ -111,7 +112,8 @@ def calibrate_run(
     preference (default: the run's evaluation protocol's). ``seed``: of the preferences, the envs,
     the GP's optimizer restarts and eq. 42's Monte Carlo draws (default: the run's seed).
     ``stochastic``: calibrate the sampling policy instead of its mode (default: the run's protocol).
-    ``similarity`` and ``candidates``: how eq. 42 is solved (``pcrl.calibration.SolverSettings``).
+    ``similarity``, ``candidates`` and ``nondominated``: how eq. 42 is solved (``pcrl.calibration.SolverSettings``;
+    ``nondominated``: only observed inputs whose value no other observed value dominates are candidates).
     ``candidate_samples``: observed candidates rolled out besides the samples when eq. 42 is
     solved over observed inputs (default 4000 m; 0 for none; ignored for grid candidates).
     """
@@ -129,7 +131,11 @@ def calibrate_run(
         if value is not None and (not isinstance(value, (int, np.integer)) or value < low):
             raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
     solver = SolverSettings(
-        similarity=similarity, candidates=candidates, mc_samples=mc_samples, seed=0 if seed is None else int(seed)
+        similarity=similarity,
+        candidates=candidates,
+        mc_samples=mc_samples,
+        seed=0 if seed is None else int(seed),
+        nondominated=nondominated,
     )
     solver.validate()
     agent = load(run_dir, which=which)
@@ -246,6 +252,8 @@ def summary_lines(result: CalibrateResult, config: Any) -> list[str]:
             f"{model.solver.similarity}(p, v(p')) over the {model.candidates().shape[0]} observed inputs "
             f"({seen} distinct values), against p's own E[{model.solver.similarity}] by Monte Carlo"
         )
+        if model.solver.nondominated:
+            how += f"; searched: the {model.searched_candidates().shape[0]} inputs of non-dominated values"
     lines.append(f"  eq. 42: {how}")
     forecast = predicted_metrics(model, config)
     lines.append(

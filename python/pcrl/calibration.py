@@ -60,7 +60,13 @@ calibrated agent lost 8 of 35 outcomes and 7.8 % HV). ``pcrl.calibrate`` therefo
 rollouts spread over the faces as the test grid's preferences are; then the calibrated agent
 reached as many or more outcomes and no less HV on every Fruit-Tree run measured.
 
-In both modes p is among the options, so p' never scores below p under the model. Everything is
+With ``nondominated`` the "samples" search keeps only the observed inputs whose observed value no
+other observed value dominates: eq. 42's cosine can prefer a dominated outcome that lies closer to
+the ray of p than every Pareto outcome the agent showed, and the option trades that alignment for
+Pareto-optimal outcomes. Then p is not among the options (its own outcome may be dominated): every p
+moves to the best non-dominated observed input.
+
+Otherwise p is among the options in both modes, so p' never scores below p under the model. Everything is
 vectorized over a batch of desired preferences and deterministic for a seed.
 
 Storage: ``calibration.json`` beside the run's model, written atomically; it holds the samples, the
@@ -238,6 +244,11 @@ class SolverSettings:
     """Pattern-search iterations at most (each tries every move p' + delta (e_i - e_j), i != j)."""
     refine_halvings: int = 5
     """How often the pattern-search step (first the candidate grid's spacing) is halved before it stops."""
+    nondominated: bool = False
+    """"samples" only: p' is searched among the observed inputs whose observed value no other observed value
+    dominates (``pcrl_core.non_dominated``), so a calibrated agent is never steered to a dominated outcome
+    that happens to align better with p than every Pareto outcome it showed; p itself is not kept (its own
+    outcome is unknown and may be dominated), so every p moves to the best such input."""
 
     def validate(self) -> None:
         """Raises ValueError naming the first bad setting."""
@@ -256,6 +267,13 @@ class SolverSettings:
         for name, ok, expected in checks:
             if not ok:
                 raise ValueError(f"{name}: expected {expected}, got {getattr(self, name)!r}")
+        if not isinstance(self.nondominated, bool):
+            raise ValueError(f"nondominated: expected a bool, got {self.nondominated!r}")
+        if self.nondominated and self.candidates == "grid":
+            raise ValueError(
+                "nondominated: expected candidates 'samples' or 'auto' (the grid's values are GP means, not observed "
+                "outcomes), got candidates 'grid'"
+            )
 
 
 @dataclass
@@ -302,6 +320,11 @@ class CalibrationModel:
         self.restarts = restarts
         self.seed = seed
         self.solver = resolve_candidates(solver, values)
+        if self.solver.nondominated and self.solver.candidates == "grid":
+            raise ValueError(
+                "nondominated: expected an agent with discrete outcomes (candidates resolved to 'samples'), got "
+                "continuous sampled values (candidates resolved to 'grid'); drop the option for this agent"
+            )
         self.fit_seconds = fit_seconds
         self.fit_warnings = list(fit_warnings or [])
         self.meta = dict(meta or {})
@@ -309,6 +332,7 @@ class CalibrationModel:
         self._scales = np.array([_output_scale(values[:, j]) for j in range(self.m)])
         self._noise = np.array([gp.kernel_.k2.noise_level for gp in gps])
         self._candidates: np.ndarray | None = None
+        self._kept: np.ndarray | None = None
         self._cand_posterior: tuple[np.ndarray, np.ndarray] | None = None
         self._draws: np.ndarray | None = None
         self._similarity = SIMILARITIES[self.solver.similarity]
@@ -328,6 +352,7 @@ class CalibrationModel:
         self.observed_prefs = np.concatenate([self.observed_prefs, prefs_arr])
         self.observed_values = np.concatenate([self.observed_values, values_arr])
         self._candidates = None
+        self._kept = None
         self._cand_posterior = None
 
     @staticmethod
@@ -586,6 +611,17 @@ class CalibrationModel:
             raise ValueError("candidates: expected 'samples' for observed candidate values, got 'grid'")
         return np.concatenate([self.values, self.observed_values])
 
+    def searched_candidates(self) -> np.ndarray:
+        """Indices into ``candidates()`` that eq. 42 searches: all of them, or (``nondominated``) those whose
+        observed value no other observed value dominates (the first of identical values)."""
+        if self._kept is None:
+            n = self.candidates().shape[0]
+            if self.solver.nondominated:
+                self._kept = np.asarray(pcrl_core.non_dominated(self.candidate_values()), dtype=np.int64)
+            else:
+                self._kept = np.arange(n, dtype=np.int64)
+        return self._kept
+
     def forecast(self, inputs: Any) -> np.ndarray:
         """The values (n, m) the model expects the agent to reach at ``inputs``: observed ones, else the GP mean.
 
@@ -673,10 +709,13 @@ class CalibrationModel:
         A candidate's outcome is its observed value (no uncertainty); p's own outcome is unknown,
         so it is scored by Monte Carlo under the GP's predictive distribution of an outcome
         (latent variance plus the fitted noise). p moves only when the best observed similarity is
-        strictly higher; ties keep p, and among equal candidates the first observed one wins.
+        strictly higher; ties keep p, and among equal candidates the first observed one wins. With
+        ``nondominated`` only the inputs of non-dominated observed values are candidates and p always
+        moves to the best of them (its own outcome is unknown and may be dominated).
         """
         b = p.shape[0]
-        cands, values = self.candidates(), self.candidate_values()
+        kept = self.searched_candidates()
+        cands, values = self.candidates()[kept], self.candidate_values()[kept]
         # The similarity of every observed value for every desired p; the best candidate per p.
         observed = self._similarity(p[:, None, :], values[None, :, :])
         pick = np.argmax(observed, axis=1)
@@ -685,7 +724,8 @@ class CalibrationModel:
         mean, std = self._predict(p)
         outcome_std = np.sqrt(std * std + self._noise * self._scales**2)
         own = self.expected_similarity(p, mean[:, None, :], outcome_std[:, None, :])[:, 0]
-        moved = best > own
+        # nondominated: p's own outcome is unknown and may be a dominated one, so p always moves.
+        moved = np.ones(b, dtype=bool) if self.solver.nondominated else best > own
         return Solution(
             desired=p,
             inputs=np.where(moved[:, None], cands[pick], p),

@@ -155,6 +155,12 @@ def _parser() -> argparse.ArgumentParser:
         "or auto (samples when the sampled values are few discrete outcomes, else grid)",
     )
     cal.add_argument(
+        "--nondominated",
+        action="store_true",
+        help="steer only to observed outcomes that no other observed outcome dominates (discrete-outcome agents; "
+        "default: any observed outcome)",
+    )
+    cal.add_argument(
         "--candidate-samples",
         type=_nonnegative_int,
         help="observed candidates rolled out besides the samples when the agent's outcomes are discrete "
@@ -364,6 +370,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             faces=args.faces,
             similarity=args.similarity,
             candidates=args.candidates,
+            nondominated=args.nondominated,
             candidate_samples=args.candidate_samples,
             plots=not args.no_plots,
         )

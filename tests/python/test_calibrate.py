@@ -191,6 +191,73 @@ def test_observed_candidates_on_the_faces_keep_the_outcomes_only_faces_reach(lea
         CalibrationModel.from_dict({**data, "solver": {**data["solver"], "candidates": "grid"}}).candidate_values()
 
 
+#: A discrete agent that also reaches dominated outcomes: the outcome of the anchor direction closest to p.
+_ANCHORS = np.array(
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]
+)
+_OUTCOMES = np.array(
+    [[9.0, 1.0, 1.0], [1.0, 9.0, 1.0], [1.0, 1.0, 9.0], [5.0, 5.0, 5.0], [4.0, 4.0, 1.0], [1.0, 3.0, 3.0]]
+)
+
+
+def _dominated_agent(p: np.ndarray) -> np.ndarray:
+    """Outcome i for the anchor with the highest cosine to p; (4, 4, 1) and (1, 3, 3) are dominated by (5, 5, 5)."""
+    p = np.atleast_2d(p)
+    return _OUTCOMES[np.argmax(cosine_batch(p[:, None, :], _ANCHORS[None, :, :]), axis=1)]
+
+
+def _is_dominated(v: np.ndarray, others: np.ndarray) -> bool:
+    """Whether some row of others is at least v everywhere and above it somewhere."""
+    return bool(np.any(np.all(others >= v, axis=1) & np.any(others > v, axis=1)))
+
+
+def test_nondominated_candidates_steer_only_to_pareto_outcomes():
+    prefs = _samples(3, 60)
+    solver = SolverSettings(nondominated=True)
+    model = CalibrationModel.fit(prefs, _dominated_agent(prefs), restarts=1, seed=0, solver=solver)
+    plain = CalibrationModel.fit(prefs, _dominated_agent(prefs), restarts=1, seed=0, solver=SolverSettings())
+    from pcrl.preferences import sample_preferences
+
+    points = sample_preferences(3, 300, 5, 0.1, faces=True)
+    for m in (model, plain):
+        m.add_observed(points, _dominated_agent(points))
+    assert model.solver.candidates == "samples" and model.solver.nondominated
+    values = model.candidate_values()
+    kept = model.searched_candidates()
+    # The searched inputs are exactly the first input of each non-dominated observed value.
+    dominated = np.array([_is_dominated(v, values) for v in values])
+    assert not dominated[kept].any() and dominated.sum() > 0
+    firsts = {tuple(v): i for i, v in reversed(list(enumerate(values))) if not dominated[i]}
+    assert sorted(firsts.values()) == kept.tolist()
+    grid = np.asarray(pcrl_core.preference_grid(3, 0.1))
+    # Without the option some test preferences are steered to (or stay at) a dominated outcome.
+    reached_plain = _dominated_agent(plain.solve(grid).inputs)
+    assert any(_is_dominated(v, _OUTCOMES) for v in reached_plain)
+    # With it every p moves to the observed non-dominated input of highest cosine, and reaches a Pareto outcome.
+    solution = model.solve(grid)
+    assert solution.moved.all()
+    reached = _dominated_agent(solution.inputs)
+    assert not any(_is_dominated(v, _OUTCOMES) for v in reached)
+    np.testing.assert_array_equal(model.forecast(solution.inputs), reached)
+    cos = cosine_batch(grid[:, None, :], values[kept][None, :, :]).max(axis=1)
+    np.testing.assert_array_equal(solution.expected_similarity, cos)
+    # Stored and reloaded with the model; a file written before the option loads without it.
+    data = json.loads(json.dumps(model.to_dict()))
+    assert data["solver"]["nondominated"] is True
+    np.testing.assert_array_equal(CalibrationModel.from_dict(data).solve(grid).inputs, solution.inputs)
+    old = {**data, "solver": {k: v for k, v in data["solver"].items() if k != "nondominated"}}
+    assert CalibrationModel.from_dict(old).solver.nondominated is False
+    # The option needs observed outcomes: grid candidates, a smooth agent and a non-bool are refused.
+    with pytest.raises(
+        ValueError, match="nondominated: expected candidates 'samples' or 'auto'.*got candidates 'grid'"
+    ):
+        SolverSettings(candidates="grid", nondominated=True).validate()
+    with pytest.raises(ValueError, match="nondominated: expected a bool, got 'yes'"):
+        SolverSettings(nondominated="yes").validate()
+    with pytest.raises(ValueError, match="nondominated: expected an agent with discrete outcomes"):
+        CalibrationModel.fit(prefs, _squared_direction(prefs), restarts=1, seed=0, solver=solver)
+
+
 def test_reloaded_model_predicts_and_solves_bit_for_bit(synthetic3):
     text = json.dumps(synthetic3.to_dict())
     assert "pickle" not in text
@@ -387,6 +454,10 @@ def test_calibrate_and_evaluate_a_run(tiny_run, capsys):
     assert fewer["candidate_samples"] == len(fewer["observed_prefs"]) == (7 if extra else 0)
     assert cli.main(cmd[:-1] + ["0"]) == 0
     assert json.loads((tiny_run / "calibration.json").read_text())["observed_prefs"] == []
+    # --nondominated is stored with the solver (samples candidates: the option needs observed outcomes).
+    assert cli.main(cmd[:-2] + ["--candidates", "samples", "--nondominated"]) == 0
+    assert json.loads((tiny_run / "calibration.json").read_text())["solver"]["nondominated"] is True
+    assert "inputs of non-dominated values" in capsys.readouterr().out
 
 
 def test_calibration_of_another_model_or_protocol_is_refused(tiny_run, capsys):
