@@ -168,6 +168,27 @@ def _parser() -> argparse.ArgumentParser:
     )
     cal.add_argument("--no-plots", action="store_true", help="skip the GP-fit figure")
 
+    distill = sub.add_parser(
+        "distill",
+        help="train one network that acts as the calibrated agent (no GP at run time)",
+        description="Sample preferences on the simplex and its faces, roll the run's agent out at the calibrated "
+        "input p'(p) of eq. 42 (pcrl calibrate RUN first), and train a copy of its actor to take those "
+        "actions from p itself. Writes a new run directory (config.json, model.pt, distill.json, eval.json) "
+        "that pcrl eval and pcrl.load read like any run. PCRL-PPO runs calibrated on the policy's mode.",
+    )
+    distill.add_argument("run", metavar="RUN", help="run directory (calibrated)")
+    distill.add_argument("--out", help="the new run directory (default RUN-distilled; must not exist)")
+    distill.add_argument(
+        "--agent", choices=("final", "best"), default="final", help="distill the final (default) or the best agent"
+    )
+    distill.add_argument("--samples", type=_positive_int, help="sampled preferences (default 5000 m)")
+    distill.add_argument("--epochs", type=_positive_int, default=20, help="training epochs (default 20)")
+    distill.add_argument("--lr", type=float, default=1e-3, help="Adam's initial learning rate, decayed to 0 (1e-3)")
+    distill.add_argument("--batch-size", type=_positive_int, default=256, help="minibatch rows (default 256)")
+    distill.add_argument(
+        "--seed", type=_nonnegative_int, help="seed of the preferences, envs and row order (default: the run's)"
+    )
+
     plot = sub.add_parser(
         "plot",
         help="draw the figures of a run",
@@ -349,6 +370,25 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def _stochastic(args: argparse.Namespace) -> bool | None:
     # --stochastic: sampled actions; --mode: the mode; neither: the run's own protocol (None).
     return True if args.stochastic else False if getattr(args, "mode", False) else None
+
+
+def cmd_distill(args: argparse.Namespace) -> int:
+    """``pcrl distill``: train one network that acts as a run's calibrated agent (pcrl.distill)."""
+    from pcrl.distill import distill_run, summary_lines
+
+    print(f"distilling {args.run} ...", file=sys.stderr, flush=True)
+    result = distill_run(
+        Path(args.run),
+        out=args.out,
+        which=args.agent,
+        samples=args.samples,
+        epochs=args.epochs,
+        lr=args.lr,
+        batch_size=args.batch_size,
+        seed=args.seed,
+    )
+    print("\n".join(summary_lines(result, Path(args.run))))
+    return 0
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -650,6 +690,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "train": cmd_train,
         "eval": cmd_eval,
         "calibrate": cmd_calibrate,
+        "distill": cmd_distill,
         "plot": cmd_plot,
         "report": cmd_report,
         "presets": cmd_presets,
@@ -662,7 +703,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         return handlers[args.command](args)
-    except (CommandError, ValueError, FileNotFoundError, RunError, pio.RunLockedError) as error:
+    except (CommandError, ValueError, FileNotFoundError, FileExistsError, RunError, pio.RunLockedError) as error:
         # One line naming the command; no usage text (the message says what to change).
         message = str(error)
         if isinstance(error, RunExistsError):
