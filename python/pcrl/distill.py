@@ -222,7 +222,7 @@ def distill_run(
     evaluate the student (the run's protocol) into ``out``'s eval.json. FileNotFoundError without a
     calibration, FileExistsError when ``out`` exists, ValueError for bad settings or an unsupported run.
     """
-    from pcrl.loading import load, model_path
+    from pcrl.loading import load, read_model_state
     from pcrl.run import _prepare_torch
 
     _check_settings(samples, epochs, lr, batch_size, seed)
@@ -271,10 +271,8 @@ def distill_run(
     )
     result.seconds["train"] = time.perf_counter() - start
 
-    source_model = model_path(run_dir, which)
-    state = pio.load_torch(source_model)
-    checkpoint = source_model.name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE)
-    model = dict(state["trainer"] if checkpoint and "trainer" in state else state)
+    state, source_model = read_model_state(run_dir, which)
+    model = dict(state)
     model["actor"] = {k: v.detach().clone() for k, v in student.state_dict().items()}
 
     target.parent.mkdir(parents=True, exist_ok=True)

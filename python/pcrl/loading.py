@@ -81,6 +81,20 @@ def _read_model(run_dir: Path, path: Path) -> tuple[Any, Path]:
         return state, prev
 
 
+def read_model_state(run_dir: str | os.PathLike, which: str = "final") -> tuple[dict[str, Any], Path]:
+    """The model state of a run's final or best agent (what the trainer's ``model_state`` wrote) and its file.
+
+    The file is ``model_path``'s, with ``load``'s fallback from an unreadable checkpoint.pt to
+    checkpoint.prev.pt; a checkpoint's model is the state under "trainer".
+    """
+    if which not in ("final", "best"):
+        raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
+    state, path = _read_model(Path(run_dir), model_path(run_dir, which))
+    # A checkpoint holds the model under "trainer"; model.pt and best.pt hold it at the top.
+    checkpoint = path.name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE)
+    return (state["trainer"] if checkpoint and "trainer" in state else state), path
+
+
 def load(run_dir: str | os.PathLike, which: str = "final", *, calibrated: bool = False) -> Any:
     """Loads the agent of a run directory.
 
@@ -94,14 +108,8 @@ def load(run_dir: str | os.PathLike, which: str = "final", *, calibrated: bool =
     p'(p); FileNotFoundError when the run has no calibration, ValueError when it was fitted for
     another model file.
     """
-    if which not in ("final", "best"):
-        raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
     config = read_config(run_dir)
-    path = model_path(run_dir, which)
-    state, path = _read_model(Path(run_dir), path)
-    # A checkpoint holds the model under "trainer"; model.pt and best.pt hold it at the top.
-    checkpoint = path.name in (pio.CHECKPOINT_FILE, pio.CHECKPOINT_PREV_FILE)
-    model = state["trainer"] if checkpoint and "trainer" in state else state
+    model, path = read_model_state(run_dir, which)
     agent = algo_module(config.algo).load_agent(config, model)
     if not calibrated:
         return agent
@@ -110,4 +118,4 @@ def load(run_dir: str | os.PathLike, which: str = "final", *, calibrated: bool =
     return CalibratedAgent(agent, open_calibration(run_dir, which, path))
 
 
-__all__ = ["CheckpointFallbackWarning", "read_config", "model_path", "load"]
+__all__ = ["CheckpointFallbackWarning", "read_config", "model_path", "read_model_state", "load"]
